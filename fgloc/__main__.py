@@ -1,0 +1,5 @@
+import sys
+
+from fgloc.cli import main
+
+sys.exit(main())

@@ -1,0 +1,153 @@
+"""YAML configs into frozen dataclasses, strictly.
+
+Every component declares its settings as a frozen dataclass; :func:`from_mapping` builds one
+from a YAML mapping, rejecting unknown keys and wrong types with the file and key named.
+:func:`config_path` finds the bundled ``configs/`` (source tree or installed copy).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import types
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from fgloc.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def config_dir() -> Path:
+    """The folder holding the bundled YAML configs (``configs/``)."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here.parent / "configs", Path(sys.prefix) / "share" / "fgloc" / "configs"):
+        if candidate.is_dir():
+            return candidate
+    raise ConfigError("cannot find the bundled configs/ folder (is fgloc installed?)")
+
+
+def config_path(name_or_path: str | Path) -> Path:
+    """A config file: an existing path as given, else a bundled config by name."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    for candidate in (config_dir() / p.name, config_dir() / f"{p.name}.yaml"):
+        if candidate.is_file():
+            return candidate
+    raise ConfigError(f"{name_or_path}: no such config file")
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a YAML mapping; any problem is a ConfigError naming the file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read ({exc})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    return data
+
+
+def _convert(value: Any, tp: Any, where: str) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _convert(value, a, where)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if errors else f"{where}: unexpected null")
+    if typing.get_origin(tp) is typing.Literal:
+        if value not in args:
+            raise ConfigError(f"{where}: expected one of {list(args)}, got {value!r}")
+        return value
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping, got {type(value).__name__}")
+        return from_mapping(tp, value, where)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {type(value).__name__}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{where}: expected a list of {len(args)} items, got {len(value)}")
+        return tuple(_convert(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping, got {type(value).__name__}")
+        return {k: _convert(v, args[1], f"{where}.{k}") for k, v in value.items()} if args else dict(value)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    return value
+
+
+def from_mapping(cls: type[T], data: dict[str, Any], where: str = "config") -> T:
+    """Build the frozen dataclass ``cls`` from ``data``.
+
+    Unknown keys and wrong types raise :class:`ConfigError` naming ``where.key``; missing
+    keys take the dataclass defaults (a key without a default is required).
+    """
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key '{unknown[0]}' (expected one of: {', '.join(fields)})")
+    kwargs = {}
+    for name, f in fields.items():
+        if name in data:
+            kwargs[name] = _convert(data[name], hints[name], f"{where}.{name}")
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(f"{where}: missing key '{name}'")
+    return cls(**kwargs)
+
+
+def load_section(cls: type[T], path: str | Path, section: str | None = None) -> T:
+    """Load ``cls`` from the YAML file ``path`` (optionally one top-level ``section``)."""
+    path = Path(path)
+    data = load_yaml(path)
+    if section is not None:
+        if section not in data:
+            return from_mapping(cls, {}, f"{path}: {section}")
+        data = data[section]
+        return from_mapping(cls, data, f"{path}: {section}")
+    return from_mapping(cls, data, str(path))

@@ -1,0 +1,187 @@
+"""Frames and rotations (flight-format spec, section 1).
+
+Naming: ``R_A_B`` maps a vector in frame B into frame A (``v_A = R_A_B @ v_B``).
+
+Frames: L (landmark frame, Z up), ENU, NED, B (body, FLU), FRD (autopilot body), C (OpenCV
+camera).  The landmark alignment angle ``o_la`` rotates the landmark Y axis counter-clockwise
+(about Up) from true north: ``v_ENU = Rz(o_la) @ v_L``.
+
+Thesis note: the thesis builds the NED -> L map from its DCM with phi = 180 deg, theta = 0,
+psi = O_LA (eq. 4.9-4.10) and says north aligns with Y_L and east with X_L; rolling by 180 deg
+about north maps east to -X, contradicting its own text.  The spec's
+``R_L_NED = Rz(o_la)^T R_ENU_NED`` (east -> +X_L, north -> +Y_L at o_la = 0) is used.
+
+All functions broadcast over leading axes: angles of shape (...,) give matrices (..., 3, 3).
+Only numpy is imported here.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+#: NED -> ENU (swap north/east, flip down), spec section 1.
+R_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+#: FLU -> FRD (and its own inverse), spec section 1.
+R_FRD_FLU = np.diag([1.0, -1.0, -1.0])
+#: The thesis camera mounting: downward camera, image-down pointing forward.
+R_BODY_CAMERA_THESIS = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+def wrap_angle(angle):
+    """Wrap angles (radians) into [-pi, pi)."""
+    return (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def rot_x(angle):
+    """Rotation by ``angle`` (radians, counter-clockwise) about x; shape (..., 3, 3). Eq. 4.3."""
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+
+
+def rot_y(angle):
+    """Rotation about y; shape (..., 3, 3). Eq. 4.4."""
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+
+
+def rot_z(angle):
+    """Rotation about z (counter-clockwise seen from +z); shape (..., 3, 3). Eq. 4.5."""
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+def euler_zyx_to_matrix(roll, pitch, yaw):
+    """Z-Y-X Euler angles -> rotation ``Rz(yaw) Ry(pitch) Rx(roll)`` (eq. 4.7), (..., 3, 3)."""
+    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+
+
+def matrix_to_euler_zyx(R):
+    """Rotation matrix (..., 3, 3) -> (roll, pitch, yaw), each (...,), the inverse of
+    :func:`euler_zyx_to_matrix` with pitch in [-pi/2, pi/2] and roll, yaw in (-pi, pi]."""
+    R = np.asarray(R, dtype=float)
+    roll = np.arctan2(R[..., 2, 1], R[..., 2, 2])
+    pitch = np.arcsin(np.clip(-R[..., 2, 0], -1.0, 1.0))
+    yaw = np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    return roll, pitch, yaw
+
+
+def R_L_ENU(o_la):
+    """ENU -> L for the landmark alignment angle ``o_la``: ``Rz(o_la)^T``."""
+    return np.swapaxes(rot_z(o_la), -1, -2)
+
+
+def R_L_NED(o_la):
+    """NED -> L: ``Rz(o_la)^T R_ENU_NED`` (spec section 1; replaces eq. 4.9-4.10)."""
+    return R_L_ENU(o_la) @ R_ENU_NED
+
+
+def ned_to_l(v_ned, o_la):
+    """Vectors (..., 3) in NED -> L."""
+    return np.einsum("...ij,...j->...i", R_L_NED(o_la), np.asarray(v_ned, dtype=float))
+
+
+def l_to_ned(v_l, o_la):
+    """Vectors (..., 3) in L -> NED."""
+    return np.einsum("...ji,...j->...i", R_L_NED(o_la), np.asarray(v_l, dtype=float))
+
+
+def enu_to_l(v_enu, o_la):
+    """Vectors (..., 3) in ENU -> L."""
+    return np.einsum("...ij,...j->...i", R_L_ENU(o_la), np.asarray(v_enu, dtype=float))
+
+
+def l_to_enu(v_l, o_la):
+    """Vectors (..., 3) in L -> ENU."""
+    return np.einsum("...ij,...j->...i", rot_z(o_la), np.asarray(v_l, dtype=float))
+
+
+def frd_to_flu(v_frd):
+    """Body vectors (..., 3) FRD -> FLU (R_FLU_FRD = R_FRD_FLU, its own inverse)."""
+    return np.asarray(v_frd, dtype=float) @ R_FRD_FLU.T
+
+
+flu_to_frd = frd_to_flu
+
+
+def R_L_B_from_autopilot(roll, pitch, yaw, o_la):
+    """Body (FLU) orientation in L from the autopilot's FRD-in-NED Euler angles (radians).
+
+    ``R_L_B = Rz(o_la)^T R_ENU_NED R_NED_FRD(roll, pitch, yaw) R_FRD_FLU`` (spec section 1;
+    the thesis's eq. 4.14 ``psi = u_psi - O_LA`` is the level-flight special case with yaw
+    measured from Y_L).  Shape (..., 3, 3).
+    """
+    return R_L_NED(o_la) @ euler_zyx_to_matrix(roll, pitch, yaw) @ R_FRD_FLU
+
+
+def autopilot_from_R_L_B(R_L_B, o_la):
+    """Inverse of :func:`R_L_B_from_autopilot`: the FRD-in-NED (roll, pitch, yaw)."""
+    R_NED_FRD = np.swapaxes(R_L_NED(o_la), -1, -2) @ np.asarray(R_L_B, dtype=float) @ R_FRD_FLU
+    return matrix_to_euler_zyx(R_NED_FRD)
+
+
+def camera_to_body(v_c, R_body_camera, t_body_camera=(0.0, 0.0, 0.0)):
+    """Points (..., 3) in the camera frame C -> body frame B: ``R_body_camera v_C + t``."""
+    return np.asarray(v_c, dtype=float) @ np.asarray(R_body_camera, float).T + np.asarray(t_body_camera, float)
+
+
+def body_to_camera(v_b, R_body_camera, t_body_camera=(0.0, 0.0, 0.0)):
+    """Points (..., 3) in the body frame B -> camera frame C."""
+    return (np.asarray(v_b, dtype=float) - np.asarray(t_body_camera, float)) @ np.asarray(R_body_camera, float)
+
+
+def matrix_to_quat(R):
+    """Rotation (..., 3, 3) -> unit quaternion (..., 4) in TUM order (qx, qy, qz, qw), qw >= 0."""
+    R = np.asarray(R, dtype=float)
+    m = R.reshape(-1, 3, 3)
+    q = np.empty((m.shape[0], 4))
+    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    for i, (Ri, t) in enumerate(zip(m, tr)):
+        if t > 0:
+            s = 2.0 * np.sqrt(t + 1.0)
+            q[i] = [(Ri[2, 1] - Ri[1, 2]) / s, (Ri[0, 2] - Ri[2, 0]) / s, (Ri[1, 0] - Ri[0, 1]) / s, 0.25 * s]
+        elif Ri[0, 0] > Ri[1, 1] and Ri[0, 0] > Ri[2, 2]:
+            s = 2.0 * np.sqrt(1.0 + Ri[0, 0] - Ri[1, 1] - Ri[2, 2])
+            q[i] = [0.25 * s, (Ri[0, 1] + Ri[1, 0]) / s, (Ri[0, 2] + Ri[2, 0]) / s, (Ri[2, 1] - Ri[1, 2]) / s]
+        elif Ri[1, 1] > Ri[2, 2]:
+            s = 2.0 * np.sqrt(1.0 + Ri[1, 1] - Ri[0, 0] - Ri[2, 2])
+            q[i] = [(Ri[0, 1] + Ri[1, 0]) / s, 0.25 * s, (Ri[1, 2] + Ri[2, 1]) / s, (Ri[0, 2] - Ri[2, 0]) / s]
+        else:
+            s = 2.0 * np.sqrt(1.0 + Ri[2, 2] - Ri[0, 0] - Ri[1, 1])
+            q[i] = [(Ri[0, 2] + Ri[2, 0]) / s, (Ri[1, 2] + Ri[2, 1]) / s, 0.25 * s, (Ri[1, 0] - Ri[0, 1]) / s]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[q[:, 3] < 0] *= -1.0
+    return q.reshape(R.shape[:-2] + (4,))
+
+
+def quat_to_matrix(q):
+    """Quaternion (..., 4) in TUM order (qx, qy, qz, qw), normalised here -> rotation (..., 3, 3)."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def slerp(q0, q1, s):
+    """Spherical interpolation between unit quaternions (..., 4) (TUM order) at fraction s."""
+    q0 = np.asarray(q0, float)
+    q1 = np.asarray(q1, float)
+    s = np.asarray(s, float)[..., None]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin_t = np.sin(theta)
+    small = sin_t < 1e-9
+    w0 = np.where(small, 1.0 - s, np.sin((1.0 - s) * theta) / np.where(small, 1.0, sin_t))
+    w1 = np.where(small, s, np.sin(s * theta) / np.where(small, 1.0, sin_t))
+    q = w0 * q0 + w1 * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
