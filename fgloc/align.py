@@ -75,3 +75,21 @@ def telemetry_gaps(telemetry, max_gap: float) -> list[tuple[float, float]]:
     t = np.asarray(telemetry.t, float)
     i = np.flatnonzero(np.diff(t) > max_gap)
     return [(float(t[k]), float(t[k + 1])) for k in i]
+
+
+def flag_gaps(telemetry, t, max_gap: float, time_offset: float = 0.0) -> np.ndarray:
+    """Which camera times ``t`` (n,) have no telemetry within ``max_gap`` seconds: (n,) bool.
+
+    True where ``t + time_offset`` falls strictly inside an interval between consecutive
+    telemetry rows longer than ``max_gap`` (there :func:`telemetry_at` bridges the gap by
+    interpolation instead of measuring), or outside the telemetry span altogether.  A time
+    on a telemetry row is never flagged.
+    """
+    t_tel = np.asarray(telemetry.t, float)
+    tq = np.atleast_1d(np.asarray(t, float)) + time_offset
+    if len(t_tel) < 2:
+        return ~np.isclose(tq, t_tel[0], rtol=0.0, atol=1e-9) if len(t_tel) else np.ones(len(tq), bool)
+    outside = (tq < t_tel[0] - 1e-9) | (tq > t_tel[-1] + 1e-9)
+    j = np.clip(np.searchsorted(t_tel, tq, side="right") - 1, 0, len(t_tel) - 2)
+    on_row = np.isclose(tq, t_tel[j], rtol=0.0, atol=1e-9) | np.isclose(tq, t_tel[j + 1], rtol=0.0, atol=1e-9)
+    return outside | (~on_row & (t_tel[j + 1] - t_tel[j] > max_gap))

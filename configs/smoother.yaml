@@ -1,0 +1,60 @@
+# The factor-graph smoother (fgloc.graph; issue 3).  Every key is read strictly by
+# fgloc/graph/config.py (unknown keys are rejected); the dataclass defaults equal this file.
+smoother:
+  measurement:
+    # thesis: diagonal RAE noise, sigma_R^2 = C R^4 and constant angle sigmas (eq. 4.33-4.34)
+    # propagated: each detection's covariance from the corner pixel noise through PnP into
+    #   RAE, full 3x3 (first order: sigma^2 (J^T J)^-1 of the 12-corner reprojection)
+    # corners: the 12 corner pixels of every detection as reprojection factors (gtsam Cal3DS2)
+    model: propagated
+    pixel_sigma: 0.5         # px, 1 sigma; used when camera.yaml has no pixel_sigma
+    thesis:                  # the same values as configs/thesis_sim.yaml ukf.measurement
+      range_c: 1.5e-8        # eq. 4.33 / 5.3
+      azimuth_sigma: 1.05e-5   # rad (derive_noise.py: what 0.0465 px gives through PnP)
+      elevation_sigma: 1.21e-5 # rad
+
+  robust:
+    kernel: cauchy           # huber | cauchy | none, on landmark factors
+    k: 3.0                   # kernel threshold on the whitened residual norm ("down-weighted" above it)
+    gate_probability: 0.9999 # chi-square gate (dof 3 for RAE, 24 for corners): 21.1 for dof 3
+    gate_iterations: 2       # batch: re-solves after rejecting; 0 disables the gate
+
+  motion:
+    velocity_sigma: [0.05, 0.05, 0.05]   # m/s per L axis (the M8N's 0.05 m/s, thesis 3.3.1)
+    # samples: white noise on each telemetry sample through the integral's trapezoid weights;
+    # interval: sigma_v * delta per frame interval (eq. 4.17)
+    velocity_noise: samples
+    attitude_sigma: [0.00328, 0.00503, 0.00415]  # rad, autopilot yaw, pitch, roll (thesis_sim.yaml)
+    min_position_sigma: 1.0e-4   # m, floor of a velocity-between factor's sigma
+    max_gap: 1.0             # s, longest telemetry gap a frame interval may span
+    gap_policy: error        # error | inflate (adds gap_velocity_sigma * gap to the sigma, counted)
+    gap_velocity_sigma: 1.0  # m/s
+
+  o_la:
+    prior_sigma: 3.0         # rad, weak prior at the initial value (from the data)
+
+  time_offset:
+    estimate: false          # batch only: estimate a constant camera - telemetry offset
+    prior_sigma: 0.2         # s, around flight.yaml's time_offset
+    max_abs: 0.5             # s
+
+  refinement:
+    enabled: false           # landmarks as variables with priors (placement_sigma)
+    placement_sigma: 0.005   # m, when landmarks.yaml has none
+
+  fixed_lag:
+    lag: 2.0                 # s
+    relinearize_threshold: 0.001
+    relinearize_skip: 1
+    first_pose_sigma: 10.0   # m / rad, weak prior on the first pose
+    gate_prediction_sigma: 0.05  # m, position uncertainty of a new frame's initial pose for the gate
+
+  optimizer:                 # batch Levenberg-Marquardt
+    max_iterations: 100
+    relative_error_tol: 1.0e-6
+    absolute_error_tol: 1.0e-6
+
+  initialisation:
+    cluster_radius: 0.25     # m, per-detection position hypotheses closer than this agree
+    window: 3.0              # s of neighbouring frames voting for the dead-reckoning offset
+    ola_grid_step: 0.01      # rad, O_LA grid search step (then golden-section refinement)

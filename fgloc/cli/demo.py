@@ -1,0 +1,30 @@
+"""``fgloc demo [--out DIR] [--seed N]``: simulate the thesis flight, run the estimators
+available and print the thesis's Table 6.2 beside its own figures."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("demo", help="simulate the thesis flight, run the estimators, print Table 6.2",
+                              description=__doc__.split(": ", 1)[1].replace("\n", " "))
+    p.add_argument("--out", type=Path, default=Path("fgloc-demo"), metavar="DIR",
+                   help="folder for the simulated flight and the outputs (default ./fgloc-demo/)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="simulation seed (default 0)")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="YAML with 'simulation:' and 'ukf:' sections (default: bundled configs/thesis_sim.yaml)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from fgloc.runs import run_demo
+
+    result = run_demo(args.out, seed=args.seed, config=args.config, progress=not args.no_progress,
+                      echo=lambda s: print(s, file=sys.stderr))
+    print(result.table)
+    for name, why in result.skipped.items():
+        print(f"{name}: skipped: {why}")
+    print(f"wrote {result.flight_dir}/ (outputs in out/<estimator>/, table in {result.summary_path})")
+    return 0 if result.accuracy else 1

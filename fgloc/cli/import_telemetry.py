@@ -1,0 +1,35 @@
+"""``fgloc import-telemetry LOG [--out telemetry.csv] [--config FILE]``.
+
+Reads a MAVLink ``.tlog`` or DataFlash ``.bin`` autopilot log, writes the spec's
+telemetry.csv and prints what it used (messages, counts, time span, rate, gaps, what was
+dropped and why).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "import-telemetry",
+        help="read an autopilot log (.tlog / DataFlash .bin) into telemetry.csv",
+        description="Read a MAVLink telemetry log (.tlog) or an ArduPilot DataFlash log (.bin) with "
+                    "pymavlink, write the flight-format telemetry.csv and print what was used.")
+    p.add_argument("log", type=Path, help="the autopilot log")
+    p.add_argument("--out", type=Path, default=None,
+                   help="telemetry.csv to write (default: telemetry.csv beside the log)")
+    p.add_argument("--config", default=None,
+                   help="YAML with a 'telemetry:' section (default: the bundled configs/telemetry.yaml)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from fgloc.flight import write_telemetry
+    from fgloc.telemetry import read_log
+
+    result = read_log(args.log, config=args.config)
+    out = args.out if args.out is not None else args.log.with_name("telemetry.csv")
+    write_telemetry(result.telemetry, out)
+    print(result.format())
+    print(f"wrote {out} ({result.report.rows} rows)")
+    return 0

@@ -1,0 +1,41 @@
+"""``fgloc simulate OUT/``: simulate the thesis flight (or another configured one) into a
+flight folder (spec section 2) plus truth.yaml; ``--images`` also renders the camera frames."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "simulate", help="simulate a flight into a flight folder (deterministic per seed)",
+        description="Simulate a flight over printed landmarks: telemetry.csv, detections.csv (PnP on "
+                    "noisy projected corners), frames.csv, groundtruth.csv, camera.yaml, landmarks.yaml, "
+                    "and truth.yaml (true O_LA, time offset, true landmark positions).")
+    p.add_argument("out", type=Path, metavar="OUT", help="output flight folder (created)")
+    p.add_argument("--config", default="thesis_sim.yaml",
+                   help="YAML with a 'simulation:' section (default: the bundled thesis_sim.yaml)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--images", action="store_true",
+                   help="also render images/ of every frame (fgloc.vision.render, slow at full resolution)")
+    p.add_argument("--render-config", default=None,
+                   help="YAML with a 'render:' section for --images (default: the bundled render.yaml)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from fgloc.sim import load_sim_config, simulate, write_simulation
+
+    config = load_sim_config(args.config)
+    result = simulate(config, seed=args.seed, progress=True)
+    out = write_simulation(result, args.out)
+    tr = result.truth
+    n_seen = sum(len(v) > 0 for v in tr.visible)
+    print(f"simulated {len(tr.t)} frames ({tr.t[-1] - tr.t[0]:.1f} s, {n_seen} with landmarks, "
+          f"{len(result.flight.detections.frame)} detections, {len(result.flight.telemetry.t)} telemetry rows) "
+          f"-> {out}")
+    if args.images:
+        from fgloc.vision.render import load_render_config, render_flight
+
+        report = render_flight(result, out, load_render_config(args.render_config), rng=args.seed, progress=True)
+        print(f"rendered {report.n_frames} images -> {out / 'images'} ({report.seconds:.1f} s)")
+    return 0

@@ -1,0 +1,43 @@
+"""``fgloc ukf FLIGHT/ [--out DIR] [--config FILE]``: the thesis UKF on a flight folder.
+
+Writes the spec's outputs (section 4) into ``FLIGHT/out/ukf/`` by default; with
+groundtruth.csv, prints the thesis's Table 6.2 and adds the errors to summary.json.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("ukf", help="run the thesis's reference UKF on a flight folder",
+                              description=__doc__.splitlines()[0].split(": ", 1)[1])
+    p.add_argument("flight", type=Path, metavar="FLIGHT", help="flight folder (flight-format spec)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default FLIGHT/out/ukf/)")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="YAML file with a 'ukf:' section (default: bundled configs/thesis_sim.yaml)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from fgloc.evaluation.table import format_table
+    from fgloc.flight import read_flight
+    from fgloc.runs import write_run
+    from ukf_baseline import load_ukf_config, run_ukf
+
+    config = load_ukf_config(args.config)
+    flight = read_flight(args.flight)
+    traj = run_ukf(flight, config, progress=not args.no_progress)
+    out = args.out if args.out is not None else Path(args.flight) / "out" / "ukf"
+    summary, acc = write_run(flight, traj, out)
+    info = traj.info
+    print(f"ukf: {summary['frames']} frames ({summary['frames_with_landmarks']} with landmarks), "
+          f"started at frame {info['start_frame']} (t = {info['start_time']:.2f} s), "
+          f"{info['updates']} landmark updates, O_LA = {traj.o_la:.5f} +- {traj.o_la_sigma:.5f} rad")
+    if info["unknown_landmark_rows"]:
+        print(f"ukf: skipped {info['unknown_landmark_rows']} detections of ids {info['unknown_landmark_ids']} "
+              f"absent from landmarks.yaml")
+    if acc is not None:
+        print(format_table({"ukf": acc}))
+    print(f"ukf: wrote {out}/")
+    return 0

@@ -1,0 +1,103 @@
+"""The thesis's accuracy table (Table 6.2): mean absolute X/Y/Z error (cm, over the steps with
+landmarks in view) and yaw/pitch/roll error (degrees), beside the thesis's own figures.
+
+Thin on purpose: association and errors come from :mod:`fgloc.evaluation.metrics`.
+Only numpy here.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from fgloc.evaluation.metrics import (associate, euler_errors_deg, interpolate_positions, interpolate_rotations,
+                                      mean_absolute_error, share_inside_3sigma)
+from fgloc.frames import quat_to_matrix
+
+#: Thesis Table 6.2 (simulation mean position and orientation errors).
+THESIS_TABLE_6_2: dict[str, float] = {"x_cm": 2.1, "y_cm": 4.6, "z_cm": 5.0,
+                                      "yaw_deg": 0.15, "pitch_deg": 0.23, "roll_deg": 0.19}
+COLUMNS = (("x_cm", "X-error", "cm"), ("y_cm", "Y-error", "cm"), ("z_cm", "Z-error", "cm"),
+           ("yaw_deg", "Yaw error", "deg"), ("pitch_deg", "Pitch error", "deg"), ("roll_deg", "Roll error", "deg"))
+
+
+def accuracy(trajectory, groundtruth, max_dt: float = 0.05) -> dict[str, Any]:
+    """Table 6.2 figures of one trajectory against a ground truth.
+
+    Parameters
+    ----------
+    trajectory : fgloc.trajectory.Trajectory
+    groundtruth : fgloc.flight.GroundTruth
+        Body origin in L (and optionally R_L_B as quaternions); interpolated at the estimate
+        times (each within ``max_dt`` seconds of both bracketing reference samples).
+    max_dt : float, seconds
+
+    Returns
+    -------
+    dict with ``x_cm, y_cm, z_cm`` (mean |error| per L axis, centimetres) and ``yaw_deg,
+    pitch_deg, roll_deg`` (mean |Euler error| of R_L_B, degrees; NaN without ground-truth
+    attitude), all over the frames with landmarks in view (the thesis's rule), plus
+    ``frames_evaluated``, ``frames_with_landmarks_evaluated`` and
+    ``share_inside_3sigma_xyz`` (share of those frames whose error is within 3 sigma).
+    Plain floats, ready for JSON (NaN becomes ``None``).
+    """
+    i_ref, i_est = associate(groundtruth.t, trajectory.t, max_dt=max_dt, interpolate=True)
+    nan = float("nan")
+    out: dict[str, Any] = {k: nan for k, _, _ in COLUMNS}
+    out.update(frames_evaluated=int(len(i_est)), frames_with_landmarks_evaluated=0,
+               share_inside_3sigma_xyz=[nan, nan, nan])
+    if len(i_est) == 0:
+        return _jsonable(out)
+    vis = np.asarray(trajectory.landmarks_in_view)[i_est] > 0
+    out["frames_with_landmarks_evaluated"] = int(vis.sum())
+    if not vis.any():
+        return _jsonable(out)
+    err = np.asarray(trajectory.p_L)[i_est] - interpolate_positions(groundtruth.p_L, i_ref)
+    mae = mean_absolute_error(err, vis)
+    out["x_cm"], out["y_cm"], out["z_cm"] = (100.0 * float(v) for v in mae)
+    out["share_inside_3sigma_xyz"] = [float(v) for v in share_inside_3sigma(err[vis], trajectory.position_sigma[i_est][vis])]
+    if groundtruth.q_L_B is not None:
+        R_ref = interpolate_rotations(quat_to_matrix(groundtruth.q_L_B), i_ref)
+        e = euler_errors_deg(R_ref, np.asarray(trajectory.R_L_B)[i_est])       # roll, pitch, yaw
+        m = np.mean(np.abs(e[vis]), axis=0)
+        out["roll_deg"], out["pitch_deg"], out["yaw_deg"] = (float(v) for v in m)
+    return _jsonable(out)
+
+
+def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
+    def conv(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, list):
+            return [conv(x) for x in v]
+        return v
+    return {k: conv(v) for k, v in d.items()}
+
+
+def format_table(results: Mapping[str, Mapping[str, Any]],
+                 reference: Mapping[str, float] | None = THESIS_TABLE_6_2,
+                 reference_name: str = "thesis Table 6.2") -> str:
+    """Table 6.2 as text: one row per estimator (``results[name]`` from :func:`accuracy`),
+    the thesis's figures first."""
+    rows = []
+    if reference is not None:
+        rows.append((reference_name, reference))
+    rows.extend(results.items())
+    name_w = max([len("estimator")] + [len(n) for n, _ in rows])
+    head = f"{'estimator':<{name_w}}  " + "  ".join(f"{label:>11}" for _, label, _ in COLUMNS)
+    lines = [head, "-" * len(head)]
+    for name, r in rows:
+        cells = []
+        for key, _, unit in COLUMNS:
+            v = r.get(key)
+            if v is None or not math.isfinite(float(v)):
+                cells.append(f"{'n/a':>11}")
+            elif unit == "cm":
+                cells.append(f"{float(v):8.3f} cm")
+            else:
+                cells.append(f"{float(v):7.3f} deg")
+        lines.append(f"{name:<{name_w}}  " + "  ".join(cells))
+    lines.append("position: mean |error| per L axis over frames with landmarks in view; "
+                 "attitude: mean |Z-Y-X Euler error| of R_L_B")
+    return "\n".join(lines)

@@ -1,0 +1,188 @@
+"""Smoother settings: the ``smoother:`` section of ``configs/smoother.yaml`` as frozen dataclasses.
+
+Defaults here equal the shipped config (a test checks it); :func:`load_smoother_config`
+rejects unknown keys and wrong types with the file and key named (``fgloc.config``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from fgloc.config import config_path, load_section
+from fgloc.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class ThesisNoiseConfig:
+    """``measurement: thesis`` noise (eq. 4.33-4.34): sigma_R^2 = C R^4, constant angle sigmas (rad)."""
+
+    range_c: float = 1.5e-8
+    azimuth_sigma: float = 1.05e-5
+    elevation_sigma: float = 1.21e-5
+
+
+@dataclass(frozen=True)
+class MeasurementConfig:
+    """How landmark detections enter the graph.
+
+    model : ``thesis`` (diagonal RAE, eq. 4.33-4.34), ``propagated`` (corner pixel noise
+        through PnP into a full 3x3 RAE covariance) or ``corners`` (12 reprojection residuals
+        per detection).
+    pixel_sigma : corner noise (px, 1 sigma) used when camera.yaml has no ``pixel_sigma``.
+    """
+
+    model: Literal["thesis", "propagated", "corners"] = "propagated"
+    pixel_sigma: float = 0.5
+    thesis: ThesisNoiseConfig = field(default_factory=ThesisNoiseConfig)
+
+
+@dataclass(frozen=True)
+class RobustConfig:
+    """Robust kernel on landmark factors and the chi-square gate.
+
+    kernel : ``huber``, ``cauchy`` or ``none``; k : its threshold on the whitened residual norm
+    (a measurement is *down-weighted* when its whitened norm exceeds k at the solution).
+    gate_probability : chi-square quantile for rejection (dof = residual dimension);
+    gate_iterations : re-solves after rejecting (batch); 0 disables the gate.
+    """
+
+    kernel: Literal["huber", "cauchy", "none"] = "cauchy"
+    k: float = 3.0
+    gate_probability: float = 0.9999
+    gate_iterations: int = 2
+
+
+@dataclass(frozen=True)
+class MotionConfig:
+    """Telemetry factors.
+
+    velocity_sigma : m/s per L axis (X, Y, Z).  velocity_noise : ``interval`` - a
+        velocity-between factor over delta seconds gets sigma = velocity_sigma * delta
+        (eq. 4.17, the velocity error constant over the interval); ``samples`` - white noise
+        on every telemetry sample, propagated through the trapezoid weights of the integral
+        (sigma * sqrt(sum w_i^2)), and the attitude prior's covariance likewise scaled by the
+        slerp weights.  Floored at ``min_position_sigma`` metres.
+    attitude_sigma : radians, autopilot yaw, pitch, roll (1 sigma), mapped to the rotation
+        tangent space at each frame's attitude.
+    max_gap : longest telemetry gap (s) a factor may span; ``gap_policy`` ``error`` raises,
+        ``inflate`` adds ``gap_velocity_sigma`` (m/s) times the gap to the position sigma
+        and counts the frames.
+    """
+
+    velocity_sigma: tuple[float, float, float] = (0.05, 0.05, 0.05)
+    velocity_noise: Literal["interval", "samples"] = "samples"
+    attitude_sigma: tuple[float, float, float] = (0.00328, 0.00503, 0.00415)
+    min_position_sigma: float = 1.0e-4
+    max_gap: float = 1.0
+    gap_policy: Literal["error", "inflate"] = "error"
+    gap_velocity_sigma: float = 1.0
+
+
+@dataclass(frozen=True)
+class OlaConfig:
+    """O_LA: one scalar variable; ``prior_sigma`` (rad) of its weak prior at the initial value."""
+
+    prior_sigma: float = 3.0
+
+
+@dataclass(frozen=True)
+class TimeOffsetConfig:
+    """Camera - telemetry time offset (s); ``estimate`` makes it a batch variable with a prior
+    of ``prior_sigma`` around flight.yaml's ``time_offset``; ``max_abs`` bounds it."""
+
+    estimate: bool = False
+    prior_sigma: float = 0.2
+    max_abs: float = 0.5
+
+
+@dataclass(frozen=True)
+class RefinementConfig:
+    """Landmarks as variables with priors of ``placement_sigma`` (landmarks.yaml, else this)."""
+
+    enabled: bool = False
+    placement_sigma: float = 0.005
+
+
+@dataclass(frozen=True)
+class FixedLagConfig:
+    """``gtsam.IncrementalFixedLagSmoother`` settings; ``lag`` in seconds.
+
+    first_pose_sigma : metres / radians of the weak prior on the first pose (its initial value).
+    gate_prediction_sigma : metres, position uncertainty of the prediction used to gate a new
+        frame's detections before insertion.
+    """
+
+    lag: float = 2.0
+    relinearize_threshold: float = 0.001
+    relinearize_skip: int = 1
+    first_pose_sigma: float = 10.0
+    gate_prediction_sigma: float = 0.05
+
+
+@dataclass(frozen=True)
+class OptimizerConfig:
+    """Levenberg-Marquardt (batch)."""
+
+    max_iterations: int = 100
+    relative_error_tol: float = 1.0e-6
+    absolute_error_tol: float = 1.0e-6
+
+
+@dataclass(frozen=True)
+class InitialisationConfig:
+    """Initial values from the data (never from truth).
+
+    cluster_radius : metres; per-detection position hypotheses of one frame closer than this
+        agree.  window : seconds of neighbouring frames whose dead-reckoned offsets vote.
+    ola_grid_step : radians of the O_LA grid search (refined afterwards).
+    """
+
+    cluster_radius: float = 0.25
+    window: float = 3.0
+    ola_grid_step: float = 0.01
+
+
+@dataclass(frozen=True)
+class SmootherConfig:
+    measurement: MeasurementConfig = field(default_factory=MeasurementConfig)
+    robust: RobustConfig = field(default_factory=RobustConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    o_la: OlaConfig = field(default_factory=OlaConfig)
+    time_offset: TimeOffsetConfig = field(default_factory=TimeOffsetConfig)
+    refinement: RefinementConfig = field(default_factory=RefinementConfig)
+    fixed_lag: FixedLagConfig = field(default_factory=FixedLagConfig)
+    optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
+    initialisation: InitialisationConfig = field(default_factory=InitialisationConfig)
+
+    def __post_init__(self):
+        checks = [
+            (self.measurement.pixel_sigma > 0, "measurement.pixel_sigma must be > 0"),
+            (self.robust.k > 0, "robust.k must be > 0"),
+            (0.5 < self.robust.gate_probability < 1.0, "robust.gate_probability must lie in (0.5, 1)"),
+            (self.robust.gate_iterations >= 0, "robust.gate_iterations must be >= 0"),
+            (all(s > 0 for s in self.motion.velocity_sigma), "motion.velocity_sigma must be > 0"),
+            (all(s > 0 for s in self.motion.attitude_sigma), "motion.attitude_sigma must be > 0"),
+            (self.motion.max_gap > 0, "motion.max_gap must be > 0"),
+            (self.o_la.prior_sigma > 0, "o_la.prior_sigma must be > 0"),
+            (self.time_offset.prior_sigma > 0, "time_offset.prior_sigma must be > 0"),
+            (self.time_offset.max_abs > 0, "time_offset.max_abs must be > 0"),
+            (self.refinement.placement_sigma > 0, "refinement.placement_sigma must be > 0"),
+            (self.fixed_lag.lag > 0, "fixed_lag.lag must be > 0"),
+            (self.optimizer.max_iterations > 0, "optimizer.max_iterations must be > 0"),
+            (self.initialisation.cluster_radius > 0, "initialisation.cluster_radius must be > 0"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise ConfigError(f"smoother config: {msg}")
+
+
+def load_smoother_config(path: str | Path | None = None) -> SmootherConfig:
+    """The ``smoother:`` section of ``path`` (default: the bundled ``configs/smoother.yaml``)."""
+    p = config_path(path or "smoother.yaml")
+    try:
+        return load_section(SmootherConfig, p, "smoother")
+    except ConfigError as exc:
+        if str(exc).startswith("smoother config:"):
+            raise ConfigError(f"{p}: {str(exc)[len('smoother config: '):]}") from None
+        raise

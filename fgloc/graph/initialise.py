@@ -1,0 +1,163 @@
+"""Initial values for the smoother, from the data only (never from truth).
+
+1. Attitude at every frame from the telemetry (slerp at the frame time, ``align.telemetry_at``)
+   mapped into L with O_LA (spec section 1).
+2. O_LA by a 1-D robust search: every detection gives, for a candidate O_LA, a hypothesis of
+   the body position ``p = p_lm - R_L_B(O_LA) v_B``; hypotheses of *different* landmarks in the
+   same or nearby frames (dead-reckoned with the telemetry velocity between them) agree only at
+   the right O_LA.  Writing ``R_L_B = Rz(-O_LA) A`` and the dead reckoning ``Rz(-O_LA) d_ENU``,
+   every hypothesis is ``p_lm - Rz(-O_LA) w`` with ``w`` fixed, so the pair disagreement is a
+   closed-form function of O_LA evaluated on a grid, then refined.  (This is the attitude vs
+   vision-yaw comparison, done on all pairs at once: one landmark alone cannot fix O_LA.)
+3. Positions: per frame, the per-detection hypotheses that agree with a robust (median)
+   dead-reckoned consensus of the neighbouring frames are averaged; frames without an agreeing
+   detection take the consensus (the velocity).  Wrong landmark ids thus never pull the start.
+4. Where a detection carries its corner pixels, :func:`refine_with_pnp` solves PnP on all the
+   agreeing landmarks of a frame together; a single landmark's two-fold planar ambiguity (IPPE
+   returns both) is resolved with the telemetry's gravity direction.
+Only numpy here (PnP through ``fgloc.vision.pnp``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fgloc.frames import R_ENU_NED, R_FRD_FLU, euler_zyx_to_matrix, rot_z, wrap_angle
+
+
+@dataclass(frozen=True)
+class InitialEstimate:
+    """o_la (rad); R_L_B (n, 3, 3); p_L (n, 3); from_vision (n,) bool: position from agreeing
+    detections (else from the velocity); agreeing (m,) bool per detection used;
+    ola_observable: False when fewer than two distinct landmarks were seen."""
+
+    o_la: float
+    R_L_B: np.ndarray
+    p_L: np.ndarray
+    from_vision: np.ndarray
+    agreeing: np.ndarray
+    ola_observable: bool
+
+
+def autopilot_A(rpy_ned) -> np.ndarray:
+    """``A = R_ENU_NED R_NED_FRD R_FRD_FLU`` (n, 3, 3), so that ``R_L_B = Rz(o_la)^T A``."""
+    rpy = np.asarray(rpy_ned, float)
+    return R_ENU_NED @ euler_zyx_to_matrix(rpy[:, 0], rpy[:, 1], rpy[:, 2]) @ R_FRD_FLU
+
+
+def _pair_terms(lm, w, frame_idx, lm_id, t, window, max_pairs, rng):
+    """Pairs of detections of different landmarks within ``window`` seconds: per pair
+    (|dl_xy|^2 + |dw_xy|^2 + dz^2, dl.dw, dl x dw) so that the squared disagreement is
+    ``A - 2 (cos o B + sin o C)``."""
+    order = np.argsort(t[frame_idx], kind="stable")
+    tt = t[frame_idx][order]
+    ii, jj = [], []
+    hi = np.searchsorted(tt, tt + window, side="right")
+    for a in range(len(order)):
+        b = np.arange(a + 1, hi[a])
+        ii.append(np.full(len(b), a))
+        jj.append(b)
+    ii = order[np.concatenate(ii)] if ii else np.zeros(0, int)
+    jj = order[np.concatenate(jj)] if jj else np.zeros(0, int)
+    keep = lm_id[ii] != lm_id[jj]
+    ii, jj = ii[keep], jj[keep]
+    if len(ii) > max_pairs:
+        sel = rng.choice(len(ii), max_pairs, replace=False)
+        ii, jj = ii[sel], jj[sel]
+    dl, dw = lm[ii] - lm[jj], w[ii] - w[jj]
+    A = np.sum(dl[:, :2] ** 2 + dw[:, :2] ** 2, 1) + (dl[:, 2] - dw[:, 2]) ** 2
+    B = dl[:, 0] * dw[:, 0] + dl[:, 1] * dw[:, 1]
+    C = dl[:, 0] * dw[:, 1] - dl[:, 1] * dw[:, 0]
+    return A, B, C
+
+
+def estimate_o_la(lm, w, frame_idx, lm_id, t, radius: float, step: float, window: float = 1.0,
+                  max_pairs: int = 40000, rng=None) -> tuple[float, bool]:
+    """Robust 1-D search of O_LA (rad) over [-pi, pi) (see module doc).
+
+    lm (m, 3) landmark positions in L of each detection, w (m, 3) its ENU vector
+    ``A v_B + d_ENU``, frame_idx (m,), lm_id (m,), t (n,) frame times.  Cost: Geman-McClure
+    ``r^2 / (r^2 + radius^2)`` summed over pairs.  Returns (o_la, observable).
+    """
+    rng = np.random.default_rng(0 if rng is None else rng)
+    A, B, C = _pair_terms(lm, w, frame_idx, lm_id, t, window, max_pairs, rng)
+    if len(A) == 0:
+        return 0.0, False
+
+    def cost(o):
+        o = np.atleast_1d(o)
+        r2 = np.clip(A[None, :] - 2 * (np.cos(o)[:, None] * B + np.sin(o)[:, None] * C), 0, None)
+        return np.sum(r2 / (r2 + radius**2), axis=1)
+
+    grid = np.arange(-np.pi, np.pi, step)
+    c = np.concatenate([cost(g) for g in np.array_split(grid, max(1, len(grid) // 64))])
+    best = grid[int(np.argmin(c))]
+    lo, hi = best - step, best + step                      # golden-section refinement
+    g = (np.sqrt(5) - 1) / 2
+    for _ in range(40):
+        m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        if cost(m1)[0] < cost(m2)[0]:
+            hi = m2
+        else:
+            lo = m1
+    return float(wrap_angle(0.5 * (lo + hi))), True
+
+
+def dead_reckoning_ned(telemetry, t, time_offset: float) -> np.ndarray:
+    """(n, 3) NED displacement from the first frame, integrating the telemetry velocity."""
+    from fgloc.align import integrate_velocity
+    d = np.zeros((len(t), 3))
+    for k in range(1, len(t)):
+        d[k] = d[k - 1] + integrate_velocity(telemetry, t[k - 1], t[k], time_offset)
+    return d
+
+
+def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config) -> InitialEstimate:
+    """Initial O_LA, attitudes and positions.
+
+    Parameters
+    ----------
+    t : (n,) frame times; rpy_ned : (n, 3) autopilot roll, pitch, yaw at the frames;
+    d_ned : (n, 3) dead-reckoned NED displacement (:func:`dead_reckoning_ned`);
+    detections : (frame_idx (m,), landmark_id (m,), v_B (m, 3)) over all used detections;
+    landmark_pos : dict id -> (3,) corner 0 in L; config : ``InitialisationConfig``.
+    """
+    frame_idx, lm_id, v_B = detections
+    n = len(t)
+    A = autopilot_A(rpy_ned)
+    d_enu = d_ned @ R_ENU_NED.T
+    lm = np.array([landmark_pos[int(i)] for i in lm_id], float).reshape(-1, 3)
+    w = np.einsum("mij,mj->mi", A[frame_idx], v_B) + d_enu[frame_idx]
+    o_la, observable = estimate_o_la(lm, w, frame_idx, lm_id, np.asarray(t, float),
+                                     config.cluster_radius, config.ola_grid_step)
+    Rz_T = rot_z(o_la).T
+    R_L_B = Rz_T @ A
+    D = d_enu @ Rz_T.T                                   # dead reckoning in L
+    hyp = lm - np.einsum("mij,mj->mi", R_L_B[frame_idx], v_B)
+    off = hyp - D[frame_idx]                             # each detection's vote for p_0
+    t = np.asarray(t, float)
+    t_det = t[frame_idx]
+    order = np.argsort(t_det, kind="stable")
+    t_sorted, off_sorted = t_det[order], off[order]
+    p = np.empty((n, 3))
+    from_vision = np.zeros(n, bool)
+    agreeing = np.zeros(len(lm_id), bool)
+    half = 0.5 * config.window
+    for k in range(n):
+        a, b = np.searchsorted(t_sorted, [t[k] - half, t[k] + half])
+        if b <= a:                                        # no detection nearby: nearest ones
+            j = int(np.clip(np.searchsorted(t_sorted, t[k]), 0, len(t_sorted) - 1))
+            j0 = j - 1 if j > 0 and abs(t_sorted[j - 1] - t[k]) < abs(t_sorted[j] - t[k]) else j
+            a, b = max(0, j0 - 5), min(len(t_sorted), j0 + 6)
+        consensus = D[k] + np.median(off_sorted[a:b], axis=0)
+        mine = np.flatnonzero(frame_idx == k)
+        close = mine[np.linalg.norm(hyp[mine] - consensus, axis=1) < config.cluster_radius]
+        if len(close):
+            p[k] = hyp[close].mean(axis=0)
+            from_vision[k] = True
+            agreeing[close] = True
+        else:
+            p[k] = consensus
+    return InitialEstimate(o_la=o_la, R_L_B=R_L_B, p_L=p, from_vision=from_vision, agreeing=agreeing,
+                           ola_observable=observable and len(np.unique(lm_id)) >= 2)

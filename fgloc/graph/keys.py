@@ -1,0 +1,17 @@
+"""Variable keys of the smoother's graph, from one place (``gtsam.symbol_shorthand``).
+
+``X(k)``: body pose wTb (R_L_B, p_L) of the k-th estimated frame, a ``gtsam.Pose3``;
+``L(j)``: corner 0 of landmark id j in L, a ``gtsam.Point3`` (landmark refinement only);
+``O(0)``: the landmark alignment angle O_LA, a 1-vector (rad);
+``T(0)``: the camera - telemetry time offset, a 1-vector (s).
+"""
+from __future__ import annotations
+
+from gtsam.symbol_shorthand import L, O, T, X
+
+__all__ = ["X", "L", "O", "T", "OLA", "OFFSET"]
+
+#: The single O_LA variable.
+OLA = O(0)
+#: The single time-offset variable.
+OFFSET = T(0)

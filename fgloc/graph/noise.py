@@ -1,0 +1,213 @@
+"""Noise models of the smoother's factors, built in one place.
+
+Pure numpy functions give the covariances (testable on their own); the ``*_model`` helpers
+wrap them as ``gtsam.noiseModel`` objects, robust where configured.  Pose3 tangent order is
+[rotation, translation] (GTSAM); rotation perturbations are right (body-frame) ones.
+"""
+from __future__ import annotations
+
+import math
+
+import gtsam
+import numpy as np
+
+from fgloc.models import MeasurementNoise, measurement_noise, rae_jacobian
+
+
+# --------------------------------------------------------------------------- chi-square
+def chi2_cdf(x: float, dof: int) -> float:
+    """Chi-square CDF: the regularised lower incomplete gamma P(dof/2, x/2) (series / continued
+    fraction, Numerical Recipes 6.2), accurate to ~1e-12."""
+    if x <= 0:
+        return 0.0
+    a, z = 0.5 * dof, 0.5 * x
+    gln = math.lgamma(a)
+    if z < a + 1.0:
+        term = total = 1.0 / a
+        n = a
+        for _ in range(1000):
+            n += 1.0
+            term *= z / n
+            total += term
+            if abs(term) < abs(total) * 1e-15:
+                break
+        return total * math.exp(-z + a * math.log(z) - gln)
+    b = z + 1.0 - a
+    c, d = 1.0 / 1e-300, 1.0 / b
+    h = d
+    for i in range(1, 1000):
+        an = -i * (i - a)
+        b += 2.0
+        d = an * d + b
+        d = 1e-300 if abs(d) < 1e-300 else d
+        c = b + an / c
+        c = 1e-300 if abs(c) < 1e-300 else c
+        d = 1.0 / d
+        delta = d * c
+        h *= delta
+        if abs(delta - 1.0) < 1e-15:
+            break
+    return 1.0 - math.exp(-z + a * math.log(z) - gln) * h
+
+
+def chi2_quantile(p: float, dof: int) -> float:
+    """Inverse of :func:`chi2_cdf` by bisection: the value a chi-square(dof) stays below with
+    probability ``p``."""
+    if not 0.0 < p < 1.0:
+        raise ValueError(f"chi2_quantile: p must lie in (0, 1), got {p}")
+    lo, hi = 0.0, max(1.0, dof)
+    while chi2_cdf(hi, dof) < p:
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if chi2_cdf(mid, dof) < p:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-12 * hi:
+            break
+    return 0.5 * (lo + hi)
+
+
+# --------------------------------------------------------------------------- attitude
+def euler_rate_matrix(roll, pitch) -> np.ndarray:
+    """W (3, 3) with ``omega_B = W d[roll, pitch, yaw]`` for Z-Y-X Euler angles: the body-frame
+    (right) rotation perturbation caused by small changes of roll, pitch, yaw."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    return np.array([[1.0, 0.0, -sp], [0.0, cr, sr * cp], [0.0, -sr, cr * cp]])
+
+
+def attitude_prior_covariance(rpy_ned, attitude_sigma) -> np.ndarray:
+    """Covariance (3, 3) of the autopilot attitude in the FLU body tangent space.
+
+    ``rpy_ned`` : autopilot roll, pitch, yaw (FRD in NED), rad; ``attitude_sigma`` : 1-sigma of
+    the autopilot's (yaw, pitch, roll), rad (the order of ``models.ProcessNoise``).  Independent
+    Euler noise maps through the Euler-rate matrix into FRD body rates, then into FLU
+    (R_FLU_FRD = diag(1, -1, -1)); O_LA (a rotation about Up) does not change it.
+    """
+    s_yaw, s_pitch, s_roll = (float(s) for s in attitude_sigma)
+    E = np.diag([1.0, -1.0, -1.0]) @ euler_rate_matrix(rpy_ned[0], rpy_ned[1])
+    return E @ np.diag([s_roll**2, s_pitch**2, s_yaw**2]) @ E.T
+
+
+def euler_covariance(R_L_B, rot_cov) -> np.ndarray:
+    """(roll, pitch, yaw) covariance (3, 3) of R_L_B from its body-tangent covariance (3, 3)."""
+    pitch = -math.asin(max(-1.0, min(1.0, R_L_B[2, 0])))
+    roll = math.atan2(R_L_B[2, 1], R_L_B[2, 2])
+    Winv = np.linalg.inv(euler_rate_matrix(roll, pitch))
+    return Winv @ rot_cov @ Winv.T
+
+
+# --------------------------------------------------------------------------- velocity
+def velocity_between_sigma(delta: float, velocity_sigma, min_sigma: float = 0.0) -> np.ndarray:
+    """Position-change sigma (3,) in L over ``delta`` seconds: ``sigma_v * delta`` (eq. 4.17)."""
+    return np.maximum(np.asarray(velocity_sigma, float) * float(delta), min_sigma)
+
+
+# --------------------------------------------------------------------------- landmarks
+def thesis_rae_covariance(rae, noise: MeasurementNoise) -> np.ndarray:
+    """Diagonal RAE covariance (3, 3) of the thesis (eq. 4.33-4.34) at the measured range."""
+    return measurement_noise(noise, rae[0])
+
+
+def project_points(X_C, K, dist) -> np.ndarray:
+    """OpenCV pinhole + (k1, k2, p1, p2, k3) distortion: points (n, 3) in C -> pixels (n, 2)."""
+    X_C = np.asarray(X_C, float)
+    d = np.zeros(5)
+    d[: min(5, len(dist))] = np.asarray(dist, float)[:5]
+    k1, k2, p1, p2, k3 = d
+    x, y = X_C[:, 0] / X_C[:, 2], X_C[:, 1] / X_C[:, 2]
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1)
+
+
+def projection_jacobian(X_C, K, dist, step: float = 1e-7) -> np.ndarray:
+    """d pixels / d X_C, shape (n, 2, 3), by central differences (relative step)."""
+    X_C = np.asarray(X_C, float)
+    J = np.empty((len(X_C), 2, 3))
+    for a in range(3):
+        h = step * np.maximum(np.abs(X_C[:, 2]), 1e-3)
+        dX = np.zeros_like(X_C)
+        dX[:, a] = h
+        J[:, :, a] = (project_points(X_C + dX, K, dist) - project_points(X_C - dX, K, dist)) / (2 * h[:, None])
+    return J
+
+
+def pnp_translation_covariance(p_C, R_C_lm, corners_own, K, dist, pixel_sigma: float) -> np.ndarray:
+    """First-order covariance (3, 3) of a PnP estimate of corner 0 in C (metres^2).
+
+    The landmark pose in C is (R_C_lm, p_C); its corners ``X_i = R_C_lm c_i + p_C``
+    (``corners_own`` (n, 3) in the landmark's own axes).  With isotropic pixel noise of
+    ``pixel_sigma`` px on every corner, the maximum-likelihood pose (what solvePnP minimises)
+    has covariance ``sigma^2 (J^T J)^-1``, J the (2n, 6) Jacobian of the projections w.r.t. a
+    [rotation, translation] perturbation; the translation block is returned.
+    """
+    X = corners_own @ np.asarray(R_C_lm, float).T + np.asarray(p_C, float)
+    Jp = projection_jacobian(X, K, dist)                       # (n, 2, 3)
+    RC = corners_own @ np.asarray(R_C_lm, float).T             # (n, 3) = R c_i
+    skew = np.zeros((len(X), 3, 3))
+    skew[:, 0, 1], skew[:, 0, 2] = -RC[:, 2], RC[:, 1]
+    skew[:, 1, 0], skew[:, 1, 2] = RC[:, 2], -RC[:, 0]
+    skew[:, 2, 0], skew[:, 2, 1] = -RC[:, 1], RC[:, 0]
+    # dX_i = -[R c_i]x dtheta + dt   (left perturbation R <- Exp(dtheta) R)
+    J = np.concatenate([np.einsum("nij,njk->nik", Jp, -skew), Jp], axis=2).reshape(-1, 6)
+    cov6 = np.linalg.inv(J.T @ J) * pixel_sigma**2
+    return cov6[3:, 3:]
+
+
+def propagated_rae_covariance(v_B, cov_v_B) -> np.ndarray:
+    """RAE covariance (3, 3) from a body-frame vector and its covariance: J Sigma J^T."""
+    J = rae_jacobian(v_B)
+    return J @ cov_v_B @ J.T
+
+
+# --------------------------------------------------------------------------- gtsam models
+def gaussian_model(cov) -> gtsam.noiseModel.Base:
+    """A full-covariance Gaussian noise model."""
+    return gtsam.noiseModel.Gaussian.Covariance(np.asarray(cov, float))
+
+
+def robust_model(base, kernel: str, k: float):
+    """Wrap ``base`` in ``noiseModel.Robust`` with a Huber or Cauchy kernel (``none``: as is)."""
+    if kernel == "none":
+        return base
+    if kernel == "huber":
+        est = gtsam.noiseModel.mEstimator.Huber.Create(k)
+    elif kernel == "cauchy":
+        est = gtsam.noiseModel.mEstimator.Cauchy.Create(k)
+    else:
+        raise ValueError(f"robust_model: unknown kernel {kernel!r}")
+    return gtsam.noiseModel.Robust.Create(est, base)
+
+
+# --------------------------------------------------------------------------- telemetry samples
+def interpolation_weights(t_tel, t) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (n, 2) and weights (n, 2) of the two telemetry samples that linear
+    interpolation (and, to first order, slerp) combines at times ``t`` (n,)."""
+    t_tel = np.asarray(t_tel, float)
+    t = np.atleast_1d(np.asarray(t, float))
+    j = np.clip(np.searchsorted(t_tel, t, side="right") - 1, 0, len(t_tel) - 2)
+    s = np.clip((t - t_tel[j]) / (t_tel[j + 1] - t_tel[j]), 0.0, 1.0)
+    return np.stack([j, j + 1], -1), np.stack([1.0 - s, s], -1)
+
+
+def trapezoid_weights(t_tel, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """Sample indices (m,) and weights (m,) with ``integral_a^b v dt = sum_i w_i v_i`` for the
+    piecewise-linear interpolant of samples v_i at ``t_tel`` (what ``align.integrate_velocity``
+    computes).  With white sample noise of sigma, the integral's sigma is
+    ``sigma * sqrt(sum w_i^2)``."""
+    t_tel = np.asarray(t_tel, float)
+    inner = np.flatnonzero((t_tel > a) & (t_tel < b))
+    knots = np.concatenate([[a], t_tel[inner], [b]])
+    idx, wts = interpolation_weights(t_tel, knots)
+    h = np.diff(knots)
+    w = np.zeros(len(t_tel))
+    for k in range(len(h)):                     # segment k: 0.5 h (v(knot k) + v(knot k+1))
+        for end in (k, k + 1):
+            np.add.at(w, idx[end], 0.5 * h[k] * wts[end])
+    nz = np.flatnonzero(w)
+    return nz, w[nz]

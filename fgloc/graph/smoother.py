@@ -1,0 +1,269 @@
+"""The factor-graph smoother: batch Levenberg-Marquardt and ``gtsam.IncrementalFixedLagSmoother``
+behind one call, :func:`smooth`, returning the project's :class:`~fgloc.trajectory.Trajectory`.
+
+Robustness: landmark factors carry a Huber / Cauchy kernel (``robust.kernel``); after a batch
+solve, detections whose Mahalanobis distance exceeds the chi-square gate are removed and the
+graph re-solved (``robust.gate_iterations`` times).  The fixed-lag smoother gates each new
+frame's detections before insertion against the initial pose with an inflated covariance
+(``fixed_lag.gate_prediction_sigma``) and relies on the kernel afterwards.  ``info`` counts
+down-weighted (whitened residual norm > k at the solution) and rejected detections.
+"""
+from __future__ import annotations
+
+import time
+from collections import deque
+
+import gtsam
+import numpy as np
+from tqdm import tqdm
+
+from fgloc.errors import EstimationError
+from fgloc.graph import noise as N
+from fgloc.graph.build import LandmarkFactor, Problem, build_problem
+from fgloc.graph.config import SmootherConfig, load_smoother_config
+from fgloc.graph.keys import OFFSET, OLA, X
+from fgloc.trajectory import Trajectory
+
+
+def _d2(lf: LandmarkFactor, values) -> float:
+    e = lf.sqrt_info @ lf.factor.unwhitenedError(values)
+    return float(e @ e)
+
+
+def _pose_outputs(R, cov6):
+    """Position covariance in L (3, 3) and (roll, pitch, yaw) sigma (3,) from a Pose3 marginal
+    (tangent [rotation, translation], translation in the body frame)."""
+    pos_cov = R @ cov6[3:, 3:] @ R.T
+    att = np.sqrt(np.clip(np.diag(N.euler_covariance(R, cov6[:3, :3])), 0, None))
+    return pos_cov, att
+
+
+def _landmark_stats(prob: Problem, values, rejected: set, k: float) -> dict:
+    down = 0
+    for lfs in prob.landmarks:
+        for lf in lfs:
+            if lf.row not in rejected and _d2(lf, values) > k * k:
+                down += 1
+    return {"down_weighted": down}
+
+
+def _landmark_offsets(prob: Problem, values, marginals_fn) -> dict:
+    out = {}
+    for lid, key in prob.landmark_keys.items():
+        est = values.atPoint3(key)
+        nominal = prob.initial.atPoint3(key)
+        cov = marginals_fn(key)
+        out[str(lid)] = {"offset": [float(v) for v in est - nominal],
+                         "sigma": [float(v) for v in np.sqrt(np.diag(cov))]}
+    return out
+
+
+def _lm_params(cfg: SmootherConfig):
+    params = gtsam.LevenbergMarquardtParams()
+    params.setMaxIterations(cfg.optimizer.max_iterations)
+    params.setRelativeErrorTol(cfg.optimizer.relative_error_tol)
+    params.setAbsoluteErrorTol(cfg.optimizer.absolute_error_tol)
+    return params
+
+
+def _graph(prob: Problem, rejected: set) -> gtsam.NonlinearFactorGraph:
+    g = gtsam.NonlinearFactorGraph()
+    for f in prob.priors:
+        g.add(f)
+    for fs in prob.motion:
+        for f in fs:
+            g.add(f)
+    for lfs in prob.landmarks:
+        for lf in lfs:
+            if lf.row not in rejected:
+                g.add(lf.factor)
+    return g
+
+
+def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
+    t0 = time.perf_counter()
+    rejected: set = set()
+    graph = _graph(prob, rejected)
+    values = gtsam.LevenbergMarquardtOptimizer(graph, prob.initial, _lm_params(cfg)).optimize()
+    solves = 1
+    for _ in range(cfg.robust.gate_iterations):
+        new = {lf.row for lfs in prob.landmarks for lf in lfs
+               if lf.row not in rejected and _d2(lf, values) > prob.gate_chi2[lf.dof]}
+        if not new:
+            break
+        rejected |= new
+        graph = _graph(prob, rejected)
+        values = gtsam.LevenbergMarquardtOptimizer(graph, values, _lm_params(cfg)).optimize()
+        solves += 1
+    t_solve = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    try:
+        marg = gtsam.Marginals(graph, values)
+    except RuntimeError as exc:
+        raise EstimationError(f"smoother: the solution's covariance is singular ({exc}); "
+                              "is some frame or the landmark alignment unconstrained?") from None
+    n = len(prob.t)
+    pos_cov = np.empty((n, 3, 3))
+    att_sig = np.empty((n, 3))
+    R_all = np.empty((n, 3, 3))
+    p_all = np.empty((n, 3))
+    for k in tqdm(range(n), desc="covariances", unit="frame", disable=not progress or None, leave=False):
+        pose = values.atPose3(X(k))
+        R_all[k], p_all[k] = pose.rotation().matrix(), pose.translation()
+        pos_cov[k], att_sig[k] = _pose_outputs(R_all[k], marg.marginalCovariance(X(k)))
+    o_la = float(values.atVector(OLA)[0])
+    o_sig = float(np.sqrt(marg.marginalCovariance(OLA)[0, 0]))
+    info = {"solves": solves, "rejected": len(rejected), "rejected_rows": sorted(int(r) for r in rejected),
+            "solve_s": t_solve, "covariance_s": time.perf_counter() - t1,
+            "final_error": float(graph.error(values))}
+    info.update(_landmark_stats(prob, values, rejected, cfg.robust.k))
+    if prob.estimate_offset:
+        info["time_offset"] = float(values.atVector(OFFSET)[0])
+        info["time_offset_sigma"] = float(np.sqrt(marg.marginalCovariance(OFFSET)[0, 0]))
+    if prob.landmark_keys:
+        info["landmark_offsets"] = _landmark_offsets(prob, values, marg.marginalCovariance)
+    return R_all, p_all, pos_cov, att_sig, o_la, o_sig, info
+
+
+def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
+    fl = cfg.fixed_lag
+    params = gtsam.ISAM2Params()
+    params.setRelinearizeThreshold(fl.relinearize_threshold)
+    params.relinearizeSkip = fl.relinearize_skip
+    smoother = gtsam.IncrementalFixedLagSmoother(lag, params)
+    n = len(prob.t)
+    R_all = np.empty((n, 3, 3))
+    p_all = np.empty((n, 3))
+    pos_cov = np.empty((n, 3, 3))
+    att_sig = np.empty((n, 3))
+    done = np.zeros(n, bool)
+    window: deque[int] = deque()
+    rejected: set = set()
+    update_s = np.zeros(n)
+
+    def record(k):
+        pose = smoother.calculateEstimatePose3(X(k))
+        R_all[k], p_all[k] = pose.rotation().matrix(), pose.translation()
+        pos_cov[k], att_sig[k] = _pose_outputs(R_all[k], smoother.marginalCovariance(X(k)))
+        done[k] = True
+
+    for k in tqdm(range(n), desc="fixed-lag", unit="frame", disable=not progress or None, leave=False):
+        tk = float(prob.t[k])
+        while window and prob.t[window[0]] < tk - lag:   # leaves the window in this update
+            record(window.popleft())
+        factors = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        stamps = {}
+        pose0 = prob.initial.atPose3(X(k))
+        values.insert(X(k), pose0)
+        stamps[X(k)] = tk
+        if k == 0:
+            for f in prob.priors:
+                factors.add(f)
+            values.insert(OLA, prob.initial.atVector(OLA))
+            for key in prob.landmark_keys.values():
+                values.insert(key, prob.initial.atPoint3(key))
+            sig = fl.first_pose_sigma
+            factors.add(gtsam.PriorFactorPose3(X(0), pose0, gtsam.noiseModel.Isotropic.Sigma(6, sig)))
+        stamps[OLA] = tk                                 # keep O_LA (and landmarks) alive
+        for key in prob.landmark_keys.values():
+            stamps[key] = tk
+        for f in prob.motion[k]:
+            factors.add(f)
+        for lf in prob.landmarks[k]:
+            if _gate_before_insert(lf, prob, values, cfg):
+                factors.add(lf.factor)
+            else:
+                rejected.add(lf.row)
+        t0 = time.perf_counter()
+        try:
+            smoother.update(factors, values, stamps)
+        except RuntimeError as exc:
+            raise EstimationError(f"fixed-lag smoother failed at frame {int(prob.frame[k])} "
+                                  f"(t = {tk:.3f} s): {exc}") from None
+        update_s[k] = time.perf_counter() - t0
+        window.append(k)
+    for k in window:
+        record(k)
+    est = smoother.calculateEstimate()
+    o_la = float(est.atVector(OLA)[0])
+    o_sig = float(np.sqrt(smoother.marginalCovariance(OLA)[0, 0]))
+    info = {"rejected": len(rejected), "rejected_rows": sorted(int(r) for r in rejected), "lag_s": lag,
+            "update_ms_p50": float(np.percentile(update_s, 50) * 1e3),
+            "update_ms_p95": float(np.percentile(update_s, 95) * 1e3),
+            "update_s": update_s.tolist(), "solve_s": float(update_s.sum())}
+    merged = gtsam.Values(est)
+    for k in range(n):                                    # outputs as recorded when marginalised
+        merged.update(X(k), gtsam.Pose3(gtsam.Rot3(R_all[k]), p_all[k])) if merged.exists(X(k)) else \
+            merged.insert(X(k), gtsam.Pose3(gtsam.Rot3(R_all[k]), p_all[k]))
+    info.update(_landmark_stats(prob, merged, rejected, cfg.robust.k))
+    if prob.landmark_keys:
+        info["landmark_offsets"] = _landmark_offsets(prob, est, smoother.marginalCovariance)
+    return R_all, p_all, pos_cov, att_sig, o_la, o_sig, info
+
+
+def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: SmootherConfig) -> bool:
+    """Chi-square test of a new detection at the frame's initial pose, the measurement
+    covariance inflated by ``gate_prediction_sigma`` of position uncertainty (linearised)."""
+    if cfg.robust.gate_iterations == 0:
+        return True
+    v = gtsam.Values(values)
+    if not v.exists(OLA):
+        v.insert(OLA, prob.initial.atVector(OLA))
+    for key in prob.landmark_keys.values():
+        if not v.exists(key):
+            v.insert(key, prob.initial.atPoint3(key))
+    e = lf.factor.unwhitenedError(v)
+    # unwhitened Jacobian w.r.t. the position, by forward differences (3 columns)
+    pose = v.atPose3(X(lf.frame_pos))
+    H = np.empty((len(e), 3))
+    h = 1e-6
+    for j in range(3):
+        d = np.zeros(6)
+        d[3 + j] = h
+        vp = gtsam.Values(v)
+        vp.update(X(lf.frame_pos), pose.retract(d))
+        H[:, j] = (lf.factor.unwhitenedError(vp) - e) / h
+    info = lf.sqrt_info.T @ lf.sqrt_info
+    S = np.linalg.inv(info) + cfg.fixed_lag.gate_prediction_sigma ** 2 * H @ H.T
+    return float(e @ np.linalg.solve(S, e)) <= prob.gate_chi2[lf.dof]
+
+
+def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", lag: float | None = None,
+           progress: bool = True) -> Trajectory:
+    """Estimate the flight's trajectory with the factor-graph smoother.
+
+    Parameters
+    ----------
+    flight : fgloc.flight.Flight
+    config : SmootherConfig, default the bundled ``configs/smoother.yaml``
+    mode : ``"batch"`` (Levenberg-Marquardt over the whole flight) or ``"fixed-lag"``
+        (``gtsam.IncrementalFixedLagSmoother``; each frame's output is its estimate when it
+        leaves the window of ``lag`` seconds, default ``fixed_lag.lag``)
+    progress : show tqdm bars on stderr
+
+    Returns
+    -------
+    Trajectory with estimator ``"smoother-batch"`` or ``"smoother-fixed-lag"``, one row per
+    camera frame inside the telemetry span; ``info`` holds the counts and timings.
+    """
+    if mode not in ("batch", "fixed-lag"):
+        raise ValueError(f"smooth: mode must be 'batch' or 'fixed-lag', got {mode!r}")
+    cfg = config if config is not None else load_smoother_config()
+    t_all = time.perf_counter()
+    prob = build_problem(flight, cfg, mode, progress)
+    if mode == "batch":
+        R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress)
+    else:
+        R, p, pos_cov, att_sig, o_la, o_sig, extra = _fixed_lag(prob, cfg, float(lag or cfg.fixed_lag.lag), progress)
+    info = dict(prob.info)
+    info.update(extra)
+    info["o_la"], info["o_la_sigma"] = o_la, o_sig
+    info["time_offset_estimated"] = prob.estimate_offset
+    if not prob.estimate_offset:
+        info["time_offset"] = prob.time_offset0
+    info["total_s"] = time.perf_counter() - t_all
+    lv = np.array([len(lfs) for lfs in prob.landmarks], int)
+    return Trajectory(t=prob.t.copy(), p_L=p, R_L_B=R, position_cov=pos_cov, attitude_sigma=att_sig,
+                      o_la=o_la, o_la_sigma=o_sig, landmarks_in_view=lv,
+                      estimator="smoother-batch" if mode == "batch" else "smoother-fixed-lag", info=info)

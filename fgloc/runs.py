@@ -1,0 +1,149 @@
+"""Run estimators on a flight folder, write their outputs (spec section 4) and the thesis's
+accuracy table; and the demo: simulate the thesis flight, run every estimator available,
+print Table 6.2.
+
+The library calls behind ``fgloc ukf`` and ``fgloc demo``.  The smoother is optional here:
+:func:`available_estimators` finds ``fgloc.graph.smooth`` when it is importable.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from fgloc.atomic import write_text
+from fgloc.evaluation.table import THESIS_TABLE_6_2, accuracy, format_table
+
+
+def estimator_summary(trajectory, flight=None, accuracy_figures: dict | None = None) -> dict[str, Any]:
+    """summary.json content (spec section 4) for one trajectory: the required keys and, with
+    ground truth, the Table 6.2 figures under ``accuracy`` (beside ``thesis_table_6_2``).
+    :func:`fgloc.flight.write_estimator_outputs` adds the estimator's ``info`` itself."""
+    summary: dict[str, Any] = {
+        "estimator": trajectory.estimator,
+        "landmark_alignment_angle": float(trajectory.o_la),
+        "landmark_alignment_sigma": float(trajectory.o_la_sigma),
+        "frames": int(len(trajectory)),
+        "frames_with_landmarks": int(trajectory.with_landmarks.sum()),
+    }
+    if flight is not None:
+        summary["flight"] = str(flight.root)
+    if accuracy_figures is not None:
+        summary["accuracy"] = accuracy_figures
+        summary["thesis_table_6_2"] = dict(THESIS_TABLE_6_2)
+    return summary
+
+
+def _json_safe(obj):
+    """Plain JSON types (numpy scalars/arrays to Python, NaN/inf to None)."""
+    import numpy as np
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_run(flight, trajectory, out_dir: str | Path) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """Write ``trajectory`` (spec section 4) into ``out_dir`` with the Table 6.2 figures in
+    summary.json when the flight has ground truth.  Returns (summary, accuracy or None)."""
+    from fgloc.flight import write_estimator_outputs
+    acc = accuracy(trajectory, flight.groundtruth) if flight.groundtruth is not None else None
+    summary = estimator_summary(trajectory, flight, acc)
+    write_estimator_outputs(trajectory, Path(out_dir), summary)
+    return summary, acc
+
+
+# --------------------------------------------------------------------------- estimators
+def _run_ukf(flight, progress: bool, ukf_config=None):
+    from ukf_baseline import load_ukf_config, run_ukf
+    return run_ukf(flight, ukf_config if ukf_config is not None else load_ukf_config(), progress=progress)
+
+
+def available_estimators() -> dict[str, Callable]:
+    """{output name: callable(flight, progress) -> Trajectory} of the estimators installed:
+    always the thesis UKF; the factor-graph smoother (batch) when ``fgloc.graph`` provides
+    ``smooth`` and ``load_smoother_config`` (the hook for helper-built smoothers)."""
+    found: dict[str, Callable] = {"ukf": lambda flight, progress: _run_ukf(flight, progress)}
+    try:
+        from fgloc.graph import load_smoother_config, smooth   # optional: the smoother package
+    except ImportError:
+        return found
+
+    def _smooth(flight, progress):
+        return smooth(flight, load_smoother_config(), mode="batch", progress=progress)
+
+    found["smoother-batch"] = _smooth
+    return found
+
+
+@dataclass
+class DemoResult:
+    flight_dir: Path
+    accuracy: dict[str, dict[str, Any]] = field(default_factory=dict)
+    summaries: dict[str, dict[str, Any]] = field(default_factory=dict)
+    skipped: dict[str, str] = field(default_factory=dict)
+    table: str = ""
+    summary_path: Path | None = None
+
+
+def run_demo(out_dir: str | Path = "fgloc-demo", seed: int = 0, config: str | Path | None = None,
+             progress: bool = True, estimators: dict[str, Callable] | None = None,
+             echo: Callable[[str], None] | None = None) -> DemoResult:
+    """Simulate the thesis flight (``simulation:`` of ``config``, default
+    ``configs/thesis_sim.yaml``) into ``out_dir``, read it back as any flight folder, run the
+    estimators (default :func:`available_estimators`) writing ``out_dir/out/<name>/`` and
+    ``out_dir/summary.json`` with Table 6.2 for each beside the thesis's figures.
+
+    An estimator that raises :class:`~fgloc.errors.FglocError` is reported in ``skipped``;
+    the others still run.
+    """
+    from fgloc.config import config_path
+    from fgloc.errors import FglocError
+    from fgloc.flight import read_flight
+    from fgloc.sim import load_sim_config, simulate, write_simulation
+    from ukf_baseline import load_ukf_config
+
+    echo = echo or (lambda s: None)
+    out_dir = Path(out_dir)
+    cfg_path = config_path(config if config is not None else "thesis_sim.yaml")
+    sim_cfg = load_sim_config(cfg_path)
+    echo(f"simulating the thesis flight (seed {seed}) into {out_dir}/")
+    write_simulation(simulate(sim_cfg, seed), out_dir)
+    flight = read_flight(out_dir)
+    if estimators is None:
+        estimators = available_estimators()
+        ukf_cfg = load_ukf_config(cfg_path)
+        estimators["ukf"] = lambda fl, pr: _run_ukf(fl, pr, ukf_cfg)
+    result = DemoResult(flight_dir=out_dir)
+    for name, run in estimators.items():
+        echo(f"running {name} ...")
+        try:
+            traj = run(flight, progress)
+        except FglocError as exc:
+            result.skipped[name] = str(exc)
+            echo(f"{name}: skipped ({exc})")
+            continue
+        summary, acc = write_run(flight, traj, out_dir / "out" / name)
+        result.summaries[name] = summary
+        if acc is not None:
+            result.accuracy[name] = acc
+    result.table = format_table(result.accuracy)
+    demo_summary = {
+        "flight": str(out_dir), "seed": int(seed), "config": str(cfg_path),
+        "thesis_table_6_2": dict(THESIS_TABLE_6_2),
+        "accuracy": result.accuracy, "skipped": result.skipped,
+        "estimators": {k: {kk: v[kk] for kk in ("landmark_alignment_angle", "landmark_alignment_sigma",
+                                                  "frames", "frames_with_landmarks")}
+                       for k, v in result.summaries.items()},
+    }
+    result.summary_path = write_text(out_dir / "summary.json", json.dumps(_json_safe(demo_summary), indent=2) + "\n")
+    return result

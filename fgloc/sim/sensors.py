@@ -1,0 +1,108 @@
+"""Simulated sensors: the camera's landmark measurements and the autopilot's telemetry.
+
+Landmarks are measured the way the real pipeline measures them (thesis section 5.3): the 12
+inner corners are projected through the camera (with its distortion), pixel noise is added
+and ``cv2.solvePnP`` turns them into corner 0 in the camera frame.  A landmark is measured
+only when its whole A3 sheet is in view — decided on the undistorted pinhole geometry, since
+a distortion polynomial folds far off-axis points back into the image.  Telemetry is the true
+NED velocity and autopilot attitude with white Gaussian noise (thesis section 4.2.1).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fgloc.flight import Camera, LandmarkMap, Telemetry
+from fgloc.frames import autopilot_from_R_L_B, body_to_camera, l_to_ned, wrap_angle
+from fgloc.sim.layouts import sheet_outline_L
+from fgloc.vision.pnp import pinhole_project, project_points, solve_pnp
+
+
+def points_in_camera(points_L, R_L_B, p_L, camera: Camera) -> np.ndarray:
+    """Points (n, 3) in L -> camera frame C for a body pose (R_L_B (3, 3), p_L (3,))."""
+    v_B = (np.asarray(points_L, float) - np.asarray(p_L, float)) @ np.asarray(R_L_B, float)
+    return body_to_camera(v_B, camera.R_body_camera, camera.t_body_camera)
+
+
+def in_image(uv, image_size, border_px: float = 0.0) -> np.ndarray:
+    """(n,) bool: pixel positions inside the image, ``border_px`` from its edges.  The image
+    covers [-0.5, w - 0.5] x [-0.5, h - 0.5] (OpenCV: pixel centres at integers)."""
+    w, h = image_size
+    uv = np.asarray(uv, float)
+    return ((uv[:, 0] >= -0.5 + border_px) & (uv[:, 0] <= w - 0.5 - border_px)
+            & (uv[:, 1] >= -0.5 + border_px) & (uv[:, 1] <= h - 0.5 - border_px))
+
+
+def sheet_visible(camera: Camera, landmarks: LandmarkMap, landmark_id: int, R_L_B, p_L,
+                  min_depth: float = 0.1, border_px: float = 0.0) -> bool:
+    """True when the landmark's whole sheet is in view: its four corners lie at least
+    ``min_depth`` in front of the camera and project (undistorted pinhole) inside the image.
+    The sheet and the image are convex, so four corners inside means the whole sheet inside.
+    Also requires the 12 inner corners, distorted, to land in the image (they always do for a
+    monotonic barrel distortion; a strong pincushion could push them out)."""
+    sheet_C = points_in_camera(sheet_outline_L(landmarks, landmark_id), R_L_B, p_L, camera)
+    if np.any(sheet_C[:, 2] < min_depth):
+        return False
+    if not np.all(in_image(pinhole_project(sheet_C, camera.K), camera.image_size, border_px)):
+        return False
+    corners_C = points_in_camera(landmarks.corners_L(landmark_id), R_L_B, p_L, camera)
+    return bool(np.all(in_image(project_points(corners_C, camera.K, camera.dist), camera.image_size)))
+
+
+def visible_landmarks(camera, landmarks, R_L_B, p_L, min_depth=0.1, border_px=0.0) -> np.ndarray:
+    """Ids (k,) of every landmark whose whole sheet is in view, ascending."""
+    ids = [lm.id for lm in landmarks.landmarks
+           if sheet_visible(camera, landmarks, lm.id, R_L_B, p_L, min_depth, border_px)]
+    return np.asarray(sorted(ids), int)
+
+
+@dataclass(frozen=True)
+class LandmarkMeasurement:
+    """One simulated detection: ``p_C`` (3,) corner 0 in C from PnP, metres; ``corners_px``
+    (12, 2) the noisy corners PnP used; ``corners_px_true`` (12, 2) noise-free projections;
+    ``p_C_true`` (3,) the true corner 0 in C."""
+
+    landmark_id: int
+    p_C: np.ndarray
+    corners_px: np.ndarray
+    corners_px_true: np.ndarray
+    p_C_true: np.ndarray
+
+
+def measure_landmark(camera: Camera, landmarks_true: LandmarkMap, landmark_id: int, R_L_B, p_L,
+                     pixel_sigma: float, rng=None, method: str = "iterative") -> LandmarkMeasurement | None:
+    """Project the true corners (with distortion), add N(0, pixel_sigma^2) to every pixel
+    coordinate and solve PnP against the board's own geometry.  None when PnP fails."""
+    rng = np.random.default_rng(rng)
+    corners_C = points_in_camera(landmarks_true.corners_L(landmark_id), R_L_B, p_L, camera)
+    uv_true = project_points(corners_C, camera.K, camera.dist)
+    uv = uv_true + rng.normal(0.0, pixel_sigma, uv_true.shape) if pixel_sigma > 0 else uv_true.copy()
+    res = solve_pnp(uv, landmarks_true.corners_own(), camera.K, camera.dist, method)
+    if res is None:
+        return None
+    return LandmarkMeasurement(landmark_id=int(landmark_id), p_C=res.t_C, corners_px=uv,
+                               corners_px_true=uv_true, p_C_true=corners_C[0])
+
+
+def telemetry_times(t_first: float, t_last: float, rate: float, start_offset: float) -> np.ndarray:
+    """Telemetry sample times (telemetry clock): from ``t_first - start_offset`` every
+    ``1/rate`` seconds until past ``t_last`` (so every frame lies inside the span)."""
+    t0 = t_first - start_offset
+    n = int(np.floor((t_last - t0) * rate + 1e-9)) + 2
+    return np.round(t0 + np.arange(n) / rate, 9)
+
+
+def simulate_telemetry(t, v_L, R_L_B, o_la: float, cfg, rng=None) -> Telemetry:
+    """Autopilot telemetry at times ``t`` (n,) from the true L velocity (n, 3) and R_L_B
+    (n, 3, 3): NED velocity plus N(0, velocity_sigma^2) per axis, FRD-in-NED roll, pitch,
+    yaw plus N(0, attitude_sigma^2) (yaw wrapped).  ``cfg`` is a TelemetryConfig."""
+    rng = np.random.default_rng(rng)
+    v_ned = l_to_ned(v_L, o_la)
+    roll, pitch, yaw = autopilot_from_R_L_B(R_L_B, o_la)
+    rpy = np.stack([roll, pitch, yaw], axis=-1)
+    v_ned = v_ned + rng.normal(0.0, 1.0, v_ned.shape) * np.asarray(cfg.velocity_sigma, float)
+    rpy = rpy + rng.normal(0.0, 1.0, rpy.shape) * np.asarray(cfg.attitude_sigma, float)
+    rpy[:, 0] = wrap_angle(rpy[:, 0])
+    rpy[:, 2] = wrap_angle(rpy[:, 2])
+    return Telemetry(t=np.asarray(t, float), v_ned=v_ned, rpy=rpy, source="simulated telemetry")

@@ -1,0 +1,170 @@
+"""Autopilot-clock bookkeeping: boots, late packets, one time base.  Only numpy.
+
+Samples arrive in log order with times on the autopilot clock.  Time can step back for two
+reasons, told apart by what follows the step (:func:`split_boots`):
+
+* late packets (a telemetry radio or a GCS buffer delivering old messages): the stream
+  catches up with its previous clock almost at once - the late samples are dropped;
+* a reboot of the autopilot: the clock restarts and runs on from the lower value - a new
+  boot segment starts.
+
+The import keeps the boot segment with the most attitude samples, reports the others,
+and merges attitude and velocity on the attitude time base (:func:`resample_linear`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: ``split_boots`` label of a late (out-of-order) sample.
+LATE = -1
+#: ``split_boots`` label of a sample repeating the previous time.
+DUPLICATE = -2
+#: ``split_boots`` label of a lone sample far ahead of both neighbours (a corrupt time).
+SPIKE = -3
+
+
+def split_boots(t, min_boot_span: float) -> np.ndarray:
+    """Label samples (in arrival order) with their boot segment, or as late / duplicate.
+
+    Parameters
+    ----------
+    t : array_like of shape (n,)
+        Sample times, seconds on the autopilot clock, in the order the log holds them.
+    min_boot_span : float
+        Seconds. After a step back of ``back`` seconds, the following samples (up to the
+        first one later than the clock before the step) form a new boot when they advance
+        by at least ``min(back / 2, min_boot_span)``; otherwise they are late packets.
+
+    Returns
+    -------
+    labels : ndarray of shape (n,), int
+        Boot segment index 0, 1, ... for kept samples (strictly increasing within each
+        segment), :data:`LATE`, :data:`DUPLICATE` or :data:`SPIKE` for dropped ones.  A
+        spike is one sample later than both neighbours while they are in order
+        (``t[i-1] < t[i+1] < t[i]``): a corrupt time stamp, not a boot.
+    """
+    t = np.asarray(t, float)
+    n = len(t)
+    labels = np.full(n, LATE, dtype=int)
+    if n == 0:
+        return labels
+    spike = np.zeros(n, bool)
+    if n >= 3:
+        spike[1:-1] = (t[2:] > t[:-2]) & (t[2:] < t[1:-1])
+    labels[spike] = SPIKE
+    te = np.where(spike, -np.inf, t)
+    seg, hi = 0, t[0]
+    labels[0] = 0
+    i = 1
+    while i < n:
+        ti = t[i]
+        if spike[i]:
+            i += 1
+            continue
+        if ti > hi:
+            labels[i], hi = seg, ti
+            i += 1
+        elif ti == hi:
+            labels[i] = DUPLICATE
+            i += 1
+        else:
+            back = hi - ti
+            ahead = np.flatnonzero(te[i + 1:] > hi)
+            j = i + 1 + int(ahead[0]) if len(ahead) else n
+            climb = float(np.max(te[i:j]) - ti)
+            if climb >= min(0.5 * back, min_boot_span):
+                seg += 1
+                labels[i], hi = seg, ti
+                i += 1
+            else:
+                labels[i:j] = np.where(spike[i:j], SPIKE, LATE)
+                i = j
+    return labels
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One boot segment of a stream: sample indices (into the stream) and its span."""
+
+    index: np.ndarray        # (m,) int, positions in the stream, arrival order
+    t0: float
+    t1: float
+
+    @property
+    def span(self) -> float:
+        return self.t1 - self.t0
+
+
+def segments(t, labels) -> list[Segment]:
+    """The boot segments of ``split_boots`` labels, in segment order."""
+    t = np.asarray(t, float)
+    out = []
+    for s in range(int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0):
+        idx = np.flatnonzero(labels == s)
+        if len(idx):
+            out.append(Segment(idx, float(t[idx[0]]), float(t[idx[-1]])))
+    return out
+
+
+def longest(segs: list[Segment]) -> int:
+    """Index of the segment with the most samples (the first one on ties).
+
+    Counting samples rather than seconds keeps one corrupt far-future time stamp from
+    making its segment look long."""
+    return int(np.argmax([len(s.index) for s in segs]))
+
+
+def best_overlap(segs: list[Segment], arrival, a0: int, a1: int) -> int | None:
+    """Index of the segment whose arrival positions overlap [a0, a1] most (None if none do).
+
+    ``arrival`` (n,) are the log positions of the stream's samples; boots are matched across
+    streams by where they sit in the log, since their clocks restart together.
+    """
+    arrival = np.asarray(arrival)
+    best, best_n = None, 0
+    for k, s in enumerate(segs):
+        pos = arrival[s.index]
+        n = int(np.count_nonzero((pos >= a0) & (pos <= a1)))
+        if n > best_n:
+            best, best_n = k, n
+    return best
+
+
+def bracket_gap(t_src, t_query) -> np.ndarray:
+    """Length (s) of the source interval each query time falls in; 0 on a source sample.
+
+    Parameters
+    ----------
+    t_src : (n,) strictly increasing seconds, n >= 2
+    t_query : (m,) seconds inside [t_src[0], t_src[-1]]
+    """
+    t_src = np.asarray(t_src, float)
+    tq = np.asarray(t_query, float)
+    j = np.clip(np.searchsorted(t_src, tq, side="right") - 1, 0, len(t_src) - 2)
+    dt = t_src[j + 1] - t_src[j]
+    on_sample = np.isclose(tq, t_src[j], rtol=0.0, atol=1e-9) | np.isclose(tq, t_src[j + 1], rtol=0.0, atol=1e-9)
+    return np.where(on_sample, 0.0, dt)
+
+
+def resample_linear(t_src, values, t_query) -> np.ndarray:
+    """Linear interpolation of ``values`` (n, k) given at ``t_src`` (n,) to ``t_query`` (m,)."""
+    values = np.asarray(values, float)
+    return np.stack([np.interp(t_query, t_src, values[:, c]) for c in range(values.shape[1])], -1)
+
+
+def resample_angle(t_src, angle, t_query, period: float = 2.0 * np.pi) -> np.ndarray:
+    """Interpolate an angle (n,) along the shorter way round; result in [0, period)."""
+    a = np.unwrap(np.asarray(angle, float), period=period)
+    return np.mod(np.interp(t_query, t_src, a), period)
+
+
+def hold_resample(t_src, values, t_query, tolerance: float):
+    """Linear interpolation inside the source span, holding the end values up to ``tolerance``
+    seconds beyond it; returns None when a query time lies further outside."""
+    t_src = np.asarray(t_src, float)
+    tq = np.asarray(t_query, float)
+    if len(t_src) == 0 or tq.min() < t_src[0] - tolerance or tq.max() > t_src[-1] + tolerance:
+        return None
+    return resample_linear(t_src, values, tq)

@@ -1,0 +1,220 @@
+"""Camera calibration from chessboard photos (thesis section 5.1; issue 7, item 6).
+
+OpenCV's method (Zhang): ``cv2.findChessboardCorners`` + ``cv2.cornerSubPix`` on every image,
+then ``cv2.calibrateCamera`` for K and the 5 distortion coefficients k1, k2, p1, p2, k3.  The
+result is the spec's camera.yaml (section 2) with the overall RMS and each view's
+reprojection error written as YAML comments beside it.
+
+Images that cannot be read, that differ in size from the first readable one, or in which the
+board is not found are skipped with a warning and listed in the result; when fewer than
+``MIN_VIEWS`` remain, :class:`~fgloc.errors.VisionError` says why.
+"""
+from __future__ import annotations
+
+import glob
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import cv2
+import numpy as np
+
+from fgloc.atomic import atomic_path
+from fgloc.errors import VisionError
+from fgloc.flight import Camera, write_camera
+from fgloc.frames import R_BODY_CAMERA_THESIS
+
+log = logging.getLogger(__name__)
+
+MIN_VIEWS = 3          #: fewest usable views calibrateCamera is asked to work with
+_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)   # OpenCV tutorial
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """What :func:`calibrate_images` found.
+
+    camera : Camera (thesis mounting, ``t_body_camera = 0``; edit camera.yaml for others)
+    rms : float, overall RMS reprojection error (cv2.calibrateCamera's), pixels
+    views : tuple of (path, rms_px), the images used and each one's RMS reprojection error
+    not_found : tuple of paths where the board was not found
+    skipped : tuple of (path, reason) for unreadable or wrongly sized images
+    pattern : (columns, rows) of inner corners; square : square size, metres
+    """
+
+    camera: Camera
+    rms: float
+    views: tuple[tuple[Path, float], ...]
+    not_found: tuple[Path, ...]
+    skipped: tuple[tuple[Path, str], ...]
+    pattern: tuple[int, int]
+    square: float
+
+
+def expand_images(sources: str | Path | Iterable[str | Path]) -> list[Path]:
+    """Image paths from a glob pattern, a file, or a list of either (sorted per pattern,
+    duplicates dropped, order kept).  Nothing matching -> VisionError."""
+    if isinstance(sources, (str, Path)):
+        sources = [sources]
+    out: list[Path] = []
+    for src in sources:
+        s = str(src)
+        if glob.has_magic(s):
+            matches = sorted(glob.glob(s))
+            if not matches:
+                raise VisionError(f"{s}: no file matches this pattern")
+            out.extend(Path(m) for m in matches)
+        else:
+            out.append(Path(s))
+    seen, unique = set(), []
+    for p in out:
+        if p not in seen:
+            seen.add(p)
+            unique.append(p)
+    if not unique:
+        raise VisionError("no calibration images given")
+    return unique
+
+
+def parse_pattern(text: str) -> tuple[int, int]:
+    """``"9x6"`` -> (9, 6) inner corners (columns, rows)."""
+    try:
+        cols, rows = (int(v) for v in str(text).lower().split("x"))
+    except ValueError:
+        raise VisionError(f"--pattern: expected COLUMNSxROWS of inner corners such as 9x6, got {text!r}") from None
+    if cols < 2 or rows < 2:
+        raise VisionError(f"--pattern: expected at least 2x2 inner corners, got {text!r}")
+    return cols, rows
+
+
+def board_points(pattern: tuple[int, int], square: float) -> np.ndarray:
+    """(cols * rows, 3) float32 inner corners of the board in its own plane (z = 0), metres,
+    in ``cv2.findChessboardCorners`` order (row by row)."""
+    cols, rows = pattern
+    obj = np.zeros((rows * cols, 3), np.float32)
+    obj[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * square
+    return obj
+
+
+def find_board(gray: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | None:
+    """(n, 2) float32 sub-pixel inner corners of a ``pattern`` board in ``gray``, or None."""
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    found, corners = cv2.findChessboardCorners(gray, pattern, flags=flags)
+    if not found:
+        return None
+    corners = cv2.cornerSubPix(gray, corners, (11, 11), (-1, -1), _SUBPIX_CRITERIA)
+    return corners.reshape(-1, 2)
+
+
+def _read_gray(path: Path) -> tuple[np.ndarray | None, str]:
+    try:
+        data = np.fromfile(str(path), dtype=np.uint8)
+    except (OSError, ValueError) as exc:
+        return None, f"cannot read ({exc.__class__.__name__}: {exc})"
+    if data.size == 0:
+        return None, "empty file"
+    img = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        return None, "not a readable image"
+    return img, ""
+
+
+def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float = 0.025, progress: bool = True,
+                     R_body_camera=R_BODY_CAMERA_THESIS, t_body_camera=(0.0, 0.0, 0.0)) -> CalibrationResult:
+    """Calibrate a camera from photos of a chessboard.
+
+    Parameters
+    ----------
+    sources : str, Path or list of them
+        Image files or glob patterns (quoted, so the shell leaves them alone).
+    pattern : (columns, rows)
+        Inner corners of the board (OpenCV's ``patternSize``).
+    square : float
+        Square edge, metres (gives the extrinsics their scale; K does not depend on it).
+    progress : bool
+        tqdm bar over the images on stderr.
+
+    Returns
+    -------
+    CalibrationResult
+    """
+    from tqdm import tqdm
+
+    pattern = (int(pattern[0]), int(pattern[1]))
+    if not (square > 0 and np.isfinite(square)):
+        raise VisionError(f"--square: expected a positive size in metres, got {square!r}")
+    paths = expand_images(sources)
+    obj = board_points(pattern, square)
+    size = None
+    used, image_points, not_found, skipped = [], [], [], []
+    for path in tqdm(paths, desc="calibrate", unit="image", disable=None if progress else True):
+        gray, why = _read_gray(path)
+        if gray is None:
+            log.warning("%s: skipped: %s", path, why)
+            skipped.append((path, why))
+            continue
+        shape = (gray.shape[1], gray.shape[0])
+        if size is None:
+            size = shape
+        elif shape != size:
+            why = f"image is {shape[0]}x{shape[1]}, the first image is {size[0]}x{size[1]}"
+            log.warning("%s: skipped: %s", path, why)
+            skipped.append((path, why))
+            continue
+        corners = find_board(gray, pattern)
+        if corners is None:
+            log.warning("%s: skipped: no %dx%d chessboard found", path, *pattern)
+            not_found.append(path)
+            continue
+        used.append(path)
+        image_points.append(corners.reshape(-1, 1, 2).astype(np.float32))
+    if len(used) < MIN_VIEWS:
+        raise VisionError(
+            f"calibration needs at least {MIN_VIEWS} images showing the {pattern[0]}x{pattern[1]} board; "
+            f"got {len(used)} of {len(paths)} ({len(not_found)} without the board, {len(skipped)} unreadable "
+            f"or of another size)")
+    object_points = [obj.reshape(-1, 1, 3)] * len(used)
+    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(object_points, image_points, size, None, None)
+    views = []
+    for path, ip, rv, tv in zip(used, image_points, rvecs, tvecs):
+        proj, _ = cv2.projectPoints(obj, rv, tv, K, dist)
+        err = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - ip.reshape(-1, 2)) ** 2, axis=1))))
+        views.append((path, err))
+    camera = Camera(image_size=(int(size[0]), int(size[1])), K=np.asarray(K, float),
+                    dist=np.asarray(dist, float).ravel()[:5].copy(), R_body_camera=np.asarray(R_body_camera, float),
+                    t_body_camera=np.asarray(t_body_camera, float))
+    return CalibrationResult(camera, float(rms), tuple(views), tuple(not_found), tuple(skipped), pattern, float(square))
+
+
+def report_lines(result: CalibrationResult) -> list[str]:
+    """Human-readable summary: RMS, every view's error, the images skipped."""
+    c = result.camera
+    K = c.K
+    lines = [
+        f"calibrated from {len(result.views)} images ({result.pattern[0]}x{result.pattern[1]} inner corners, "
+        f"{result.square * 1000:g} mm squares), image size {c.image_size[0]}x{c.image_size[1]}",
+        f"RMS reprojection error: {result.rms:.4f} px",
+        f"fx {K[0, 0]:.3f}  fy {K[1, 1]:.3f}  cx {K[0, 2]:.3f}  cy {K[1, 2]:.3f}",
+        "dist (k1 k2 p1 p2 k3): " + " ".join(f"{v:.6g}" for v in c.dist),
+        "per-view RMS reprojection error (px):",
+    ]
+    lines += [f"  {p.name}: {e:.4f}" for p, e in result.views]
+    for p in result.not_found:
+        lines.append(f"  {p.name}: board not found, skipped")
+    for p, why in result.skipped:
+        lines.append(f"  {p.name}: skipped ({why})")
+    return lines
+
+
+def write_calibration(result: CalibrationResult, path) -> Path:
+    """Write the spec's camera.yaml with the calibration report as trailing YAML comments,
+    atomically."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        write_camera(result.camera, tmp)
+        text = tmp.read_text(encoding="utf-8")
+        text += "# calibration (fgloc calibrate, OpenCV calibrateCamera)\n"
+        text += "".join(f"# {line}\n" for line in report_lines(result))
+        tmp.write_text(text, encoding="utf-8")
+    return path

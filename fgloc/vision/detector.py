@@ -1,0 +1,541 @@
+"""The fast multi-landmark detector: one grayscale frame -> every landmark in it.
+
+Spec section 3 design (4 x 5 squares, 12 inner corners, ID row of 4 circles under the
+columns).  The thesis (section 5.3) runs ``cv2.findChessboardCorners`` on the full-resolution
+frame again and again, painting over each board found; the final, failing search is slow
+(seconds to a minute on 2592 x 1944, see :mod:`fgloc.vision.thesis_detector`).  Here:
+
+1. **Candidates, cheaply** (reduced image, at most ``candidate_max_width`` wide): adaptive
+   threshold, dark blobs eroded apart, contours approximated to convex quads.  The ten black
+   squares of a board touch diagonally at the twelve inner corners, so quads whose vertices
+   coincide are linked; a board is a cluster of quads and its inner corners are the linked
+   vertex pairs.  Clusters that are not a clean 10-quad / 12-corner board get a second
+   chance from ``cv2.findChessboardCorners`` on their small region only.
+2. **Ordering** for any in-plane rotation: the 4 extreme corners of the 12 points give 8
+   corner-to-grid assignments; a homography per assignment must land on all 12 points (the
+   3 x 4 grid is not square, so 90 degree turns fail), the printed face seen from the front
+   fixes the handedness (no mirror images), and the checker colours — which flip under a
+   180 degree turn of a 4 x 5 board — pick the side the ID row is on (corner 0 next to it).
+3. **Full resolution**: ``cv2.cornerSubPix`` with a window scaled to the square size, a
+   plane-homography check of the refined corners in undistorted pixels, PnP with the
+   calibration's distortion (:mod:`fgloc.vision.pnp`), then the 4 ID bits read at the circle
+   centres projected through that pose (thesis section 5.3: compared with the board's own
+   black and white levels), with the rings and the paper between them checked too.
+
+Boards that are partial (touching the image border, ID row out of view), too small, too low
+in contrast or ambiguous (orientation, bits, geometry) are rejected and counted by reason;
+an id that is not in landmarks.yaml is returned separately so the caller can log and count it.
+cv2 and numpy only.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from fgloc.errors import VisionError
+from fgloc.vision import artwork
+from fgloc.vision.pnp import project_landmark, solve_pnp
+
+#: Rejection reasons, in the order they are reported.
+REJECT_REASONS = ("partial", "too_small", "low_contrast", "ambiguous")
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Detector settings (``configs/detector.yaml``, section ``detector``).
+
+    candidate_max_width : reduced image width for the candidate search, pixels.
+    threshold_block : adaptive threshold block as a fraction of the reduced width.
+    threshold_offset : grey levels below the local mean that count as dark.
+    min_quad_px : smallest black-square side on the reduced image, pixels.
+    min_square_px : smallest board square side at full resolution, pixels ("too small").
+    min_contrast : smallest white-minus-black grey level of a board ("too low contrast").
+    max_homography_rms : largest RMS (pixels) of the refined corners about a plane homography
+        in undistorted pixels ("ambiguous" geometry above it).
+    subpix_window : cornerSubPix half-window as a fraction of the square side ...
+    subpix_window_min, subpix_window_max : ... clipped to this range, pixels.
+    border_margin : corners and ID circles must lie this far inside the image, pixels.
+    bit_margin : an ID bit (and each ring / paper check) must differ from the black-white
+        midpoint by at least this fraction of half the contrast ("ambiguous" otherwise).
+    fallback_chessboard : give incomplete clusters a second try with findChessboardCorners.
+    """
+
+    candidate_max_width: int = 1296
+    threshold_block: float = 0.08
+    threshold_offset: float = 5.0
+    min_quad_px: float = 5.0
+    min_square_px: float = 12.0
+    min_contrast: float = 30.0
+    max_homography_rms: float = 1.0
+    subpix_window: float = 0.3
+    subpix_window_min: int = 3
+    subpix_window_max: int = 21
+    border_margin: float = 4.0
+    bit_margin: float = 0.3
+    fallback_chessboard: bool = True
+
+
+@dataclass(frozen=True)
+class BoardDetection:
+    """One landmark found in a frame.
+
+    landmark_id : int, decoded from the ID circles.
+    corners_px : ndarray (12, 2), the inner corners, spec order (k = 3 r + c), pixels
+        (OpenCV convention: pixel (0, 0) centre at 0.0), distorted image coordinates.
+    p_C : ndarray (3,), corner 0 in the camera frame C, metres (PnP).
+    R_C_M : ndarray (3, 3), the landmark's own axes in C.
+    square_px : float, smallest square side in the image, pixels.
+    contrast : float, white minus black grey level on the board.
+    reprojection_rms : float, PnP reprojection RMS, pixels.
+    """
+
+    landmark_id: int
+    corners_px: np.ndarray
+    p_C: np.ndarray
+    R_C_M: np.ndarray
+    square_px: float
+    contrast: float
+    reprojection_rms: float
+
+
+@dataclass(frozen=True)
+class FrameDetections:
+    """Everything the detector found in one frame.
+
+    boards : landmarks whose id is in the map; unknown : boards with an id not in the map
+    (valid boards, not to be used); rejected : candidates rejected, count per reason.
+    """
+
+    boards: tuple[BoardDetection, ...] = ()
+    unknown: tuple[BoardDetection, ...] = ()
+    rejected: dict[str, int] = field(default_factory=lambda: dict.fromkeys(REJECT_REASONS, 0))
+
+
+class _Reject(Exception):
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
+
+
+# --------------------------------------------------------------------------- geometry helpers
+def board_geometry(landmarks) -> dict:
+    """Grid and ID-row geometry of the landmark design in the landmark's own axes.
+
+    Returns a dict with ``inner`` (cols, rows of inner corners), ``obj`` (n, 3) inner corners
+    in metres, ``square`` (metres), ``circles`` (bits, 2) circle centres, ``r_inner`` and
+    ``r_outer`` (metres), ``paper`` (bits - 1, 2) points between circles, and
+    ``black_squares`` (cols*rows, 2) square centres in grid units with their expected colour.
+    """
+    cols, rows = (int(v) for v in landmarks.squares)
+    if (cols, rows) != artwork.BOARD_SQUARES or int(landmarks.id_bits) != artwork.ID_BITS:
+        raise VisionError(
+            f"landmarks.yaml: the detector reads the spec's design (squares {list(artwork.BOARD_SQUARES)}, "
+            f"id_bits {artwork.ID_BITS}), got squares {list(landmarks.squares)}, id_bits {landmarks.id_bits}")
+    s = float(landmarks.square_size)
+    k = s * 1000.0 / artwork.SQUARE_MM                        # print scale
+    centres = artwork.sheet_to_own(artwork.circle_centres_mm(), s)
+    paper = 0.5 * (centres[:-1] + centres[1:])
+    # square centres in grid units (c, r) and colour: square column i from the left, row j
+    # from the top is black when i + j is even (top-left black, spec section 3)
+    ii, jj = np.meshgrid(np.arange(cols), np.arange(rows), indexing="xy")
+    c_grid = ii.ravel() - 0.5
+    r_grid = (rows - 1 - jj.ravel()) - 0.5
+    black = ((ii.ravel() + jj.ravel()) % 2 == 0)
+    return {
+        "inner": (cols - 1, rows - 1),
+        "obj": np.asarray(landmarks.corners_own(), float),
+        "square": s,
+        "circles": np.column_stack([centres, np.zeros(len(centres))]),
+        "paper": np.column_stack([paper, np.zeros(len(paper))]),
+        "r_outer": artwork.CIRCLE_DIAMETER_MM / 2.0 * k / 1000.0,
+        "r_inner": (artwork.CIRCLE_DIAMETER_MM / 2.0 - artwork.RING_WIDTH_MM) * k / 1000.0,
+        "squares_grid": np.column_stack([c_grid, r_grid]),
+        "squares_black": black,
+    }
+
+
+def _grid_points(inner) -> np.ndarray:
+    """(n, 2) grid coordinates (c, r) of the inner corners, spec order k = ci * r + c."""
+    ci, ri = inner
+    r, c = np.divmod(np.arange(ci * ri), ci)
+    return np.column_stack([c, r]).astype(float)
+
+
+def _apply_h(H: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    p = np.column_stack([pts, np.ones(len(pts))]) @ H.T
+    return p[:, :2] / p[:, 2:3]
+
+
+def _box_mean(gray: np.ndarray, pts: np.ndarray, radius: float) -> np.ndarray:
+    """Mean grey level in a (2 rad + 1)^2 box around each point (rounded to pixels)."""
+    h, w = gray.shape
+    rad = max(int(round(radius)), 1)
+    out = np.empty(len(pts))
+    for i, (x, y) in enumerate(np.rint(pts).astype(int)):
+        x0, x1 = max(x - rad, 0), min(x + rad + 1, w)
+        y0, y1 = max(y - rad, 0), min(y + rad + 1, h)
+        out[i] = gray[y0:y1, x0:x1].mean() if x1 > x0 and y1 > y0 else np.nan
+    return out
+
+
+# --------------------------------------------------------------------------- candidates
+def find_quads(small: np.ndarray, config: DetectorConfig) -> list[np.ndarray]:
+    """Dark convex quadrilaterals (candidate black squares) in a reduced grayscale image.
+
+    Returns a list of (4, 2) float arrays of vertex pixel coordinates on ``small``.
+    """
+    h, w = small.shape
+    block = max(3, int(config.threshold_block * w) | 1)
+    dark = cv2.adaptiveThreshold(small, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV,
+                                 block, config.threshold_offset)
+    dark = cv2.erode(dark, np.ones((3, 3), np.uint8))   # split squares touching at corners
+    contours, _ = cv2.findContours(dark, cv2.RETR_LIST, cv2.CHAIN_APPROX_SIMPLE)
+    min_area = config.min_quad_px ** 2
+    max_area = 0.25 * h * w
+    quads = []
+    for cnt in contours:
+        if len(cnt) < 4:
+            continue
+        x, y, bw, bh = cv2.boundingRect(cnt)
+        if bw < config.min_quad_px or bh < config.min_quad_px or bw * bh > 4 * max_area:
+            continue
+        area = cv2.contourArea(cnt)
+        if not min_area <= area <= max_area:
+            continue
+        peri = cv2.arcLength(cnt, True)
+        approx = None
+        for eps in (0.03, 0.05, 0.08):
+            a = cv2.approxPolyDP(cnt, eps * peri, True)
+            if len(a) == 4:
+                approx = a
+                break
+            if len(a) < 4:
+                break
+        if approx is None or not cv2.isContourConvex(approx):
+            continue
+        q = approx.reshape(4, 2).astype(float)
+        if cv2.contourArea(approx) < 0.8 * area or cv2.contourArea(approx) > 1.25 * area:
+            continue
+        sides = np.linalg.norm(q - np.roll(q, 1, axis=0), axis=1)
+        if sides.min() < config.min_quad_px or sides.max() > 4.0 * sides.min():
+            continue
+        quads.append(q)
+    return quads
+
+
+def cluster_quads(quads: list[np.ndarray]) -> list[tuple[list[int], np.ndarray]]:
+    """Group quads that touch at a vertex (black squares of one board meet diagonally).
+
+    Returns a list of ``(quad indices, corner points (m, 2))`` per cluster, the corner
+    points being the midpoints of the linked vertex pairs.
+    """
+    n = len(quads)
+    if n == 0:
+        return []
+    V = np.concatenate(quads)                               # (4n, 2)
+    owner = np.repeat(np.arange(n), 4)
+    side = np.array([np.sqrt(max(cv2.contourArea(q.astype(np.float32)), 1.0)) for q in quads])
+    tol = (0.25 * side + 3.0)[owner]          # erosion opens a ~3 px gap at each joint
+    d = np.linalg.norm(V[:, None, :] - V[None, :, :], axis=2)
+    link = (d < np.minimum(tol[:, None], tol[None, :])) & (owner[:, None] != owner[None, :])
+    parent = list(range(n))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    pairs = []
+    used = np.zeros(len(V), bool)
+    for a, b in zip(*np.nonzero(np.triu(link))):
+        if used[a] or used[b]:
+            continue
+        # a vertex links to its nearest partner only
+        if np.argmin(np.where(link[a], d[a], np.inf)) != b:
+            continue
+        used[a] = used[b] = True
+        pairs.append((a, b))
+        ra, rb = find(owner[a]), find(owner[b])
+        if ra != rb:
+            parent[ra] = rb
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    out = []
+    for members in groups.values():
+        mset = set(members)
+        pts = np.array([0.5 * (V[a] + V[b]) for a, b in pairs if owner[a] in mset])
+        out.append((sorted(members), pts.reshape(-1, 2)))
+    return out
+
+
+def _chessboard_in_roi(small: np.ndarray, quads: list[np.ndarray], inner) -> np.ndarray | None:
+    """Second chance for an incomplete cluster: findChessboardCorners on its region only."""
+    pts = np.concatenate(quads)
+    lo, hi = pts.min(0), pts.max(0)
+    pad = 0.6 * (hi - lo).max()
+    h, w = small.shape
+    x0, y0 = (max(int(v), 0) for v in lo - pad)
+    x1, y1 = int(min(hi[0] + pad, w)), int(min(hi[1] + pad, h))
+    roi = small[y0:y1, x0:x1]
+    if roi.size == 0:
+        return None
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+    found, corners = cv2.findChessboardCorners(roi, inner, flags=flags)
+    if not found:
+        return None
+    return corners.reshape(-1, 2).astype(float) + [x0, y0]
+
+
+# --------------------------------------------------------------------------- ordering
+def _max_area_quad(pts: np.ndarray) -> np.ndarray:
+    """Indices (4,) of the points spanning the largest convex quadrilateral, in hull order."""
+    hull = cv2.convexHull(pts.astype(np.float32), returnPoints=False).ravel()
+    if len(hull) < 4:
+        raise _Reject("ambiguous")
+    best, best_area = None, -1.0
+    for combo in itertools.combinations(range(len(hull)), 4):
+        idx = hull[list(combo)]
+        area = abs(cv2.contourArea(pts[idx].astype(np.float32)))
+        if area > best_area:
+            best, best_area = idx, area
+    return best
+
+
+def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> tuple[np.ndarray, float, float]:
+    """Order unordered inner corners into the spec's order, for any in-plane rotation.
+
+    Parameters
+    ----------
+    pts : ndarray (12, 2), the board's inner corners, any order, full-resolution pixels.
+    gray : ndarray (H, W) uint8, the full-resolution frame (for the square colours).
+    geom : dict from :func:`board_geometry`.
+
+    Returns
+    -------
+    corners : ndarray (12, 2) in spec order; black, white : mean grey levels of the squares.
+    Raises ``_Reject('ambiguous' | 'low_contrast')``.
+    """
+    inner = geom["inner"]
+    grid = _grid_points(inner)
+    n = len(grid)
+    if len(pts) != n:
+        raise _Reject("ambiguous")
+    quad = _max_area_quad(pts)
+    ci, ri = inner[0] - 1, inner[1] - 1
+    grid_quad = np.array([[0, 0], [ci, 0], [ci, ri], [0, ri]], np.float32)
+    spacing = np.median(np.linalg.norm(pts[:, None] - pts[None], axis=2)[np.triu_indices(n, 1)]) / 2.0
+    hyps = []
+    for start in range(4):
+        for direction in (1, -1):
+            img_quad = pts[[quad[(start + direction * k) % 4] for k in range(4)]].astype(np.float32)
+            H = cv2.getPerspectiveTransform(grid_quad, img_quad)
+            pred = _apply_h(H, grid)
+            d = np.linalg.norm(pred[:, None] - pts[None], axis=2)
+            match = d.argmin(axis=1)
+            if len(set(match.tolist())) != n or d[np.arange(n), match].max() > 0.3 * spacing:
+                continue
+            # handedness: own x to the image right, own y up the image for a face-up print
+            # seen from the front (image y down) -> negative cross product, never mirrored
+            c0, cx, cy = _apply_h(H, np.array([[1.0, 1.0], [2.0, 1.0], [1.0, 2.0]]))
+            ex, ey = cx - c0, cy - c0
+            if ex[0] * ey[1] - ex[1] * ey[0] >= 0:
+                continue
+            hyps.append((H, pts[match]))
+    if not hyps:
+        raise _Reject("ambiguous")
+    best = None
+    for H, ordered in hyps:
+        c = _apply_h(H, geom["squares_grid"])
+        side = np.min(np.linalg.norm(np.diff(ordered.reshape(inner[1], inner[0], 2), axis=1), axis=2))
+        v = _box_mean(gray, c, 0.15 * side)
+        blk, wht = v[geom["squares_black"]], v[~geom["squares_black"]]
+        score = wht.mean() - blk.mean()
+        if best is None or score > best[0]:
+            best = (score, ordered, blk, wht)
+    score, ordered, blk, wht = best
+    if not score > 0:                                   # nan (off the image) or no colour order
+        raise _Reject("ambiguous")
+    return ordered, float(blk.mean()), float(wht.mean())
+
+
+# --------------------------------------------------------------------------- detector
+class Detector:
+    """Finds every landmark in frames of one camera and one landmark map.
+
+    Parameters
+    ----------
+    camera : fgloc.flight.Camera (K, dist, image_size).
+    landmarks : fgloc.flight.LandmarkMap (square size, design, known ids).
+    config : DetectorConfig or None for the defaults.
+    """
+
+    def __init__(self, camera, landmarks, config: DetectorConfig | None = None):
+        self.camera = camera
+        self.landmarks = landmarks
+        self.config = config or DetectorConfig()
+        self.geom = board_geometry(landmarks)
+        self.known_ids = {int(lm.id) for lm in landmarks.landmarks}
+        self.K = np.asarray(camera.K, float)
+        self.dist = np.asarray(camera.dist, float)
+
+    # ------------------------------------------------------------------ public
+    def detect(self, image: np.ndarray) -> FrameDetections:
+        """Detect every landmark in ``image`` ((H, W) uint8 gray or (H, W, 3) BGR).
+
+        Raises VisionError when the image size differs from camera.yaml.
+        """
+        gray = _as_gray(image)
+        h, w = gray.shape
+        if (w, h) != tuple(int(v) for v in self.camera.image_size):
+            raise VisionError(f"image is {w}x{h} pixels, camera.yaml says "
+                              f"{self.camera.image_size[0]}x{self.camera.image_size[1]}")
+        cfg = self.config
+        f = max(1.0, w / cfg.candidate_max_width)
+        if f > 1.0:
+            small = cv2.resize(gray, (int(round(w / f)), int(round(h / f))), interpolation=cv2.INTER_AREA)
+            sx, sy = w / small.shape[1], h / small.shape[0]
+        else:
+            small, sx, sy = gray, 1.0, 1.0
+        to_full = lambda p: (p + 0.5) * [sx, sy] - 0.5   # noqa: E731  (pixel-centre convention)
+        quads = find_quads(small, cfg)
+        n_inner = self.geom["inner"][0] * self.geom["inner"][1]
+        rejected = dict.fromkeys(REJECT_REASONS, 0)
+        boards, unknown = [], []
+        for members, pts in cluster_quads(quads):
+            if len(members) < 3:
+                continue                                    # ground texture, not a board
+            mq = [quads[i] for i in members]
+            near_border = _near_border(np.concatenate(mq), small.shape, 2.0)
+            try:
+                if len(members) != 10 or len(pts) != n_inner:
+                    cand = (_chessboard_in_roi(small, mq, self.geom["inner"])
+                            if cfg.fallback_chessboard else None)
+                    if cand is None:
+                        raise _Reject("partial" if near_border else "ambiguous")
+                    pts = cand
+                det = self._board(gray, to_full(pts))
+            except _Reject as r:
+                rejected["partial" if near_border and r.reason == "ambiguous" else r.reason] += 1
+                continue
+            if any(np.linalg.norm(det.corners_px[0] - b.corners_px[0]) < det.square_px
+                   for b in boards + unknown):
+                continue                                    # the same board twice
+            (boards if det.landmark_id in self.known_ids else unknown).append(det)
+        return FrameDetections(tuple(boards), tuple(unknown), rejected)
+
+    # ------------------------------------------------------------------ one board
+    def _board(self, gray: np.ndarray, pts: np.ndarray) -> BoardDetection:
+        cfg, geom = self.config, self.geom
+        h, w = gray.shape
+        ci, ri = geom["inner"]
+        if _near_border(pts, gray.shape, cfg.border_margin):
+            raise _Reject("partial")
+        ordered, _, _ = order_corners(pts, gray, geom)
+        grid = ordered.reshape(ri, ci, 2)
+        side = min(np.linalg.norm(np.diff(grid, axis=0), axis=2).min(),
+                   np.linalg.norm(np.diff(grid, axis=1), axis=2).min())
+        if side < cfg.min_square_px:
+            raise _Reject("too_small")
+        win = int(np.clip(round(cfg.subpix_window * side), cfg.subpix_window_min, cfg.subpix_window_max))
+        if _near_border(ordered, gray.shape, win + cfg.border_margin):
+            raise _Reject("partial")
+        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-3)
+        refined = cv2.cornerSubPix(gray, ordered.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), crit)
+        corners = refined.reshape(-1, 2).astype(float)
+        if np.linalg.norm(corners - ordered, axis=1).max() > 0.5 * side:
+            raise _Reject("ambiguous")
+        # plane check in undistorted pixels: 12 corners of one flat board
+        und = cv2.undistortPoints(corners.reshape(-1, 1, 2), self.K, self.dist, P=self.K).reshape(-1, 2)
+        Hg, _ = cv2.findHomography(_grid_points(geom["inner"]), und, 0)
+        if Hg is None:
+            raise _Reject("ambiguous")
+        if np.sqrt(np.mean(np.sum((_apply_h(Hg, _grid_points(geom["inner"])) - und) ** 2, axis=1))) > cfg.max_homography_rms:
+            raise _Reject("ambiguous")
+        # board colours from the refined geometry
+        sq = _apply_h(Hg, geom["squares_grid"])
+        sq = _distort(sq, self.K, self.dist)
+        v = _box_mean(gray, sq, 0.15 * side)
+        blk, wht = v[geom["squares_black"]], v[~geom["squares_black"]]
+        black, white = float(np.median(blk)), float(np.median(wht))
+        contrast = white - black
+        if contrast < cfg.min_contrast:
+            raise _Reject("low_contrast")
+        if wht.min() - blk.max() <= 0:
+            raise _Reject("ambiguous")
+        # PnP with the calibration's distortion -> corner 0 in C
+        pose = solve_pnp(corners, geom["obj"], self.K, self.dist)
+        if pose is None:
+            raise _Reject("ambiguous")
+        R_C_M, p_C, rms = pose.R_C_O, pose.t_C, pose.rms_px
+        landmark_id = self._read_id(gray, R_C_M, p_C, black, white, side)
+        return BoardDetection(landmark_id, corners, np.asarray(p_C, float), np.asarray(R_C_M, float),
+                              float(side), float(contrast), float(rms))
+
+    def _project(self, R_C_M, p_C, pts_M):
+        return project_landmark(R_C_M, p_C, np.asarray(pts_M, float).reshape(-1, 3), self.K, self.dist)
+
+    def _read_id(self, gray, R_C_M, p_C, black, white, side) -> int:
+        """Thesis section 5.3: each circle's centre compared with the board's black/white
+        levels; here also the ring of every 0-circle and the paper between circles."""
+        cfg, geom = self.config, self.geom
+        centres = self._project(R_C_M, p_C, geom["circles"])
+        r_px = side * geom["r_outer"] / geom["square"]
+        if _near_border(centres, gray.shape, r_px + cfg.border_margin):
+            raise _Reject("partial")
+        mid, half = 0.5 * (black + white), 0.5 * (white - black)
+        need = cfg.bit_margin * half
+        rad = max(1.0, 0.35 * side * geom["r_inner"] / geom["square"])
+        c_val = _box_mean(gray, centres, rad)
+        paper = _box_mean(gray, self._project(R_C_M, p_C, geom["paper"]), rad)
+        # ring of each circle: 8 points at the ring's mid radius
+        r_ring = 0.5 * (geom["r_outer"] + geom["r_inner"])
+        ang = np.arange(8) * np.pi / 4
+        ring_pts = (geom["circles"][:, None, :] + r_ring * np.stack([np.cos(ang), np.sin(ang), 0 * ang], -1)[None])
+        ring = self._project(R_C_M, p_C, ring_pts.reshape(-1, 3))
+        ring_rad = max(1.0, 0.25 * side * (geom["r_outer"] - geom["r_inner"]) / geom["square"])
+        ring_val = _box_mean(gray, ring, ring_rad).reshape(len(centres), -1)
+        if np.any(np.abs(c_val - mid) < need) or np.any(paper - mid < need):
+            raise _Reject("ambiguous")
+        ring_px = side * (geom["r_outer"] - geom["r_inner"]) / geom["square"]
+        if ring_px >= 3.0 and np.any(np.median(ring_val, axis=1) - mid > -need):
+            raise _Reject("ambiguous")                  # no circle there (resolved rings only)
+        bits = (c_val < mid).astype(int)
+        return artwork.id_from_bits(bits)
+
+
+# --------------------------------------------------------------------------- small helpers
+def _as_gray(image: np.ndarray) -> np.ndarray:
+    image = np.asarray(image)
+    if image.dtype != np.uint8:
+        raise ValueError(f"image: expected uint8, got {image.dtype}")
+    if image.ndim == 3 and image.shape[2] == 3:
+        return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    if image.ndim != 2:
+        raise ValueError(f"image: expected (H, W) or (H, W, 3), got shape {image.shape}")
+    return image
+
+
+def _near_border(pts: np.ndarray, shape, margin: float) -> bool:
+    h, w = shape[:2]
+    return bool(np.any(pts[:, 0] < margin) or np.any(pts[:, 1] < margin)
+                or np.any(pts[:, 0] > w - 1 - margin) or np.any(pts[:, 1] > h - 1 - margin))
+
+
+def _distort(pts_und: np.ndarray, K: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Undistorted pixel coordinates (n, 2) -> distorted (through the normalised plane)."""
+    if not np.any(dist):
+        return pts_und
+    xn = (pts_und - K[:2, 2]) / [K[0, 0], K[1, 1]]
+    obj = np.column_stack([xn, np.ones(len(xn))])
+    out, _ = cv2.projectPoints(obj.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, dist)
+    return out.reshape(-1, 2)
+
+
+def detect_frame(image: np.ndarray, camera, landmarks, config: DetectorConfig | None = None) -> FrameDetections:
+    """Detect every landmark in one frame (convenience wrapper around :class:`Detector`)."""
+    return Detector(camera, landmarks, config).detect(image)

@@ -1,0 +1,629 @@
+"""Camera frames rendered from the printed artwork (issue 7, item 2).
+
+For every output pixel the renderer asks where its ray meets the world, the way a camera
+does, rather than warping a picture and hoping the geometry agrees:
+
+1. **Distortion**: for every *distorted* pixel ``(u, v)`` of the image, the undistorted
+   normalised ray ``(x, y, 1)`` with ``distort(x, y) = K^-1 (u, v)`` (OpenCV's 5-coefficient
+   model).  It is solved once per camera with ``cv2.undistortPoints`` (iterated to convergence) and polished by
+   Newton steps on the forward model in numpy (residual < 1e-9 px), then cached.
+2. **Ground**: each ray is intersected with the plane Z_L = 0 and a periodic, seeded
+   1/f-noise texture (same ground on every frame of a flight) is looked up there.
+3. **Sheets**: each landmark's sheet is a plane homography from the normalised image plane
+   to the sheet raster of :func:`fgloc.vision.artwork.ink_coverage`
+   (``own = G^-1 (x, y, 1)``, ``G = [r1 r2 t]`` with ``r1, r2, t`` the sheet's own x, y axes
+   and origin in the camera frame C).  Inside the sheet's bounding box every pixel is
+   supersampled ``s x s`` times at offsets symmetric about the pixel centre, and the
+   samples are box-averaged: the image is anti-aliased without shifting any edge, so the
+   truth corners below are the right sub-pixel places.
+4. **Sensor**: per-frame brightness (gain and offset drawn from the config), vignetting,
+   Gaussian optical blur, Gaussian sensor noise, rounding to 8 bits.
+
+Conventions: OpenCV's pixel-centre convention everywhere (pixel (0, 0) has its centre at
+(0.0, 0.0)); camera model and mounting as in the flight-format spec section 1
+(``v_B = R_body_camera v_C + t_body_camera``).  Truth corners are
+``cv2.projectPoints`` of the true inner corners (spec section 3 order) with the camera's
+K and distortion: exactly the function whose inverse renders the pixels.
+
+cv2 is used here (a vision module); numpy for the geometry.
+"""
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from fgloc.config import config_path, load_section
+from fgloc.errors import VisionError
+from fgloc.flight import Camera, LandmarkMap
+from fgloc.frames import rot_z
+from fgloc.vision import artwork
+
+N_CORNERS = 12
+
+
+# --------------------------------------------------------------------------- config
+@dataclass(frozen=True)
+class RenderConfig:
+    """Renderer settings (``configs/render.yaml``, section ``render``); defaults equal it.
+
+    resolution_scale : scales the camera (image size, K) before rendering; 1 = as given.
+    supersample : samples per pixel along each axis inside sheets (s x s per pixel).
+    texture_dpi : resolution of the sheet raster the sheets are sampled from.
+    paper_level, ink_level : gray value (0..255, before gain) of the paper and of the ink.
+    ground_mean, ground_contrast : gray mean and standard deviation of the ground texture.
+    ground_texel : ground texture cell, metres; ground_tile : texture size in cells
+        (periodic); ground_beta : spectral slope of the 1/f^beta noise; ground_seed : its seed
+        (the ground is the same in every frame of a flight).
+    sky_level : gray value of rays that miss the ground (never at sane attitudes).
+    gain_range, offset_range : per-frame brightness ``I' = gain I + offset`` drawn uniformly.
+    vignetting : relative brightness lost at the image corners (cos^4-like falloff).
+    blur_sigma : Gaussian optical blur, pixels (1 sigma); 0 disables.
+    noise_sigma : additive Gaussian sensor noise, gray levels (1 sigma); 0 disables.
+    color : write BGR images (ground tinted, sheet neutral) instead of grayscale.
+    image_ext : ``png`` or ``jpg``; jpeg_quality : quality of jpg frames.
+    """
+
+    resolution_scale: float = 1.0
+    supersample: int = 3
+    texture_dpi: float = 254.0
+    paper_level: float = 225.0
+    ink_level: float = 25.0
+    ground_mean: float = 110.0
+    ground_contrast: float = 30.0
+    ground_texel: float = 0.004
+    ground_tile: int = 1024
+    ground_beta: float = 1.6
+    ground_seed: int = 7
+    sky_level: float = 200.0
+    gain_range: tuple[float, float] = (0.8, 1.1)
+    offset_range: tuple[float, float] = (-10.0, 10.0)
+    vignetting: float = 0.15
+    blur_sigma: float = 0.7
+    noise_sigma: float = 2.0
+    color: bool = False
+    image_ext: str = "png"
+    jpeg_quality: int = 95
+
+    def __post_init__(self):
+        if self.resolution_scale <= 0:
+            raise VisionError(f"render.resolution_scale: expected > 0, got {self.resolution_scale}")
+        if self.supersample < 1:
+            raise VisionError(f"render.supersample: expected >= 1, got {self.supersample}")
+        if self.texture_dpi <= 0:
+            raise VisionError(f"render.texture_dpi: expected > 0, got {self.texture_dpi}")
+        if self.image_ext not in ("png", "jpg"):
+            raise VisionError(f"render.image_ext: expected png or jpg, got {self.image_ext!r}")
+        for name in ("gain_range", "offset_range"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise VisionError(f"render.{name}: expected [low, high] with low <= high, got {[lo, hi]}")
+        if self.ground_tile < 8:
+            raise VisionError(f"render.ground_tile: expected >= 8, got {self.ground_tile}")
+
+
+def load_render_config(path=None) -> RenderConfig:
+    """The ``render:`` section of ``path`` (default: the bundled ``configs/render.yaml``)."""
+    return load_section(RenderConfig, config_path(path or "render"), "render")
+
+
+def scale_camera(camera: Camera, scale: float) -> Camera:
+    """The same camera at ``scale`` times the resolution (same field of view).
+
+    Pixel-centre convention: a point at ``u`` maps to ``(u + 0.5) scale - 0.5``, so
+    ``f' = scale f`` and ``c' = scale (c + 0.5) - 0.5``; the distortion (a function of the
+    normalised coordinates) is unchanged.
+    """
+    if scale == 1.0:
+        return camera
+    w, h = camera.image_size
+    K = np.array(camera.K, float).copy()
+    K[0, 0] *= scale
+    K[1, 1] *= scale
+    K[0, 1] *= scale
+    K[0, 2] = scale * (K[0, 2] + 0.5) - 0.5
+    K[1, 2] = scale * (K[1, 2] + 0.5) - 0.5
+    size = (int(round(w * scale)), int(round(h * scale)))
+    return replace(camera, image_size=size, K=K)
+
+
+# --------------------------------------------------------------------------- distortion
+def distort_normalised(xy: np.ndarray, dist) -> np.ndarray:
+    """OpenCV's 5-coefficient distortion of normalised coordinates (..., 2) -> (..., 2)."""
+    k1, k2, p1, p2, k3 = (float(v) for v in np.asarray(dist, float).ravel()[:5])
+    x, y = xy[..., 0], xy[..., 1]
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    return np.stack([xd, yd], axis=-1)
+
+
+def _distortion_jacobian(xy: np.ndarray, dist) -> np.ndarray:
+    """(..., 2, 2) d distort / d (x, y)."""
+    k1, k2, p1, p2, k3 = (float(v) for v in np.asarray(dist, float).ravel()[:5])
+    x, y = xy[..., 0], xy[..., 1]
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    dradial = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)          # d radial / d r2
+    J = np.empty(xy.shape[:-1] + (2, 2))
+    J[..., 0, 0] = radial + x * dradial * 2 * x + 2 * p1 * y + p2 * 6 * x
+    J[..., 0, 1] = x * dradial * 2 * y + 2 * p1 * x + p2 * 2 * y
+    J[..., 1, 0] = y * dradial * 2 * x + p1 * 2 * x + 2 * p2 * y
+    J[..., 1, 1] = radial + y * dradial * 2 * y + p1 * 6 * y + 2 * p2 * x
+    return J
+
+
+def undistort_normalised(xy_d: np.ndarray, dist, initial: np.ndarray | None = None, iterations: int = 4) -> np.ndarray:
+    """Invert :func:`distort_normalised` by Newton steps, (..., 2) -> (..., 2)."""
+    xy_d = np.asarray(xy_d, float)
+    xy = xy_d.copy() if initial is None else np.asarray(initial, float).copy()
+    for _ in range(iterations):
+        r = distort_normalised(xy, dist) - xy_d
+        J = _distortion_jacobian(xy, dist)
+        det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
+        dx = (J[..., 1, 1] * r[..., 0] - J[..., 0, 1] * r[..., 1]) / det
+        dy = (-J[..., 1, 0] * r[..., 0] + J[..., 0, 0] * r[..., 1]) / det
+        xy[..., 0] -= dx
+        xy[..., 1] -= dy
+    return xy
+
+
+@functools.lru_cache(maxsize=4)
+def _ray_map_cached(size: tuple[int, int], K_key: bytes, dist_key: bytes) -> np.ndarray:
+    import cv2
+
+    w, h = size
+    K = np.frombuffer(K_key).reshape(3, 3)
+    dist = np.frombuffer(dist_key)
+    out = np.empty((h, w, 2), np.float64)
+    uu = np.arange(w, dtype=np.float64)
+    Kinv = np.linalg.inv(K)
+    zero = not np.any(dist)
+    rows = max(1, 2_000_000 // max(w, 1))
+    for v0 in range(0, h, rows):
+        v = np.arange(v0, min(h, v0 + rows), dtype=np.float64)
+        U, V = np.meshgrid(uu, v)
+        pts = np.stack([U, V, np.ones_like(U)], -1) @ Kinv.T
+        xy_d = pts[..., :2] / pts[..., 2:3]
+        if zero:
+            out[v0:v0 + len(v)] = xy_d
+            continue
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-12)
+        guess = cv2.undistortPoints(np.stack([U, V], -1).reshape(-1, 1, 2), K, dist, criteria=crit)
+        out[v0:v0 + len(v)] = undistort_normalised(xy_d, dist, guess.reshape(xy_d.shape), iterations=3)
+    out.setflags(write=False)
+    return out
+
+
+def ray_map(camera: Camera) -> np.ndarray:
+    """(H, W, 2) float64 undistorted normalised ray ``(x, y)`` (with z = 1, camera frame C)
+    of every distorted pixel; cached per camera."""
+    K = np.ascontiguousarray(np.array(camera.K, np.float64))
+    dist = np.ascontiguousarray(np.array(camera.dist, np.float64).ravel()[:5])
+    return _ray_map_cached(tuple(int(v) for v in camera.image_size), K.tobytes(), dist.tobytes())
+
+
+def ray_bounds(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (2,) the range of normalised ray coordinates covered by the image."""
+    K = np.ascontiguousarray(np.array(camera.K, np.float64))
+    dist = np.ascontiguousarray(np.array(camera.dist, np.float64).ravel()[:5])
+    return _ray_bounds_cached(tuple(int(v) for v in camera.image_size), K.tobytes(), dist.tobytes())
+
+
+@functools.lru_cache(maxsize=4)
+def _ray_bounds_cached(size, K_key, dist_key):
+    flat = _ray_map_cached(size, K_key, dist_key).reshape(-1, 2)
+    return flat.min(0), flat.max(0)
+
+
+def project_points(camera: Camera, X_C: np.ndarray) -> np.ndarray:
+    """(n, 3) points in the camera frame C -> (n, 2) distorted pixels (``cv2.projectPoints``
+    via :func:`fgloc.vision.pnp.project_points`)."""
+    from fgloc.vision.pnp import project_points as _project
+
+    return _project(np.asarray(X_C, float).reshape(-1, 3), camera.K, camera.dist)
+
+
+# --------------------------------------------------------------------------- textures
+@functools.lru_cache(maxsize=20)
+def _sheet_texture(landmark_id: int, dpi: float) -> np.ndarray:
+    """(H, W) float32 ink coverage of one sheet at ``dpi`` (read-only, cached)."""
+    tex = artwork.ink_coverage(landmark_id, dpi)
+    tex.setflags(write=False)
+    return tex
+
+
+@functools.lru_cache(maxsize=20)
+def _sheet_premultiplied(landmark_id: int, dpi: float, paper: float, ink: float) -> np.ndarray:
+    """(H, W, 2) float32: the sheet's gray value and an alpha of 1 (premultiplied), so that
+    bilinear lookups with a zero border anti-alias the sheet's own edge too."""
+    tex = _sheet_texture(landmark_id, dpi)
+    out = np.empty(tex.shape + (2,), np.float32)
+    out[..., 0] = paper - (paper - ink) * tex
+    out[..., 1] = 1.0
+    out.setflags(write=False)
+    return out
+
+
+@functools.lru_cache(maxsize=2)
+def ground_texture(seed: int, tile: int, beta: float) -> np.ndarray:
+    """(tile, tile) float32 periodic 1/f^beta noise with zero mean and unit deviation."""
+    rng = np.random.default_rng(seed)
+    f = np.fft.fftfreq(tile)
+    fr = np.hypot(f[:, None], f[None, :])
+    fr[0, 0] = 1.0
+    spectrum = (rng.standard_normal((tile, tile)) + 1j * rng.standard_normal((tile, tile))) / fr ** (beta / 2.0)
+    spectrum[0, 0] = 0.0
+    g = np.fft.ifft2(spectrum).real
+    g = (g - g.mean()) / g.std()
+    g = g.astype(np.float32)
+    g.setflags(write=False)
+    return g
+
+
+# --------------------------------------------------------------------------- geometry
+def camera_pose(camera: Camera, R_L_B: np.ndarray, p_L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R_C_L, p_cam_L): rotation L -> C and the camera centre in L (spec section 1 mounting)."""
+    R_L_B = np.asarray(R_L_B, float)
+    R_L_C = R_L_B @ np.asarray(camera.R_body_camera, float)
+    p_cam_L = np.asarray(p_L, float) + R_L_B @ np.asarray(camera.t_body_camera, float)
+    return R_L_C.T, p_cam_L
+
+
+def _check_landmarks(landmarks: LandmarkMap) -> None:
+    if tuple(landmarks.squares) != artwork.BOARD_SQUARES or landmarks.id_bits != artwork.ID_BITS:
+        raise VisionError(
+            f"landmarks.yaml: the renderer draws the spec's design (squares {list(artwork.BOARD_SQUARES)}, "
+            f"id_bits {artwork.ID_BITS}), got squares {list(landmarks.squares)}, id_bits {landmarks.id_bits}")
+    if not landmarks.square_size > 0:
+        raise VisionError(f"landmarks.yaml: square_size: expected > 0, got {landmarks.square_size}")
+
+
+def true_corners_px(camera: Camera, landmarks: LandmarkMap, R_L_B, p_L) -> dict[int, np.ndarray]:
+    """{id: (12, 2)} distorted pixel positions of the inner corners of every landmark whose 12
+    corners are all in front of the camera and inside the image ``[0, W-1] x [0, H-1]``."""
+    R_C_L, p_cam = camera_pose(camera, R_L_B, p_L)
+    w, h = camera.image_size
+    out = {}
+    lo, hi = ray_bounds(camera)
+    for lm in landmarks.landmarks:
+        X_C = (landmarks.corners_L(lm.id) - p_cam) @ R_C_L.T
+        if np.any(X_C[:, 2] <= 1e-6):
+            continue
+        xy = X_C[:, :2] / X_C[:, 2:3]
+        if np.any(xy < lo) or np.any(xy > hi):      # outside the image (and where distortion may fold)
+            continue
+        uv = project_points(camera, X_C)
+        if np.all((uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= h - 1)):
+            out[lm.id] = uv
+    return out
+
+
+def sheet_in_view(camera: Camera, landmarks: LandmarkMap, landmark_id: int, R_L_B, p_L) -> bool:
+    """Whether the whole sheet (all of its outline) is inside the image."""
+    R_C_L, p_cam = camera_pose(camera, R_L_B, p_L)
+    lm = landmarks.by_id()[landmark_id]
+    outline = artwork.sheet_outline_own(landmarks.square_size)
+    s = np.linspace(0.0, 1.0, 9)[:-1, None]
+    dense = np.concatenate([outline[i] + s * (outline[(i + 1) % 4] - outline[i]) for i in range(4)])
+    X_L = np.c_[dense, np.zeros(len(dense))] @ rot_z(lm.yaw).T + lm.position
+    X_C = (X_L - p_cam) @ R_C_L.T
+    if np.any(X_C[:, 2] <= 1e-6):
+        return False
+    lo, hi = ray_bounds(camera)
+    xy = X_C[:, :2] / X_C[:, 2:3]
+    if np.any(xy < lo) or np.any(xy > hi):
+        return False
+    uv = project_points(camera, X_C)
+    w, h = camera.image_size
+    return bool(np.all((uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= h - 1)))
+
+
+def _sheet_bbox(camera, landmarks, lm_yaw, lm_pos, R_C_L, p_cam):
+    """Pixel bounding box (u0, u1, v0, v1), inclusive, of the visible part of a sheet, or
+    None when it cannot be seen.
+
+    The sheet's outline in normalised coordinates is intersected (as a bounding rectangle)
+    with the rectangle the image covers (plus a small margin, so that the distortion
+    polynomial is only evaluated where it is monotonic), and that rectangle's boundary is
+    projected through the distortion.
+    """
+    w, h = camera.image_size
+    outline = artwork.sheet_outline_own(landmarks.square_size)
+    X_C = (np.c_[outline, np.zeros(4)] @ rot_z(lm_yaw).T + lm_pos - p_cam) @ R_C_L.T
+    if np.all(X_C[:, 2] <= 1e-6):
+        return None
+    if np.any(X_C[:, 2] <= 1e-6):
+        return 0, w - 1, 0, h - 1          # partly behind the camera: be safe
+    lo, hi = ray_bounds(camera)
+    margin = 0.02 * (hi - lo)
+    xy = X_C[:, :2] / X_C[:, 2:3]
+    nlo = np.maximum(xy.min(0), lo - margin)
+    nhi = np.minimum(xy.max(0), hi + margin)
+    if np.any(nlo > nhi):
+        return None
+    t = np.linspace(0.0, 1.0, 33)
+    edge = np.concatenate([
+        np.c_[nlo[0] + t * (nhi[0] - nlo[0]), np.full_like(t, nlo[1])],
+        np.c_[nlo[0] + t * (nhi[0] - nlo[0]), np.full_like(t, nhi[1])],
+        np.c_[np.full_like(t, nlo[0]), nlo[1] + t * (nhi[1] - nlo[1])],
+        np.c_[np.full_like(t, nhi[0]), nlo[1] + t * (nhi[1] - nlo[1])]])
+    uv = distort_normalised(edge, camera.dist) @ np.asarray(camera.K, float)[:2, :2].T + np.asarray(camera.K, float)[:2, 2]
+    u0, v0 = np.floor(uv.min(0)).astype(int) - 2
+    u1, v1 = np.ceil(uv.max(0)).astype(int) + 2
+    u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, w - 1), min(v1, h - 1)
+    if u0 > u1 or v0 > v1:
+        return None
+    return int(u0), int(u1), int(v0), int(v1)
+
+
+def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config: RenderConfig | None = None,
+                 rng=None) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+    """Render one camera frame.
+
+    Parameters
+    ----------
+    camera : Camera
+        Intrinsics, distortion, image size and mounting (rendered at ``camera.image_size``;
+        ``config.resolution_scale`` is applied by :func:`render_flight`, not here).
+    landmarks_true : LandmarkMap
+        Where the sheets really lie (L frame, metres).
+    R_L_B : ndarray (3, 3)
+        Body attitude in L (FLU body).
+    p_L : ndarray (3,)
+        Body origin in L, metres.
+    config : RenderConfig, optional
+    rng : seed or Generator, optional
+        Draws the frame's brightness and sensor noise.
+
+    Returns
+    -------
+    image : ndarray (H, W) uint8, or (H, W, 3) uint8 BGR when ``config.color``
+    corners_truth : dict {id: ndarray (12, 2)}
+        Distorted pixel positions (OpenCV pixel-centre convention) of the 12 inner corners,
+        spec section 3 order, of every landmark whose corners are all inside the image.
+    """
+    import cv2
+
+    config = config or RenderConfig()
+    rng = np.random.default_rng(rng)
+    _check_landmarks(landmarks_true)
+    R_L_B = np.asarray(R_L_B, float)
+    p_L = np.asarray(p_L, float)
+    if R_L_B.shape != (3, 3) or p_L.shape != (3,) or not (np.all(np.isfinite(R_L_B)) and np.all(np.isfinite(p_L))):
+        raise VisionError(f"render_frame: expected a finite (3, 3) R_L_B and (3,) p_L, got {R_L_B.shape}, {p_L.shape}")
+    w, h = camera.image_size
+    rays = ray_map(camera)
+    R_C_L, p_cam = camera_pose(camera, R_L_B, p_L)
+    R_L_C = R_C_L.T
+
+    # ---- ground: intersect every pixel ray with Z_L = 0 (one sample per pixel)
+    img = np.empty((h, w), np.float32)
+    gtex = ground_texture(config.ground_seed, config.ground_tile, config.ground_beta)
+    rows = max(1, 1_000_000 // w)
+    for v0 in range(0, h, rows):
+        r = rays[v0:v0 + rows]
+        d_L = r[..., 0:1] * R_L_C[:, 0] + r[..., 1:2] * R_L_C[:, 1] + R_L_C[:, 2]
+        t = -p_cam[2] / d_L[..., 2]
+        hit = t > 0
+        gx = ((p_cam[0] + t * d_L[..., 0]) / config.ground_texel).astype(np.float32)
+        gy = ((p_cam[1] + t * d_L[..., 1]) / config.ground_texel).astype(np.float32)
+        gx = np.where(hit, np.mod(gx, config.ground_tile), 0).astype(np.float32)
+        gy = np.where(hit, np.mod(gy, config.ground_tile), 0).astype(np.float32)
+        g = cv2.remap(gtex, gx, gy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        img[v0:v0 + rows] = np.where(hit, config.ground_mean + config.ground_contrast * g, config.sky_level)
+    ground_only = img.copy() if config.color else None
+    sheet_alpha = np.zeros((h, w), np.float32) if config.color else None
+
+    # ---- sheets: supersampled homography lookups into the sheet raster
+    s = config.supersample
+    offsets = (np.arange(s) + 0.5) / s - 0.5                     # symmetric about the centre
+    A_tex = artwork.own_to_pixel_matrix(config.texture_dpi, landmarks_true.square_size)
+    for lm in landmarks_true.landmarks:
+        R_C_own = R_C_L @ rot_z(lm.yaw)
+        G = np.column_stack([R_C_own[:, 0], R_C_own[:, 1], R_C_L @ (np.asarray(lm.position, float) - p_cam)])
+        if abs(np.linalg.det(G)) < 1e-12:
+            continue                                             # camera in the sheet's plane
+        G_inv = np.linalg.inv(G)
+        box = _sheet_bbox(camera, landmarks_true, lm.yaw, np.asarray(lm.position, float), R_C_L, p_cam)
+        if box is None:
+            continue
+        u0, u1, v0, v1 = box
+        premult = _sheet_premultiplied(int(lm.id), float(config.texture_dpi), float(config.paper_level),
+                                       float(config.ink_level))
+        # local Jacobian of the ray map (central differences; the map is smooth, so the
+        # first-order expansion is exact to ~1e-6 px over a pixel)
+        pu0, pv0 = (1 if u0 > 0 else 0), (1 if v0 > 0 else 0)
+        pu1, pv1 = (1 if u1 < w - 1 else 0), (1 if v1 < h - 1 else 0)
+        R = rays[v0 - pv0:v1 + 1 + pv1, u0 - pu0:u1 + 1 + pu1]
+        core = (slice(pv0, R.shape[0] - pv1), slice(pu0, R.shape[1] - pu1))
+        dRu = np.gradient(R, axis=1)[core]
+        dRv = np.gradient(R, axis=0)[core]
+        R0 = R[core]
+        M = np.vstack([(A_tex @ G_inv)[:2], G_inv[2]])           # ray -> (tex u w, tex v w, w = 1/Z_C)
+        # the homography numerators are linear in the ray: expand them once per pixel
+        base = [(M[j, 0] * R0[..., 0] + M[j, 1] * R0[..., 1] + M[j, 2]).astype(np.float32) for j in range(3)]
+        du = [(M[j, 0] * dRu[..., 0] + M[j, 1] * dRu[..., 1]).astype(np.float32) for j in range(3)]
+        dv = [(M[j, 0] * dRv[..., 0] + M[j, 1] * dRv[..., 1]).astype(np.float32) for j in range(3)]
+        acc = np.zeros(R0.shape[:2] + (2,), np.float32)
+        for oy in offsets.astype(np.float32):
+            for ox in offsets.astype(np.float32):
+                hx, hy, hw = (base[j] + ox * du[j] + oy * dv[j] for j in range(3))
+                front = hw > 1e-9                                # in front of the camera
+                inv = np.where(front, 1.0 / np.where(front, hw, 1.0), 0.0).astype(np.float32)
+                mx = np.where(front, hx * inv, -10.0).astype(np.float32)
+                my = np.where(front, hy * inv, -10.0).astype(np.float32)
+                acc += cv2.remap(premult, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        acc /= s * s
+        region = img[v0:v1 + 1, u0:u1 + 1]
+        alpha = acc[..., 1]
+        region[...] = acc[..., 0] + (1.0 - alpha) * region
+        if sheet_alpha is not None:
+            sheet_alpha[v0:v1 + 1, u0:u1 + 1] = np.maximum(sheet_alpha[v0:v1 + 1, u0:u1 + 1], alpha)
+
+    # ---- sensor: vignetting, brightness, blur, noise, 8 bits
+    gain = rng.uniform(*config.gain_range)
+    offset = rng.uniform(*config.offset_range)
+    vig = _vignetting(camera, config.vignetting)
+    if config.color:
+        tint = np.array([0.80, 1.00, 0.92], np.float32)           # B, G, R of the ground
+        ground_mix = (1.0 - sheet_alpha)[..., None]
+        img3 = img[..., None] * (ground_mix * tint + (1.0 - ground_mix))
+        out = img3 * (vig * gain)[..., None] + offset
+    else:
+        out = img * (vig * gain) + offset
+    if config.blur_sigma > 0:
+        out = cv2.GaussianBlur(out, (0, 0), config.blur_sigma, borderType=cv2.BORDER_REFLECT)
+    if config.noise_sigma > 0:
+        out = out + rng.standard_normal(out.shape).astype(np.float32) * np.float32(config.noise_sigma)
+    image = np.clip(np.rint(out), 0, 255).astype(np.uint8)
+    return image, true_corners_px(camera, landmarks_true, R_L_B, p_L)
+
+
+def _vignetting(camera: Camera, amount: float) -> np.ndarray:
+    """(H, W) float32 relative brightness: 1 at the principal point, ``1 - amount`` at the
+    farthest image corner (quadratic in the normalised radius)."""
+    w, h = camera.image_size
+    K = np.asarray(camera.K, float)
+    cx, cy = K[0, 2], K[1, 2]
+    if amount == 0:
+        return np.ones((h, w), np.float32)
+    du = (np.arange(w, dtype=np.float32) - cx) ** 2
+    dv = (np.arange(h, dtype=np.float32) - cy) ** 2
+    r2 = dv[:, None] + du[None, :]
+    return (1.0 - amount * r2 / r2.max()).astype(np.float32)
+
+
+# --------------------------------------------------------------------------- flights
+@dataclass(frozen=True)
+class RenderReport:
+    """What :func:`render_flight` wrote."""
+
+    out_dir: Path
+    camera: Camera                      # the camera the images were rendered with
+    n_frames: int
+    images: tuple[Path, ...]
+    frames_csv: Path
+    truth_corners_csv: Path
+    corners_rendered: int               # (frame, landmark) pairs with all 12 corners in view
+    sheets_in_view: int                 # of those, pairs whose whole sheet is in view
+    seconds: float
+
+
+TRUTH_CORNERS_HEADER = ["frame", "landmark_id"] + [f"{a}{k}" for k in range(N_CORNERS) for a in ("u", "v")] + ["sheet_in_view"]
+
+
+def _poses_from_truth(truth, n: int):
+    """(R_L_B (n, 3, 3), p_L (n, 3)) from the simulator's truth."""
+    R = getattr(truth, "R_L_B", None)
+    p = getattr(truth, "p_L", None)
+    if R is None or p is None:
+        raise VisionError("render_flight: the simulator truth lacks per-frame R_L_B / p_L")
+    R, p = np.asarray(R, float), np.asarray(p, float)
+    if R.shape != (n, 3, 3) or p.shape != (n, 3):
+        raise VisionError(f"render_flight: truth has R_L_B {R.shape}, p_L {p.shape}; expected one per frame ({n})")
+    return R, p
+
+
+def _truth_landmarks(result) -> LandmarkMap:
+    truth = result.truth
+    for name in ("landmarks", "landmarks_true", "landmark_map"):
+        lm = getattr(truth, name, None)
+        if isinstance(lm, LandmarkMap):
+            return lm
+    return result.flight.landmarks
+
+
+def render_flight(result, out_dir, config: RenderConfig | None = None, rng=None, progress: bool = True) -> RenderReport:
+    """Render every camera frame of a simulated flight into ``out_dir``.
+
+    Parameters
+    ----------
+    result : fgloc.sim.SimResult
+        ``result.flight`` (camera, frames) and ``result.truth`` (per-frame ``R_L_B``
+        (n, 3, 3) and ``p_L`` (n, 3) at the frame times, and the true landmark map).
+    out_dir : path
+        Receives ``images/frame_NNNNNN.png``, ``frames.csv`` (``fgloc.flight.write_frames``),
+        ``truth_corners.csv`` (header ``frame,landmark_id,u0,v0,...,u11,v11,sheet_in_view``)
+        and, when ``config.resolution_scale != 1``, the scaled ``camera.yaml``.
+    config : RenderConfig, optional
+    rng : seed or Generator, optional
+        Brightness and noise of every frame.
+    progress : bool
+        Show a tqdm bar on stderr.
+    """
+    import cv2
+    from tqdm import tqdm
+
+    from fgloc.atomic import write_bytes, write_text
+    from fgloc.flight import Frames, write_camera, write_frames
+
+    config = config or RenderConfig()
+    rng = np.random.default_rng(rng)
+    t_start = time.perf_counter()
+    out_dir = Path(out_dir)
+    flight = result.flight
+    camera = scale_camera(flight.camera, config.resolution_scale)
+    landmarks = _truth_landmarks(result)
+    _check_landmarks(landmarks)
+    frames = flight.frames
+    if frames is None:
+        t = np.asarray(getattr(result.truth, "t"), float)
+        frames = Frames(frame=np.arange(len(t)), t=t, file=tuple())
+    n = len(frames.frame)
+    R_all, p_all = _poses_from_truth(result.truth, n)
+    files = tuple(f"frame_{int(k):06d}.{config.image_ext}" for k in frames.frame)
+    img_dir = out_dir / "images"
+    img_dir.mkdir(parents=True, exist_ok=True)
+    params = [cv2.IMWRITE_PNG_COMPRESSION, 1] if config.image_ext == "png" else [cv2.IMWRITE_JPEG_QUALITY, config.jpeg_quality]
+    lines = [",".join(TRUTH_CORNERS_HEADER)]
+    paths, n_corners, n_sheets = [], 0, 0
+    for i in tqdm(range(n), desc="render", unit="frame", disable=None if progress else True):
+        image, corners = render_frame(camera, landmarks, R_all[i], p_all[i], config, rng)
+        path = img_dir / files[i]
+        ok, buf = cv2.imencode(f".{config.image_ext}", image, params)
+        if not ok:
+            raise VisionError(f"{path}: cannot encode the rendered image")
+        write_bytes(path, buf.tobytes())
+        paths.append(path)
+        for lid in sorted(corners):
+            inside = sheet_in_view(camera, landmarks, lid, R_all[i], p_all[i])
+            n_corners += 1
+            n_sheets += int(inside)
+            lines.append(",".join([str(int(frames.frame[i])), str(lid)]
+                                  + [f"{v:.6f}" for v in corners[lid].ravel()] + [str(int(inside))]))
+    frames_out = Frames(frame=np.asarray(frames.frame, int), t=np.asarray(frames.t, float), file=files)
+    frames_csv = out_dir / "frames.csv"
+    write_frames(frames_out, frames_csv)
+    truth_csv = write_text(out_dir / "truth_corners.csv", "\n".join(lines) + "\n")
+    if config.resolution_scale != 1.0:
+        write_camera(camera, out_dir / "camera.yaml")
+    return RenderReport(out_dir, camera, n, tuple(paths), frames_csv, Path(truth_csv), n_corners, n_sheets,
+                        time.perf_counter() - t_start)
+
+
+def read_truth_corners(path) -> dict[tuple[int, int], np.ndarray]:
+    """``truth_corners.csv`` -> {(frame, landmark_id): (12, 2) pixels}."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise VisionError(f"{path}: cannot read ({exc})") from None
+    if not lines or lines[0].split(",")[:2 + 2 * N_CORNERS] != TRUTH_CORNERS_HEADER[:2 + 2 * N_CORNERS]:
+        raise VisionError(f"{path}: line 1: expected header {','.join(TRUTH_CORNERS_HEADER)}")
+    out = {}
+    for no, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        cells = line.split(",")
+        try:
+            key = (int(cells[0]), int(cells[1]))
+            uv = np.array([float(c) for c in cells[2:2 + 2 * N_CORNERS]]).reshape(N_CORNERS, 2)
+        except (ValueError, IndexError):
+            raise VisionError(f"{path}: line {no}: expected frame, landmark_id and 24 numbers") from None
+        out[key] = uv
+    return out

@@ -1,0 +1,159 @@
+"""Analytic Jacobians of the smoother's factors against numerical derivatives (GTSAM's
+``numerical_derivative``), at random states including near nadir and at yaw = +-pi, and the
+corner factor against its built-in twin ``GenericProjectionFactorCal3DS2``."""
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+import pytest
+from gtsam.utils.numerical_derivative import numericalDerivative11, numericalDerivative21, numericalDerivative22
+
+from fgloc.frames import R_L_B_from_autopilot, euler_zyx_to_matrix, wrap_angle
+from fgloc.graph import factors as F
+from fgloc.graph.keys import OFFSET, OLA, L, X
+from fgloc.models import cartesian_to_rae, landmark_in_body
+
+RNG = np.random.default_rng(7)
+
+
+def random_pose(yaw=None, rng=RNG):
+    yaw = rng.uniform(-np.pi, np.pi) if yaw is None else yaw
+    R = euler_zyx_to_matrix(rng.normal(0, 0.1), rng.normal(0, 0.1), yaw)
+    return gtsam.Pose3(gtsam.Rot3(R), np.array([rng.uniform(-1, 2), rng.uniform(0, 7), rng.uniform(1, 3)]))
+
+
+def states():
+    """(pose, landmark) pairs: random, near nadir (landmark straight below), yaw at +-pi."""
+    out = []
+    for yaw in (None, None, np.pi - 1e-9, -np.pi + 1e-9, np.pi / 2):
+        pose = random_pose(yaw)
+        lm = pose.translation() + pose.rotation().matrix() @ np.array([RNG.normal(0, 0.5), RNG.normal(0, 0.5), -2.0])
+        out.append((pose, lm))
+    pose = random_pose(np.pi)
+    # near nadir: 1 mm off the point straight below the camera (body -z)
+    out.append((pose, pose.translation() + pose.rotation().matrix() @ np.array([1e-3, -1e-3, -1.5])))
+    return out
+
+
+@pytest.mark.parametrize("pose,lm", states())
+def test_rae_jacobians_match_numerical(pose, lm):
+    z = cartesian_to_rae(landmark_in_body(pose.translation(), pose.rotation().matrix(), lm)) + RNG.normal(0, 1e-3, 3)
+
+    def h(p, q):
+        return F.rae_error(p.rotation().matrix(), p.translation(), q, z)[0]
+
+    _, Hp, Hl = F.rae_error(pose.rotation().matrix(), pose.translation(), lm, z)
+    np.testing.assert_allclose(Hp, numericalDerivative21(h, pose, lm, 1e-6), atol=1e-5 * max(1, np.abs(Hp).max()))
+    np.testing.assert_allclose(Hl, numericalDerivative22(h, pose, lm, 1e-6), atol=1e-5 * max(1, np.abs(Hl).max()))
+
+
+def test_rae_residual_wraps_azimuth():
+    pose = gtsam.Pose3()
+    lm = np.array([0.0, -1e-4, -2.0])   # a measurement given with its azimuth shifted by 2 pi
+    z = cartesian_to_rae(landmark_in_body(np.zeros(3), np.eye(3), lm))
+    z_shift = z.copy()
+    z_shift[1] += 2 * np.pi
+    e, _, _ = F.rae_error(np.eye(3), np.zeros(3), lm, z_shift)
+    np.testing.assert_allclose(e, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("yaw", [0.3, np.pi - 1e-9, -np.pi + 1e-9])
+def test_velocity_between_jacobians(yaw):
+    a, b = random_pose(yaw), random_pose(-yaw)
+    o = wrap_angle(yaw + 0.4)
+    d = RNG.normal(0, 0.3, 3)
+    rate = RNG.normal(0, 0.5, 3)
+    e, Ha, Hb, Ho, Ht = F.velocity_between_error(a.translation(), a.rotation().matrix(), b.translation(),
+                                                 b.rotation().matrix(), o, d, rate)
+
+    def f(pa, pb, oo=o, dd=d):
+        return F.velocity_between_error(pa.translation(), pa.rotation().matrix(), pb.translation(),
+                                        pb.rotation().matrix(), oo, dd)[0]
+
+    np.testing.assert_allclose(Ha, numericalDerivative21(f, a, b), atol=1e-8)
+    np.testing.assert_allclose(Hb, numericalDerivative22(f, a, b), atol=1e-8)
+    np.testing.assert_allclose(Ho, numericalDerivative11(lambda oo: f(a, b, oo[0]), np.array([o])), atol=1e-8)
+    np.testing.assert_allclose(Ht, numericalDerivative11(lambda t: f(a, b, o, d + t[0] * rate), np.array([0.0])),
+                               atol=1e-8)
+    # hand-computed value: at o_la = 0 a north displacement becomes +Y_L
+    e0 = F.velocity_between_error(np.zeros(3), np.eye(3), np.array([0.0, 1.0, 0.0]), np.eye(3), 0.0,
+                                  np.array([1.0, 0.0, 0.0]))[0]
+    np.testing.assert_allclose(e0, 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("yaw", [0.7, np.pi - 1e-9, -np.pi + 1e-9])
+def test_attitude_prior_jacobians(yaw):
+    rpy = np.array([RNG.normal(0, 0.1), RNG.normal(0, 0.1), yaw])
+    o = 0.5
+    M = R_L_B_from_autopilot(*rpy, o)
+    R = gtsam.Rot3(M).retract(RNG.normal(0, 0.05, 3))
+    pose = gtsam.Pose3(R, np.array([1.0, 2.0, 3.0]))
+    omega = RNG.normal(0, 0.3, 3)
+    e, Hp, Ho, Ht = F.attitude_prior_error(R.matrix(), o, rpy, omega)
+
+    def f(p, oo=o, rr=rpy):
+        return F.attitude_prior_error(p.rotation().matrix(), oo, rr)[0]
+
+    np.testing.assert_allclose(Hp, numericalDerivative11(f, pose), atol=1e-7)
+    np.testing.assert_allclose(Ho, numericalDerivative11(lambda oo: f(pose, oo[0]), np.array([o])), atol=1e-7)
+
+    def shifted(t):   # the autopilot attitude turning at omega_B (FLU body) for t seconds
+        M_t = M @ gtsam.Rot3.Expmap(omega * t[0]).matrix()
+        return gtsam.Rot3.Logmap(gtsam.Rot3(M_t.T @ R.matrix()))
+
+    np.testing.assert_allclose(Ht, numericalDerivative11(shifted, np.array([0.0])), atol=1e-7)
+    # zero residual when the pose equals the autopilot attitude
+    np.testing.assert_allclose(F.attitude_prior_error(M, o, rpy)[0], 0.0, atol=1e-12)
+
+
+def test_custom_factors_linearise_to_the_analytic_jacobians():
+    pose, lm = states()[0]
+    pose2 = random_pose()
+    z = cartesian_to_rae(landmark_in_body(pose.translation(), pose.rotation().matrix(), lm))
+    unit3 = gtsam.noiseModel.Unit.Create(3)
+    v = gtsam.Values()
+    v.insert(X(0), pose)
+    v.insert(X(1), pose2)
+    v.insert(L(0), lm)
+    v.insert(OLA, np.array([0.2]))
+    v.insert(OFFSET, np.array([0.01]))
+    rate = np.array([0.1, -0.2, 0.05])
+    fac = F.rae_factor(unit3, X(0), z, landmark_key=L(0))
+    A, _ = fac.linearize(v).jacobian()
+    _, Hp, Hl = F.rae_error(pose.rotation().matrix(), pose.translation(), lm, z)
+    np.testing.assert_allclose(A, np.hstack([Hp, Hl]), atol=1e-12)
+    fac = F.velocity_between_factor(unit3, X(0), X(1), OLA, key_offset=OFFSET,
+                                    delta_fn=lambda t: (np.array([0.2, 0.1, 0.0]) + t * rate, rate))
+    A, b = fac.linearize(v).jacobian()
+    e, Ha, Hb, Ho, Ht = F.velocity_between_error(pose.translation(), pose.rotation().matrix(), pose2.translation(),
+                                                 pose2.rotation().matrix(), 0.2,
+                                                 np.array([0.2, 0.1, 0.0]) + 0.01 * rate, rate)
+    np.testing.assert_allclose(A, np.hstack([Ha, Hb, Ho, Ht]), atol=1e-12)
+    np.testing.assert_allclose(b, -e, atol=1e-12)
+
+
+def test_corner_factor_matches_generic_projection_factor():
+    cal = gtsam.Cal3DS2(2571.4, 2571.4, 0.0, 1296.0, 972.0, -0.05, 0.01, 1e-4, -2e-4)
+    bTc = gtsam.Pose3(gtsam.Rot3(np.array([[0.0, 1, 0], [1, 0, 0], [0, 0, -1]])), np.array([0.01, 0.0, -0.02]))
+    wTb = gtsam.Pose3(gtsam.Rot3(euler_zyx_to_matrix(0.05, -0.03, 1.0)), np.array([0.3, 1.2, 2.5]))
+    corners_own = np.array([[c * 0.07, r * 0.07, 0.0] for r in range(4) for c in range(3)])
+    R_L_lm = euler_zyx_to_matrix(0.0, 0.0, 0.3)
+    p_lm = np.array([0.2, 1.0, 0.0])
+    pts = corners_own @ R_L_lm.T + p_lm
+    cam = gtsam.PinholeCameraCal3DS2(wTb.compose(bTc), cal)
+    uv = np.array([cam.project(p) for p in pts]) + RNG.normal(0, 0.5, (12, 2))
+    e, Hp, Hx = F.corner_error(wTb, bTc, cal, pts, uv)
+    unit2 = gtsam.noiseModel.Unit.Create(2)
+    v = gtsam.Values()
+    v.insert(X(0), wTb)
+    for i, p in enumerate(pts):
+        v.insert(L(i), p)
+        twin = gtsam.GenericProjectionFactorCal3DS2(uv[i], unit2, X(0), L(i), cal, bTc)
+        np.testing.assert_allclose(twin.unwhitenedError(v), e[2 * i:2 * i + 2], atol=1e-9)
+        A, _ = twin.linearize(v).jacobian()
+        np.testing.assert_allclose(A[:, :6], Hp[2 * i:2 * i + 2], rtol=1e-7, atol=1e-6)
+        np.testing.assert_allclose(A[:, 6:], Hx[i], rtol=1e-7, atol=1e-6)
+    # landmark-variable version: d corner / d p_lm = I, numerically
+    fac_fn = lambda p, q: F.corner_error(p, bTc, cal, corners_own @ R_L_lm.T + q, uv)[0]
+    np.testing.assert_allclose(Hx.reshape(-1, 3), numericalDerivative22(fac_fn, wTb, p_lm, 1e-6), rtol=1e-5, atol=1e-3)
+    np.testing.assert_allclose(Hp, numericalDerivative21(fac_fn, wTb, p_lm, 1e-6), rtol=1e-5, atol=1e-3)
