@@ -14,5 +14,6 @@ flight_max_dt: 0.1
 sigma_k: 3.0           # bands and ellipses at k sigma (the thesis uses 3)
 ellipse_every: 3       # draw an ellipse at every k-th frame (thesis Fig. 7.3: every third)
 nees_confidence: 0.95  # two-sided chi-square band for NEES
-residual_flag_sigma: 3.0   # flag a landmark whose mean normalised residual exceeds this
+residual_flag_sigma: 3.0   # flag a landmark whose RMS normalised offset from the map exceeds this
+residual_min_scale: 0.001  # m, floor of the robust spread that normalises the offsets
 figure_dpi: 110

@@ -6,6 +6,7 @@
 simulation:
   name: thesis-sim
   frame_rate: 5.0            # Hz, the thesis's data acquisition rate (sections 4.2, 6.4)
+  duration: null             # s; null = the trajectory's own length (33 s for the thesis flight)
   o_la: 0.3                  # true landmark alignment angle, rad (not stated in the thesis)
   time_offset: 0.0           # camera - telemetry clock offset, s (frame stamped t taken at t + offset)
 
@@ -28,7 +29,7 @@ simulation:
     start_altitude: 0.3      # m, the camera on the landing gear at t = 0
     speed: 0.5               # m/s cruise ("slow and smooth", section 4.2)
     amplitude: 0.5           # m, lateral weave
-    wavelength: 4.0          # m along track
+    wavelength: 5.0          # m along track (faded in / out over half of it)
     climb_time: 8.0          # s (forward flight starts at 3/4 of the climb)
     accel_time: 3.0          # s, speed ramps (C3 septic smoothstep)
     margin: 1.5              # m before the first / past the last sheet
@@ -67,6 +68,10 @@ simulation:
     # samples: C = 1.43e-8 .. 1.55e-8 (mean 1.49e-8, 8 % spread; the thesis saw ~10 %),
     # sigma_R = 0.12 mm at 1 m, 1.12 mm at 3 m.  (A stationary camera's frame-to-frame
     # sub-pixel corner jitter — what the thesis measured — not a detector's total error.)
+    # In the simulated thesis flight (landmarks off-axis at 3.0-3.4 m, body tilted) the PnP
+    # range error is 0.67 of sqrt(C) R^2 (the model is conservative there), azimuth 1.02 and
+    # elevation 0.86 of the sigmas below; range and angle errors correlate (r = -0.34),
+    # which the thesis's diagonal Rm (eq. 4.34) ignores.
     pixel_sigma: 0.0465
     pnp_method: iterative    # IPPE start + Levenberg-Marquardt (ML pose); or ippe
     min_depth: 0.1           # m

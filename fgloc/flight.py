@@ -1,8 +1,8 @@
 """Read and write the flight folder (flight-format spec, sections 2 and 4), strictly.
 
 Every reader raises :class:`~fgloc.errors.FlightFormatError` -- and no other exception,
-whatever the bytes -- naming the file, the line number (1-based; the header is the first
-non-comment line) or YAML key, and what was expected.  Writers write to a temporary file and
+whatever the bytes -- naming the file, the physical line number (1-based: the header is
+line 1 unless comment lines precede it) or YAML key, and what was expected.  Writers write to a temporary file and
 rename (:mod:`fgloc.atomic`), and format floats with ``repr`` so write -> read is bit-equal.
 
 API::
@@ -340,10 +340,13 @@ def _read_csv(path: Path, required) -> _Table:
     for n, line in _split_lines(text):
         if "\r" in line:
             raise _err(path, "carriage return inside a line (expected LF or CRLF line endings)", n)
-        try:
-            cells = next(csv.reader([line], strict=True))
-        except (csv.Error, StopIteration) as exc:
-            raise _err(path, f"malformed CSV ({exc})", n) from None
+        if '"' not in line:
+            cells = line.split(",")
+        else:                                   # quoted cells (e.g. a file name with a comma)
+            try:
+                cells = next(csv.reader([line], strict=True))
+            except (csv.Error, StopIteration) as exc:
+                raise _err(path, f"malformed CSV ({exc})", n) from None
         cells = [c.strip() for c in cells]
         if header is None:
             header, header_line = cells, n
@@ -709,6 +712,9 @@ def read_frames(path) -> Frames:
 def write_frames(frames: Frames, path) -> Path:
     """Write frames.csv atomically (file names CSV-quoted when they need it)."""
     _finite("frames", frames.t)
+    for name in frames.file:
+        if not name or name != name.strip() or "\n" in name or "\r" in name:
+            raise ValueError(f"Frames.file: {name!r} cannot be written (empty, surrounding spaces or a newline)")
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(FRAMES_COLUMNS)
@@ -893,6 +899,9 @@ def read_flight(root) -> Flight:
     meta_path = root / "flight.yaml"
     meta = read_flight_meta(meta_path) if meta_path.exists() else FlightMeta()
     paths = flight_paths(root, meta)
+    for key in ("frames", "detections", "groundtruth", "images"):
+        if key in meta.files and not paths[key].exists():
+            raise _err(paths[key], f"not found (named by flight.yaml files.{key})")
     camera = read_camera(paths["camera"])
     landmarks = read_landmarks(paths["landmarks"])
     tel_path = paths["telemetry"]

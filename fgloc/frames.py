@@ -111,9 +111,11 @@ flu_to_frd = frd_to_flu
 def R_L_B_from_autopilot(roll, pitch, yaw, o_la):
     """Body (FLU) orientation in L from the autopilot's FRD-in-NED Euler angles (radians).
 
-    ``R_L_B = Rz(o_la)^T R_ENU_NED R_NED_FRD(roll, pitch, yaw) R_FRD_FLU`` (spec section 1;
-    the thesis's eq. 4.14 ``psi = u_psi - O_LA`` is the level-flight special case with yaw
-    measured from Y_L).  Shape (..., 3, 3).
+    ``R_L_B = Rz(o_la)^T R_ENU_NED R_NED_FRD(roll, pitch, yaw) R_FRD_FLU`` (spec section 1).
+    Thesis note: eq. 4.14 ``psi = u_psi - O_LA`` (yaw measured from Y_L) holds only for a
+    clockwise O_LA and level flight; with the spec's counter-clockwise O_LA the level-flight
+    Euler yaw of R_L_B is ``pi/2 - u_psi - O_LA``, and roll/pitch couple through the full
+    rotation, which is what this function computes.  Shape (..., 3, 3).
     """
     return R_L_NED(o_la) @ euler_zyx_to_matrix(roll, pitch, yaw) @ R_FRD_FLU
 

@@ -62,6 +62,39 @@ def write_run(flight, trajectory, out_dir: str | Path) -> tuple[dict[str, Any], 
     return summary, acc
 
 
+def write_plots(flight, trajectories, out_dir: str | Path, prefix: str = "") -> list[Path]:
+    """The thesis's figures for ``trajectories`` (a list of Trajectory) as PNGs in
+    ``out_dir``: ``xy.png`` (Fig. 6.8: XY with 3-sigma ellipses over the landmarks),
+    ``altitude.png`` (Fig. 6.9) and, with ground truth, ``errors_<estimator>.png``
+    (Fig. 6.10/6.11a: per-axis error with 3-sigma bands).  Uses
+    :mod:`fgloc.evaluation.plots` (matplotlib, Agg)."""
+    from fgloc.evaluation import plots
+    from fgloc.evaluation.metrics import evaluate_trajectory
+    from fgloc.frames import quat_to_matrix
+
+    out_dir = Path(out_dir)
+    gt = flight.groundtruth
+    written = []
+    ref = None if gt is None else (gt.t, gt.p_L)
+    p = out_dir / f"{prefix}xy.png"
+    plots.save_figure(plots.plot_xy(trajectories, ref, landmarks=flight.landmarks), p)
+    written.append(p)
+    p = out_dir / f"{prefix}altitude.png"
+    plots.save_figure(plots.plot_altitude(trajectories, ref), p)
+    written.append(p)
+    if gt is not None:
+        R_ref = None if gt.q_L_B is None else quat_to_matrix(gt.q_L_B)
+        for tr in trajectories:
+            try:
+                ev = evaluate_trajectory(tr, gt.t, gt.p_L, R_ref, max_dt=0.05)
+            except ValueError:                    # no estimate time near the ground truth
+                continue
+            p = out_dir / f"{prefix}errors_{tr.estimator}.png"
+            plots.save_figure(plots.plot_axis_errors(ev), p)
+            written.append(p)
+    return written
+
+
 # --------------------------------------------------------------------------- estimators
 def _run_ukf(flight, progress: bool, ukf_config=None):
     from ukf_baseline import load_ukf_config, run_ukf
@@ -93,15 +126,17 @@ class DemoResult:
     skipped: dict[str, str] = field(default_factory=dict)
     table: str = ""
     summary_path: Path | None = None
+    plots: list[Path] = field(default_factory=list)
 
 
 def run_demo(out_dir: str | Path = "fgloc-demo", seed: int = 0, config: str | Path | None = None,
              progress: bool = True, estimators: dict[str, Callable] | None = None,
-             echo: Callable[[str], None] | None = None) -> DemoResult:
+             echo: Callable[[str], None] | None = None, plots: bool = True) -> DemoResult:
     """Simulate the thesis flight (``simulation:`` of ``config``, default
     ``configs/thesis_sim.yaml``) into ``out_dir``, read it back as any flight folder, run the
     estimators (default :func:`available_estimators`) writing ``out_dir/out/<name>/`` and
-    ``out_dir/summary.json`` with Table 6.2 for each beside the thesis's figures.
+    ``out_dir/summary.json`` with Table 6.2 for each beside the thesis's figures, and (with
+    ``plots``) the figures of :func:`write_plots` for all estimators in ``out_dir/plots/``.
 
     An estimator that raises :class:`~fgloc.errors.FglocError` is reported in ``skipped``;
     the others still run.
@@ -117,13 +152,15 @@ def run_demo(out_dir: str | Path = "fgloc-demo", seed: int = 0, config: str | Pa
     cfg_path = config_path(config if config is not None else "thesis_sim.yaml")
     sim_cfg = load_sim_config(cfg_path)
     echo(f"simulating the thesis flight (seed {seed}) into {out_dir}/")
-    write_simulation(simulate(sim_cfg, seed), out_dir)
+    sim = simulate(sim_cfg, seed)
+    write_simulation(sim, out_dir)
     flight = read_flight(out_dir)
     if estimators is None:
         estimators = available_estimators()
         ukf_cfg = load_ukf_config(cfg_path)
         estimators["ukf"] = lambda fl, pr: _run_ukf(fl, pr, ukf_cfg)
     result = DemoResult(flight_dir=out_dir)
+    trajectories = []
     for name, run in estimators.items():
         echo(f"running {name} ...")
         try:
@@ -132,15 +169,19 @@ def run_demo(out_dir: str | Path = "fgloc-demo", seed: int = 0, config: str | Pa
             result.skipped[name] = str(exc)
             echo(f"{name}: skipped ({exc})")
             continue
+        trajectories.append(traj)
         summary, acc = write_run(flight, traj, out_dir / "out" / name)
         result.summaries[name] = summary
         if acc is not None:
             result.accuracy[name] = acc
+    if plots and trajectories:
+        result.plots = write_plots(flight, trajectories, out_dir / "plots")
     result.table = format_table(result.accuracy)
     demo_summary = {
         "flight": str(out_dir), "seed": int(seed), "config": str(cfg_path),
         "thesis_table_6_2": dict(THESIS_TABLE_6_2),
         "accuracy": result.accuracy, "skipped": result.skipped,
+        "landmark_alignment_angle_true": float(sim.truth.o_la),
         "estimators": {k: {kk: v[kk] for kk in ("landmark_alignment_angle", "landmark_alignment_sigma",
                                                   "frames", "frames_with_landmarks")}
                        for k, v in result.summaries.items()},

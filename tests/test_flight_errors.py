@@ -181,6 +181,31 @@ def test_missing_files(folder, tmp_path):
     raises(fl.read_flight, folder, match=r"no telemetry: expected telemetry\.csv, telemetry\.tlog or telemetry\.bin")
 
 
+def test_file_override_must_exist(folder):
+    (folder / "flight.yaml").write_text("files: {detections: pnp.csv}\n")
+    raises(fl.read_flight, folder, match=re.escape(f"{folder / 'pnp.csv'}: not found (named by flight.yaml "
+                                                   "files.detections)"))
+
+
+def test_estimator_output_readers(tmp_path):
+    (tmp_path / "trajectory.csv").write_text("t,x,y,z,roll,pitch,yaw,sigma_x,sigma_y,sigma_z\n"
+                                             "0.5,1,2,3,0,0,0,0.1,nan,0.3\n0.7,1,2,3,0,0,0,0.1,0.2,0.3\n")
+    tr = fl.read_trajectory_csv(tmp_path / "trajectory.csv")      # no summary.json beside it
+    assert tr.estimator == "unknown" and np.isnan(tr.o_la) and np.isnan(tr.position_sigma[0, 1])
+    assert np.all(np.isnan(tr.attitude_sigma)) and tr.landmarks_in_view.tolist() == [0, 0]
+    assert np.allclose(tr.R_L_B, np.eye(3)) and tr.position_sigma[1].tolist() == pytest.approx([0.1, 0.2, 0.3])
+    (tmp_path / "summary.json").write_text('{"estimator": "ukf", "frames": 2}')
+    raises(fl.read_trajectory_csv, tmp_path / "trajectory.csv",
+           match=r"summary\.json: missing key\(s\) landmark_alignment_angle, landmark_alignment_sigma, "
+                 r"frames_with_landmarks")
+    (tmp_path / "summary.json").write_text('{"estimator": "ukf",\n "frames": }')
+    raises(fl.read_summary, tmp_path / "summary.json", match=r"summary\.json: line 2: not valid JSON")
+    (tmp_path / "t.tum").write_text("# t x y z qx qy qz qw\n1 0 0 0 0 0 0 1\n2 0 0 0 0 0 0 2\n")
+    raises(fl.read_tum, tmp_path / "t.tum", match=r"t\.tum: line 3: quaternion norm 2, expected a unit quaternion")
+    (tmp_path / "t.tum").write_text("1 0 0 0 0 0 0 1\n0.5 0 0 0 0 0 0 1\n")
+    raises(fl.read_tum, tmp_path / "t.tum", match=r"line 2: t = 0\.5 is before 1\.0 on line 1")
+
+
 def test_mavlink_log_dispatch(folder):
     """A .tlog is handed to fgloc.telemetry.read_log; whatever it makes of garbage is a
     FglocError (FlightFormatError 'unavailable' until that module exists)."""

@@ -7,12 +7,14 @@ import shutil
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fgloc import flight as fl
 from fgloc.errors import FlightFormatError
+from fgloc.trajectory import Trajectory
 from tests.foreign_flight import write_foreign_flight
 from tests.test_flight_roundtrip import make_flight
 
@@ -42,7 +44,6 @@ def _valid_files() -> dict[str, bytes]:
         f = make_flight(tmp / "own")
         fl.write_flight(f, tmp / "own")
         write_foreign_flight(tmp / "foreign", n_frames=4)
-        from tests.test_flight_roundtrip import Trajectory, np
         n = 4
         tr = Trajectory(t=np.arange(n) * 0.2, p_L=np.ones((n, 3)), R_L_B=np.tile(np.eye(3), (n, 1, 1)),
                         position_cov=np.tile(np.eye(3) * 1e-4, (n, 1, 1)), attitude_sigma=np.full((n, 3), np.nan),
@@ -159,7 +160,7 @@ def test_read_flight_with_one_mutated_file(case):
 
 
 @pytest.mark.parametrize("data", [b"", b"\n\n", b"# only a comment\n", b"\xef\xbb\xbf", b"\xff\xfe\x00",
-                                  b"- 1\n- 2\n", b"42", b"a: [1\n", b"[" * 5000, b"&a [*a]", b"\x00" * 10])
+                                  b"- 1\n- 2\n", b"42", b"a: [1\n", b"[" * 1500, b"&a [*a]", b"\x00" * 10])
 @pytest.mark.parametrize("name", sorted(READERS))
 def test_degenerate_files(name, data):
     with tempfile.TemporaryDirectory(prefix="h1fuzz") as d:

@@ -171,3 +171,55 @@ def test_derived_pixel_sigma_gives_thesis_range_noise():
         assert r.C == pytest.approx(1.5e-8, rel=0.25)
         assert r.sigma_azimuth == pytest.approx(ukf["measurement"]["azimuth_sigma"], rel=0.15)
         assert r.sigma_elevation == pytest.approx(ukf["measurement"]["elevation_sigma"], rel=0.15)
+
+
+@pytest.mark.slow
+def test_cli_simulate_images_share_one_camera(tmp_path):
+    """--images at a render resolution scale: camera.yaml, detections' corner pixels and the
+    images agree (the rendered board's dark squares lie where the corners say)."""
+    import cv2
+
+    sim = tmp_path / "sim.yaml"
+    sim.write_text("simulation:\n  trajectory: {kind: hover, climb_time: 2.0, hover_time: 1.0, "
+                   "tail_time: 0.0, accel_time: 0.5}\n")
+    ren = tmp_path / "render.yaml"
+    ren.write_text("render:\n  resolution_scale: 0.25\n  supersample: 1\n")
+    out = tmp_path / "out"
+    assert main(["simulate", str(out), "--config", str(sim), "--images", "--render-config", str(ren)]) == 0
+    f = read_flight(out)
+    assert tuple(f.camera.image_size) == (648, 486)
+    det = f.detections
+    assert len(det.frame) > 0
+    k = int(det.frame[-1])
+    img = cv2.imread(str(out / "images" / f.frames.file[k]), cv2.IMREAD_GRAYSCALE).astype(float)
+    for uv in det.corners_px[det.frame == k]:
+        # corner 0's neighbourhood: the squares diagonal to each other have equal colour, the
+        # other diagonal the opposite (a chessboard X-junction) -> a strong contrast
+        u, v = np.round(uv[0]).astype(int)
+        patch = img[v - 3:v + 4, u - 3:u + 4]
+        q = [patch[:3, :3].mean(), patch[:3, 4:].mean(), patch[4:, :3].mean(), patch[4:, 4:].mean()]
+        assert abs((q[0] + q[3]) - (q[1] + q[2])) > 100
+
+
+def test_flight_telemetry_noise_statistics(thesis_run, clean_run):
+    """Same seed, same telemetry random stream: the noisy minus the clean flight's telemetry
+    is exactly the added noise — white, zero mean, the configured sigmas (thesis 4.2.1)."""
+    a, b = thesis_run.flight.telemetry, clean_run.flight.telemetry
+    np.testing.assert_array_equal(a.t, b.t)
+    dv, da = a.v_ned - b.v_ned, a.rpy - b.rpy
+    da[:, 2] = (da[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    n = len(a.t)
+    assert n > 300
+    np.testing.assert_allclose(dv.std(axis=0), THESIS.telemetry.velocity_sigma, rtol=0.15)
+    np.testing.assert_allclose(da.std(axis=0), THESIS.telemetry.attitude_sigma, rtol=0.15)
+    assert np.all(np.abs(dv.mean(axis=0)) < 4 * np.array(THESIS.telemetry.velocity_sigma) / np.sqrt(n))
+    lag1 = [np.corrcoef(dv[1:, i], dv[:-1, i])[0, 1] for i in range(3)]
+    assert np.max(np.abs(lag1)) < 4 / np.sqrt(n)
+
+
+def test_duration_knob():
+    short = simulate(CLEAN.replace(duration=4.0), seed=0)
+    assert len(short.truth.t) == 21 and short.truth.t_capture[-1] == pytest.approx(4.0)
+    full = simulate(CLEAN, seed=0)
+    np.testing.assert_array_equal(short.truth.p_L, full.truth.p_L[:21])
+    assert short.flight.telemetry.t[-1] >= 4.0 and short.flight.telemetry.t[-1] < 4.2

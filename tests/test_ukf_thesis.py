@@ -61,6 +61,22 @@ def test_noise_free_flight_converges_to_truth_within_1mm():
     assert ang[three].max() < 1e-3
 
 
+@pytest.mark.parametrize("o_la", [3.1, -3.1])
+def test_angles_wrapping_through_pi(o_la):
+    # body yaw in L swings through +-pi and O_LA sits next to it: circular means and wrapped
+    # residuals must keep the filter on the truth
+    flight, truth = make_flight(duration=12.0, yaw0=np.pi - 0.1, o_la=o_la, rae_sigma=(1.5e-8, 1e-3, 1e-3), rng=5)
+    run = run_ukf_detailed(flight, CFG, progress=False)
+    yaw = run.x[:, 3]
+    assert yaw.min() < -3.0 and yaw.max() > 3.0                   # the estimate crossed the branch cut
+    err = run.trajectory.p_L - truth["p_L"]
+    assert np.abs(err).max() < 0.02
+    assert np.cos(run.trajectory.o_la - o_la) > np.cos(3 * run.trajectory.o_la_sigma + 1e-4)
+    R_err = np.einsum("nji,njk->nik", truth["R_L_B"], run.trajectory.R_L_B)
+    ang = np.arccos(np.clip((np.trace(R_err, axis1=1, axis2=2) - 1) / 2, -1, 1))
+    assert ang.max() < 0.01
+
+
 def test_noisy_flight_is_consistent():
     flight, truth = make_flight(duration=30.0, rae_sigma=(1.5e-8, 1e-3, 1e-3), rng=3, hidden=[(12.0, 14.0)])
     traj = run_ukf(flight, CFG, progress=False)
@@ -107,11 +123,27 @@ def test_unknown_ids_are_skipped_and_counted():
     assert np.abs(traj.p_L - truth["p_L"]).max() < 1e-3
 
 
+def test_innovation_gate_rejects_a_corrupt_detection():
+    flight, truth = make_flight(duration=10.0)
+    d = flight.detections
+    p_C = d.p_C.copy()
+    k = len(p_C) // 2
+    p_C[k] += np.array([0.3, -0.2, 0.4])                       # one wrong PnP solution, mid-flight
+    bad = dataclasses.replace(flight, detections=dataclasses.replace(d, p_C=p_C))
+    plain = run_ukf(bad, CFG, progress=False)
+    gated = run_ukf(bad, dataclasses.replace(CFG, innovation_gate=16.27), progress=False)
+    assert plain.info["updates_gated"] == 0 and gated.info["updates_gated"] == 1
+    assert np.abs(plain.p_L - truth["p_L"]).max() > 5e-3        # the thesis filter (no gate) is pulled off
+    assert np.abs(gated.p_L - truth["p_L"]).max() < 1e-3
+
+
 def test_no_landmark_ever_seen_raises():
     flight, _ = make_flight(duration=4.0)
     empty = Detections(frame=np.zeros(0, int), t=np.zeros(0), landmark_id=np.zeros(0, int), p_C=np.zeros((0, 3)))
     with pytest.raises(EstimationError, match="no known landmark"):
         run_ukf(dataclasses.replace(flight, detections=empty), CFG, progress=False)
+    with pytest.raises(EstimationError, match="no detections.csv"):
+        run_ukf(dataclasses.replace(flight, detections=None), CFG, progress=False)
     only_unknown = dataclasses.replace(flight.detections, landmark_id=np.full(len(flight.detections.frame), 42))
     with pytest.raises(EstimationError, match="42"):
         run_ukf(dataclasses.replace(flight, detections=only_unknown), CFG, progress=False)
@@ -147,3 +179,9 @@ def test_config_rejects_bad_values(tmp_path):
     p.write_text("ukf:\n  alpha: 1.0\n")
     with pytest.raises(ConfigError, match="process"):
         load_ukf_config(p)
+
+
+def test_shipped_config_equals_dataclass_defaults():
+    cfg = load_ukf_config()                                     # the bundled configs/thesis_sim.yaml
+    assert cfg == UkfConfig(process=cfg.process, measurement=cfg.measurement)
+    assert (cfg.alpha, cfg.beta, cfg.kappa) == (1.08, 2.0, 0.0) and cfg.measurement.range_c == 1.5e-8

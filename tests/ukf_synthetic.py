@@ -23,22 +23,23 @@ def thesis_layout() -> LandmarkMap:
     return LandmarkMap(square_size=0.07, squares=(4, 5), id_bits=4, landmarks=tuple(lms))
 
 
-def pose(t):
-    """True body position in L (n, 3) and R_L_B (n, 3, 3) at times t: a slow S over the layout."""
+def pose(t, yaw0=1.2):
+    """True body position in L (n, 3) and R_L_B (n, 3, 3) at times t: a slow S over the layout,
+    yaw swinging +-0.3 rad about ``yaw0``."""
     t = np.asarray(t, float)
     p = np.stack([0.5 + 0.4 * np.sin(0.25 * t), 1.0 + 0.12 * t, 2.5 + 0.2 * np.sin(0.15 * t)], -1)
-    yaw = 1.2 + 0.3 * np.sin(0.2 * t)
+    yaw = yaw0 + 0.3 * np.sin(0.2 * t)
     pitch = 0.03 * np.sin(0.5 * t)
     roll = 0.04 * np.cos(0.4 * t)
     return p, euler_zyx_to_matrix(roll, pitch, yaw)
 
 
 def velocity_L(t, h=1e-5):
-    return (pose(np.asarray(t) + h)[0] - pose(np.asarray(t) - h)[0]) / (2 * h)
+    return (pose(np.asarray(t) + h)[0] - pose(np.asarray(t) - h)[0]) / (2 * h)   # position does not depend on yaw0
 
 
 def make_flight(duration=20.0, frame_rate=5.0, tel_rate=10.0, o_la=0.3, rae_sigma=None,
-                hidden=(), rng=None, extra_ids=(), time_offset=0.0) -> tuple[Flight, dict]:
+                hidden=(), rng=None, extra_ids=(), time_offset=0.0, yaw0=1.2) -> tuple[Flight, dict]:
     """(flight, truth) with truth = {"t", "p_L", "R_L_B", "o_la"} at the frame times.
 
     ``rae_sigma``: (sigma_R_C, sigma_az, sigma_el) adds noise with sigma_R^2 = C R^4 when given.
@@ -50,8 +51,8 @@ def make_flight(duration=20.0, frame_rate=5.0, tel_rate=10.0, o_la=0.3, rae_sigm
     t_f = np.arange(0.0, duration, 1.0 / frame_rate) + 0.05
     t_tel = np.arange(-0.33, duration + 0.5, 1.0 / tel_rate)
     # world time = telemetry clock; a frame stamped t (camera clock) is taken at t + time_offset
-    p_f, R_f = pose(t_f + time_offset)
-    _, R_tel = pose(t_tel)
+    p_f, R_f = pose(t_f + time_offset, yaw0)
+    _, R_tel = pose(t_tel, yaw0)
     v_ned = l_to_ned(velocity_L(t_tel), o_la)
     roll, pitch, yaw = autopilot_from_R_L_B(R_tel, o_la)
     tel = Telemetry(t=t_tel, v_ned=v_ned, rpy=np.stack([roll, pitch, yaw], -1))

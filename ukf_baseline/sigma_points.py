@@ -2,7 +2,9 @@
 
 The thesis follows Thrun, *Probabilistic Robotics*, Table 3.4: ``2n + 1`` points, scaling
 parameters ``alpha, beta, kappa``, ``lambda = alpha^2 (n + kappa) - n`` (eq. 6.37) and spread
-``gamma = sqrt(n + lambda)``.  Only numpy here.
+``gamma = sqrt(n + lambda)``.  With the thesis's alpha = 1.08, kappa = 0 and n = 7,
+lambda = 1.1648 (the thesis prints 1.168, section 6.3 — a rounding slip; eq. 6.37 is used).
+Only numpy here.
 """
 from __future__ import annotations
 

@@ -196,6 +196,9 @@ def run_ukf_detailed(flight, config: UkfConfig, *, progress: bool = True) -> Ukf
     """:func:`run_ukf` plus the per-frame states, prior/posterior covariances and innovations
     (for reports, e.g. the covariance before / after an update, thesis Fig. 7.6)."""
     src = str(getattr(flight, "root", "flight"))
+    if flight.detections is None:
+        raise EstimationError(f"{src}: no detections.csv (landmark measurements); the UKF needs them — "
+                              "detect the landmarks in images/ first")
     frames, t = frame_times(flight)
     n = len(t)
     if n == 0:
@@ -249,7 +252,8 @@ def run_ukf_detailed(flight, config: UkfConfig, *, progress: bool = True) -> Ukf
             k0, k1 = min(k, k_prev), max(k, k_prev)
             dt_abs = float(t[k1] - t[k0])
             if dt_abs <= 0.0:
-                raise EstimationError(f"{src}: frames {frames[k0]} and {frames[k1]} have the same time {t[k0]:.6f} s")
+                raise EstimationError(f"{src}: camera time does not increase from frame {frames[k0]} "
+                                      f"(t = {t[k0]:.6f} s) to frame {frames[k1]} (t = {t[k1]:.6f} s)")
             v = displacement_ned(k0, k1) / dt_abs
             dt = dt_abs if k > k_prev else -dt_abs           # backward pass: reversed motion
         ukf.predict(Q=process_noise(config.process, dt_abs), v_ned=v, rpy_ned=tel.rpy[k], dt=dt)  # eq. 4.15, Table 6.1 1-4

@@ -15,6 +15,7 @@ def register(subparsers) -> None:
     p.add_argument("--config", default=None, metavar="FILE",
                    help="YAML with 'simulation:' and 'ukf:' sections (default: bundled configs/thesis_sim.yaml)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
     p.set_defaults(func=run)
 
 
@@ -22,9 +23,10 @@ def run(args) -> int:
     from fgloc.runs import run_demo
 
     result = run_demo(args.out, seed=args.seed, config=args.config, progress=not args.no_progress,
-                      echo=lambda s: print(s, file=sys.stderr))
+                      plots=not args.no_plots, echo=lambda s: print(s, file=sys.stderr))
     print(result.table)
     for name, why in result.skipped.items():
         print(f"{name}: skipped: {why}")
-    print(f"wrote {result.flight_dir}/ (outputs in out/<estimator>/, table in {result.summary_path})")
+    print(f"wrote {result.flight_dir}/ (outputs in out/<estimator>/, table in {result.summary_path}"
+          + (f", figures in {result.flight_dir / 'plots'}/)" if result.plots else ")"))
     return 0 if result.accuracy else 1

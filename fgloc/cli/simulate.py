@@ -26,6 +26,19 @@ def run(args) -> int:
     from fgloc.sim import load_sim_config, simulate, write_simulation
 
     config = load_sim_config(args.config)
+    render_config = None
+    if args.images:
+        from dataclasses import replace
+
+        from fgloc.vision.render import load_render_config
+
+        render_config = load_render_config(args.render_config)
+        if render_config.resolution_scale != 1.0:
+            # simulate with the rendered camera so detections.csv's corner pixels, camera.yaml
+            # and images/ all share one camera
+            config = config.replace(camera__resolution_scale=config.camera.resolution_scale
+                                    * render_config.resolution_scale)
+            render_config = replace(render_config, resolution_scale=1.0)
     result = simulate(config, seed=args.seed, progress=True)
     out = write_simulation(result, args.out)
     tr = result.truth
@@ -34,8 +47,8 @@ def run(args) -> int:
           f"{len(result.flight.detections.frame)} detections, {len(result.flight.telemetry.t)} telemetry rows) "
           f"-> {out}")
     if args.images:
-        from fgloc.vision.render import load_render_config, render_flight
+        from fgloc.vision.render import render_flight
 
-        report = render_flight(result, out, load_render_config(args.render_config), rng=args.seed, progress=True)
+        report = render_flight(result, out, render_config, rng=args.seed, progress=True)
         print(f"rendered {report.n_frames} images -> {out / 'images'} ({report.seconds:.1f} s)")
     return 0

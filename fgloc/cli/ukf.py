@@ -1,7 +1,8 @@
 """``fgloc ukf FLIGHT/ [--out DIR] [--config FILE]``: the thesis UKF on a flight folder.
 
-Writes the spec's outputs (section 4) into ``FLIGHT/out/ukf/`` by default; with
-groundtruth.csv, prints the thesis's Table 6.2 and adds the errors to summary.json.
+Writes the spec's outputs (section 4) into ``FLIGHT/out/ukf/`` by default, with the
+thesis's figures (xy.png, altitude.png); with groundtruth.csv, prints the thesis's Table 6.2,
+adds the errors to summary.json and plots them (errors_ukf.png).
 """
 from __future__ import annotations
 
@@ -10,19 +11,21 @@ from pathlib import Path
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("ukf", help="run the thesis's reference UKF on a flight folder",
-                              description=__doc__.splitlines()[0].split(": ", 1)[1])
+                              description="Run the thesis's reference UKF (thesis chapter 6) on a flight folder and "
+                              "write trajectory.tum, trajectory.csv, summary.json and figures.")
     p.add_argument("flight", type=Path, metavar="FLIGHT", help="flight folder (flight-format spec)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default FLIGHT/out/ukf/)")
     p.add_argument("--config", default=None, metavar="FILE",
                    help="YAML file with a 'ukf:' section (default: bundled configs/thesis_sim.yaml)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from fgloc.evaluation.table import format_table
     from fgloc.flight import read_flight
-    from fgloc.runs import write_run
+    from fgloc.runs import write_plots, write_run
     from ukf_baseline import load_ukf_config, run_ukf
 
     config = load_ukf_config(args.config)
@@ -39,5 +42,7 @@ def run(args) -> int:
               f"absent from landmarks.yaml")
     if acc is not None:
         print(format_table({"ukf": acc}))
+    if not args.no_plots:
+        write_plots(flight, [traj], out)
     print(f"ukf: wrote {out}/")
     return 0

@@ -75,6 +75,16 @@ def draw_landmarks(ax, landmarks, label: bool = True) -> None:
         ax.text(lm.position[0], lm.position[1], str(lm.id), fontsize=6, ha="left", va="bottom", zorder=2)
 
 
+def _data_box(point_sets, margin: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) corners around the points; ellipses are left out so that one huge prior
+    covariance cannot shrink the flight to a dot."""
+    pts = np.concatenate([np.asarray(p, float).reshape(-1, 2) for p in point_sets if len(p)] or [np.zeros((1, 2))])
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if not len(pts):
+        pts = np.zeros((1, 2))
+    return pts.min(axis=0) - margin, pts.max(axis=0) + margin
+
+
 def plot_ape(t: np.ndarray, errors: np.ndarray, err_xyz: np.ndarray, stats, title: str = "APE") -> Figure:
     """Absolute error over time with its rmse / mean / median (as evo plots it) and per axis."""
     fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
@@ -98,7 +108,13 @@ def plot_xy(trajectories: Sequence, reference: tuple[np.ndarray, np.ndarray] | N
             landmarks=None, ellipse_every: int = 3, k: float = 3.0) -> Figure:
     """Thesis Fig. 7.3: horizontal trajectory in L, to scale, with landmark squares and
     k-sigma position ellipses every ``ellipse_every`` frames; ``reference`` is (t, p_L)."""
-    fig, ax = plt.subplots(figsize=(7, 7))
+    lo, hi = _data_box([tr.p_L[:, :2] for tr in trajectories]
+                       + ([reference[1][:, :2]] if reference is not None else [])
+                       + ([np.array([lm.position[:2] for lm in landmarks.landmarks])] if landmarks is not None else []))
+    span = hi - lo
+    height = float(np.clip(6.0 * span[1] / max(span[0], 1e-9), 3.5, 10.0))
+    width = float(np.clip(height * span[0] / max(span[1], 1e-9), 4.5, 10.0))
+    fig, ax = plt.subplots(figsize=(width + 2.5, height + 0.8))
     if landmarks is not None:
         draw_landmarks(ax, landmarks)
     if reference is not None:
@@ -112,12 +128,14 @@ def plot_xy(trajectories: Sequence, reference: tuple[np.ndarray, np.ndarray] | N
             if np.all(np.isfinite(P)):
                 e = ellipse_xy(tr.p_L[n], P, k)
                 ax.plot(e[:, 0], e[:, 1], color=c, linewidth=0.5, alpha=0.6)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal", adjustable="box")          # to scale (thesis Fig. 7.3)
     ax.set_xlabel("X-position [m]")
     ax.set_ylabel("Y-position [m]")
     ax.set_title(f"XY trajectory in L with {k:g}-sigma ellipses every {ellipse_every} frames", fontsize=9)
     ax.grid(True, linewidth=0.3)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     return fig
 
@@ -134,6 +152,11 @@ def plot_altitude(trajectories: Sequence, reference: tuple[np.ndarray, np.ndarra
         s = tr.position_sigma[:, 2]
         ax.plot(tr.t - t0, tr.p_L[:, 2], ".-", color=c, markersize=3, linewidth=0.8, label=tr.estimator)
         ax.fill_between(tr.t - t0, tr.p_L[:, 2] - k * s, tr.p_L[:, 2] + k * s, color=c, alpha=0.12, linewidth=0)
+    zs = [tr.p_L[:, 2] for tr in trajectories] + ([reference[1][:, 2]] if reference is not None else [])
+    z = np.concatenate(zs)
+    z = z[np.isfinite(z)]
+    if z.size:
+        ax.set_ylim(z.min() - 0.5, z.max() + 0.5)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("Z-altitude [m]")
     ax.set_title(f"Altitude with {k:g}-sigma bands", fontsize=9)
@@ -166,7 +189,7 @@ def plot_axis_errors(ev, k: float = 3.0, t0: float | None = None) -> Figure:
         ax.plot(t, ev.err[:, i], ".-", color="tab:red", markersize=2.5, linewidth=0.7, label="error")
         ax.axhline(0.0, color="black", linewidth=0.5)
         ax.set_ylabel(f"{name}-error [m]")
-        ax.text(0.01, 0.95, f"mean |e| with landmarks {100 * mae[i]:.1f} cm", transform=ax.transAxes,
+        ax.text(0.01, 0.95, f"mean |e| with landmarks {100 * mae[i]:.2f} cm", transform=ax.transAxes,
                 fontsize=7, va="top")
     axes[0].set_title(f"{ev.estimator}: position error with {k:g}-sigma bands (shaded: no landmark in view)", fontsize=9)
     axes[0].legend(fontsize=7, loc="upper right")
@@ -207,7 +230,7 @@ def plot_covariance_update(p_before: np.ndarray, P_before: np.ndarray, p_after: 
         e = ellipse_xy(p, np.asarray(P)[:2, :2], k)
         ax.plot(e[:, 0], e[:, 1], color=c, linewidth=1.2)
         s = np.sqrt(np.diag(np.asarray(P)[:2, :2]))
-        ax.plot(p[0], p[1], "o", color=c, label=f"{name}: sigma x {100 * s[0]:.1f} cm, y {100 * s[1]:.1f} cm")
+        ax.plot(p[0], p[1], "o", color=c, label=f"{name}: sigma x {100 * s[0]:.2f} cm, y {100 * s[1]:.2f} cm")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("X-position [m]")
     ax.set_ylabel("Y-position [m]")

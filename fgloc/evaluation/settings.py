@@ -21,6 +21,7 @@ class EvaluationConfig:
     ellipse_every: int = 3
     nees_confidence: float = 0.95
     residual_flag_sigma: float = 3.0
+    residual_min_scale: float = 0.001
     figure_dpi: int = 110
 
 

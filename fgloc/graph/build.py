@@ -103,9 +103,10 @@ class TelemetryInterpolator:
         return d, vb - va
 
 
-def _gap_inflation(gaps, a, b):
-    """Total length (s) of telemetry gaps overlapping [a, b]."""
-    return sum(g1 - g0 for g0, g1 in gaps if g1 > a and g0 < b)
+def _gap_overlap(gaps, a, b):
+    """(seconds of [a, b] inside telemetry gaps, the first such gap (t0, t1) or None)."""
+    hit = [(g0, g1) for g0, g1 in gaps if g1 > a and g0 < b]
+    return sum(min(b, g1) - max(a, g0) for g0, g1 in hit), (hit[0] if hit else None)
 
 
 def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress: bool = False) -> Problem:
@@ -168,8 +169,12 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     det_frame = np.concatenate([np.full(len(m.landmark_id), k) for k, m in enumerate(per_frame) if m is not None])
     det_id = np.concatenate([m.landmark_id for m in per_frame if m is not None])
     det_v = np.concatenate([m.v_B for m in per_frame if m is not None])
+    vision = None
+    if flight.detections.corners_px is not None:
+        det_px = np.concatenate([m.corners_px for m in per_frame if m is not None])
+        vision = (det_px, np.array([lm_by_id[int(i)].yaw for i in det_id]), lmap.corners_own(), cam)
     init = initialise(t, rpy, d_ned, (det_frame, det_id, det_v),
-                      {i: lm.position for i, lm in lm_by_id.items()}, config.initialisation)
+                      {i: lm.position for i, lm in lm_by_id.items()}, config.initialisation, vision)
 
     values = gtsam.Values()
     for k in range(n):
@@ -216,11 +221,12 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
             sig = np.maximum(sig, mot.min_position_sigma)
         else:
             sig = N.velocity_between_sigma(b - a, mot.velocity_sigma, mot.min_position_sigma)   # eq. 4.17
-        g = _gap_inflation(gaps, a, b)
+        g, gap = _gap_overlap(gaps, a, b)
         if g > 0:
             if mot.gap_policy == "error":
                 raise EstimationError(
-                    f"{tel.source}: telemetry gap of {g:.3f} s (longer than motion.max_gap = {mot.max_gap:g} s) "
+                    f"{tel.source}: telemetry gap of {gap[1] - gap[0]:.3f} s ({gap[0]:.3f}-{gap[1]:.3f} s, longer "
+                    f"than motion.max_gap = {mot.max_gap:g} s) "
                     f"between frames {int(frames[k - 1])} and {int(frames[k])} (t = {t[k - 1]:.3f}-{t[k]:.3f} s); "
                     "set motion.gap_policy: inflate to bridge it with a growing covariance")
             sig = np.sqrt(sig**2 + (mot.gap_velocity_sigma * g) ** 2)
@@ -258,6 +264,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     dof = 2 * len(corners_own) if model == "corners" else 3
     gate_chi2 = {dof: N.chi2_quantile(config.robust.gate_probability, dof)}
     rb = config.robust
+    k_eff = rb.k * np.sqrt(dof / 3.0)        # the same share of clean residuals below it at any dof
     landmarks: list[list[LandmarkFactor]] = [[] for _ in range(n)]
     for k in tqdm(range(n), desc="build graph", unit="frame", disable=not progress or None, leave=False):
         m = per_frame[k]
@@ -270,7 +277,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
             if model == "corners":
                 base = corner_noise
                 sqrt_info = np.eye(dof) / pixel_sigma
-                fac = F.corner_factor(N.robust_model(base, rb.kernel, rb.k), X(k), m.corners_px[i], corners_own,
+                fac = F.corner_factor(N.robust_model(base, rb.kernel, k_eff), X(k), m.corners_px[i], corners_own,
                                       rot_z(lm.yaw), bTc, calib, p_landmark_L=lm.position, landmark_key=key)
             else:
                 if model == "thesis":
@@ -282,12 +289,12 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                     cov = N.propagated_rae_covariance(m.v_B[i], R_bc @ cov_C @ R_bc.T)
                 base = N.gaussian_model(cov)
                 sqrt_info = np.linalg.cholesky(np.linalg.inv(cov)).T
-                fac = F.rae_factor(N.robust_model(base, rb.kernel, rb.k), X(k), m.rae[i],
+                fac = F.rae_factor(N.robust_model(base, rb.kernel, k_eff), X(k), m.rae[i],
                                    p_landmark_L=lm.position, landmark_key=key)
             landmarks[k].append(LandmarkFactor(fac, k, int(m.rows[i]), lid, sqrt_info, dof))
 
     info = {
-        "frames": int(len(frames_all)),
+        "frames_total": int(len(frames_all)),
         "frames_estimated": int(n),
         "frames_outside_telemetry": int((~inside).sum()),
         "detections_outside_telemetry": int(dropped_det),
@@ -300,11 +307,13 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         "measurement_model": model,
         "pixel_sigma": pixel_sigma,
         "robust_kernel": rb.kernel,
-        "robust_k": rb.k,
+        "robust_k": float(k_eff),
         "gate_chi2": gate_chi2[dof],
         "init_o_la": init.o_la,
         "init_detections_agreeing": int(init.agreeing.sum()),
         "o_la_observable": bool(init.ola_observable),
+        "init_o_la_source": init.o_la_source,
+        "init_ippe_second_chosen": int(init.ippe_second_chosen),
         "velocity_noise": mot.velocity_noise,
         "build_s": time.perf_counter() - t_start,
     }

@@ -42,7 +42,8 @@ class RobustConfig:
     """Robust kernel on landmark factors and the chi-square gate.
 
     kernel : ``huber``, ``cauchy`` or ``none``; k : its threshold on the whitened residual norm
-    (a measurement is *down-weighted* when its whitened norm exceeds k at the solution).
+    of a 3-dof RAE factor (a measurement is *down-weighted* when its whitened norm exceeds the
+    threshold at the solution); a d-dof factor (corners: 24) uses ``k sqrt(d / 3)``.
     gate_probability : chi-square quantile for rejection (dof = residual dimension);
     gate_iterations : re-solves after rejecting (batch); 0 disables the gate.
     """

@@ -12,9 +12,10 @@
 3. Positions: per frame, the per-detection hypotheses that agree with a robust (median)
    dead-reckoned consensus of the neighbouring frames are averaged; frames without an agreeing
    detection take the consensus (the velocity).  Wrong landmark ids thus never pull the start.
-4. Where a detection carries its corner pixels, :func:`refine_with_pnp` solves PnP on all the
-   agreeing landmarks of a frame together; a single landmark's two-fold planar ambiguity (IPPE
-   returns both) is resolved with the telemetry's gravity direction.
+4. When no two distinct landmarks are ever seen close in time (one landmark per frame, e.g.
+   flying low), O_LA comes from the vision yaw instead: :func:`vision_o_la` solves PnP on the
+   corner pixels (both IPPE solutions of the planar two-fold ambiguity), keeps the one whose
+   gravity direction agrees with the autopilot's, and compares its yaw with the attitude's.
 Only numpy here (PnP through ``fgloc.vision.pnp``).
 """
 from __future__ import annotations
@@ -38,6 +39,9 @@ class InitialEstimate:
     from_vision: np.ndarray
     agreeing: np.ndarray
     ola_observable: bool
+    o_la_source: str = "pairs"
+    vision_detections: int = 0
+    ippe_second_chosen: int = 0
 
 
 def autopilot_A(rpy_ned) -> np.ndarray:
@@ -104,6 +108,50 @@ def estimate_o_la(lm, w, frame_idx, lm_id, t, radius: float, step: float, window
     return float(wrap_angle(0.5 * (lo + hi))), True
 
 
+def vision_attitude(corners_px, corners_own, yaw_lm: float, A, camera) -> tuple[np.ndarray, int] | None:
+    """R_L_B (3, 3) of the body from one landmark's corners, and which IPPE candidate (0/1).
+
+    Each PnP candidate gives ``R_L_B = Rz(yaw_lm) R_C_O^T R_body_camera^T``; the one whose
+    body-frame up direction ``R_L_B^T e_z`` is closest to the autopilot's ``A^T e_z``
+    (independent of O_LA, a rotation about up) is chosen.  None when PnP fails.
+    """
+    from fgloc.vision.pnp import solve_pnp_candidates
+    cands = solve_pnp_candidates(corners_px, corners_own, camera.K, camera.dist)
+    if not cands:
+        return None
+    up_tel = np.asarray(A)[2]                       # A^T e_z
+    R_bc = np.asarray(camera.R_body_camera, float)
+    best, best_i, best_c = None, -1, -np.inf
+    for i, c in enumerate(cands):
+        R = rot_z(yaw_lm) @ c.R_C_O.T @ R_bc.T
+        cos = float(R[2] @ up_tel)
+        if cos > best_c:
+            best, best_i, best_c = R, i, cos
+    return best, best_i
+
+
+def vision_o_la(A_det, corners_px, yaw_det, corners_own, camera, max_detections: int = 200):
+    """Circular median of ``o_la`` from vision attitudes: ``Rz(o_la) = A R_L_B_vis^T``.
+
+    A_det (m, 3, 3) autopilot A at each detection's frame; corners_px (m, 12, 2); yaw_det (m,).
+    Returns (o_la or None, number of detections used, times the second IPPE candidate won).
+    """
+    idx = np.linspace(0, len(A_det) - 1, min(len(A_det), max_detections)).astype(int)
+    angles, second = [], 0
+    for i in np.unique(idx):
+        r = vision_attitude(corners_px[i], corners_own, float(yaw_det[i]), A_det[i], camera)
+        if r is None:
+            continue
+        M = A_det[i] @ r[0].T
+        angles.append(np.arctan2(M[1, 0], M[0, 0]))
+        second += int(r[1] != 0)
+    if not angles:
+        return None, 0, 0
+    a = np.asarray(angles)
+    centre = np.arctan2(np.mean(np.sin(a)), np.mean(np.cos(a)))
+    return float(wrap_angle(centre + np.median(wrap_angle(a - centre)))), len(a), second
+
+
 def dead_reckoning_ned(telemetry, t, time_offset: float) -> np.ndarray:
     """(n, 3) NED displacement from the first frame, integrating the telemetry velocity."""
     from fgloc.align import integrate_velocity
@@ -113,7 +161,7 @@ def dead_reckoning_ned(telemetry, t, time_offset: float) -> np.ndarray:
     return d
 
 
-def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config) -> InitialEstimate:
+def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config, vision=None) -> InitialEstimate:
     """Initial O_LA, attitudes and positions.
 
     Parameters
@@ -121,7 +169,9 @@ def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config) -> InitialEs
     t : (n,) frame times; rpy_ned : (n, 3) autopilot roll, pitch, yaw at the frames;
     d_ned : (n, 3) dead-reckoned NED displacement (:func:`dead_reckoning_ned`);
     detections : (frame_idx (m,), landmark_id (m,), v_B (m, 3)) over all used detections;
-    landmark_pos : dict id -> (3,) corner 0 in L; config : ``InitialisationConfig``.
+    landmark_pos : dict id -> (3,) corner 0 in L; config : ``InitialisationConfig``;
+    vision : optional (corners_px (m, 12, 2), landmark yaw (m,), corners_own (12, 3), camera)
+        for :func:`vision_o_la` when the pair search cannot see O_LA.
     """
     frame_idx, lm_id, v_B = detections
     n = len(t)
@@ -131,6 +181,14 @@ def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config) -> InitialEs
     w = np.einsum("mij,mj->mi", A[frame_idx], v_B) + d_enu[frame_idx]
     o_la, observable = estimate_o_la(lm, w, frame_idx, lm_id, np.asarray(t, float),
                                      config.cluster_radius, config.ola_grid_step)
+    o_source, n_vision, n_second = "pairs", 0, 0
+    if not observable and vision is not None:
+        corners_px, yaw_det, corners_own, camera = vision
+        o_v, n_vision, n_second = vision_o_la(A[frame_idx], corners_px, yaw_det, corners_own, camera)
+        if o_v is not None:
+            o_la, o_source = o_v, "vision-yaw"
+    elif not observable:
+        o_source = "none"
     Rz_T = rot_z(o_la).T
     R_L_B = Rz_T @ A
     D = d_enu @ Rz_T.T                                   # dead reckoning in L
@@ -160,4 +218,5 @@ def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config) -> InitialEs
         else:
             p[k] = consensus
     return InitialEstimate(o_la=o_la, R_L_B=R_L_B, p_L=p, from_vision=from_vision, agreeing=agreeing,
-                           ola_observable=observable and len(np.unique(lm_id)) >= 2)
+                           ola_observable=observable and len(np.unique(lm_id)) >= 2, o_la_source=o_source,
+                           vision_detections=n_vision, ippe_second_chosen=n_second)

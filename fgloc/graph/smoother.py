@@ -116,7 +116,7 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     info = {"solves": solves, "rejected": len(rejected), "rejected_rows": sorted(int(r) for r in rejected),
             "solve_s": t_solve, "covariance_s": time.perf_counter() - t1,
             "final_error": float(graph.error(values))}
-    info.update(_landmark_stats(prob, values, rejected, cfg.robust.k))
+    info.update(_landmark_stats(prob, values, rejected, prob.info["robust_k"]))
     if prob.estimate_offset:
         info["time_offset"] = float(values.atVector(OFFSET)[0])
         info["time_offset_sigma"] = float(np.sqrt(marg.marginalCovariance(OFFSET)[0, 0]))
@@ -130,6 +130,7 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     params = gtsam.ISAM2Params()
     params.setRelinearizeThreshold(fl.relinearize_threshold)
     params.relinearizeSkip = fl.relinearize_skip
+    params.setFactorization("QR")
     smoother = gtsam.IncrementalFixedLagSmoother(lag, params)
     n = len(prob.t)
     R_all = np.empty((n, 3, 3))
@@ -141,10 +142,28 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     rejected: set = set()
     update_s = np.zeros(n)
 
+    fallbacks = [0]
+
+    def marginal(key):
+        try:
+            return smoother.marginalCovariance(key)
+        except RuntimeError:   # iSAM2's Bayes tree can be near-singular: recompute from its factors
+            fallbacks[0] += 1
+            graph = gtsam.NonlinearFactorGraph()
+            for i in range(smoother.getFactors().size()):
+                f = smoother.getFactors().at(i)
+                if f is not None:
+                    graph.add(f)
+            try:
+                return gtsam.Marginals(graph, smoother.calculateEstimate()).marginalCovariance(key)
+            except RuntimeError as exc:
+                raise EstimationError(f"fixed-lag smoother: covariance of {gtsam.DefaultKeyFormatter(key)} "
+                                      f"is singular ({str(exc).strip().splitlines()[0]})") from None
+
     def record(k):
         pose = smoother.calculateEstimatePose3(X(k))
         R_all[k], p_all[k] = pose.rotation().matrix(), pose.translation()
-        pos_cov[k], att_sig[k] = _pose_outputs(R_all[k], smoother.marginalCovariance(X(k)))
+        pos_cov[k], att_sig[k] = _pose_outputs(R_all[k], marginal(X(k)))
         done[k] = True
 
     for k in tqdm(range(n), desc="fixed-lag", unit="frame", disable=not progress or None, leave=False):
@@ -187,8 +206,8 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
         record(k)
     est = smoother.calculateEstimate()
     o_la = float(est.atVector(OLA)[0])
-    o_sig = float(np.sqrt(smoother.marginalCovariance(OLA)[0, 0]))
-    info = {"rejected": len(rejected), "rejected_rows": sorted(int(r) for r in rejected), "lag_s": lag,
+    o_sig = float(np.sqrt(marginal(OLA)[0, 0]))
+    info = {"rejected": len(rejected), "marginal_fallbacks": fallbacks[0], "rejected_rows": sorted(int(r) for r in rejected), "lag_s": lag,
             "update_ms_p50": float(np.percentile(update_s, 50) * 1e3),
             "update_ms_p95": float(np.percentile(update_s, 95) * 1e3),
             "update_s": update_s.tolist(), "solve_s": float(update_s.sum())}
@@ -196,9 +215,9 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     for k in range(n):                                    # outputs as recorded when marginalised
         merged.update(X(k), gtsam.Pose3(gtsam.Rot3(R_all[k]), p_all[k])) if merged.exists(X(k)) else \
             merged.insert(X(k), gtsam.Pose3(gtsam.Rot3(R_all[k]), p_all[k]))
-    info.update(_landmark_stats(prob, merged, rejected, cfg.robust.k))
+    info.update(_landmark_stats(prob, merged, rejected, prob.info["robust_k"]))
     if prob.landmark_keys:
-        info["landmark_offsets"] = _landmark_offsets(prob, est, smoother.marginalCovariance)
+        info["landmark_offsets"] = _landmark_offsets(prob, est, marginal)
     return R_all, p_all, pos_cov, att_sig, o_la, o_sig, info
 
 

@@ -68,7 +68,7 @@ class TrajectoryConfig:
     start_altitude: float = 0.3
     speed: float = 0.5
     amplitude: float = 0.5
-    wavelength: float = 4.0
+    wavelength: float = 5.0
     climb_time: float = 8.0
     accel_time: float = 3.0
     margin: float = 1.5
@@ -148,9 +148,16 @@ class DetectionConfig:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Everything the simulator needs (the ``simulation:`` section)."""
+    """Everything the simulator needs (the ``simulation:`` section).
+
+    frame_rate : camera frames per second.  duration : seconds of flight to record; None
+    records the trajectory's own length (a longer duration hovers at the end point, a shorter
+    one cuts the flight).  o_la : the true landmark alignment angle, rad.  time_offset :
+    camera - telemetry clock offset, s.
+    """
 
     frame_rate: float = 5.0
+    duration: float | None = None
     o_la: float = 0.3
     time_offset: float = 0.0
     name: str = "thesis-sim"
@@ -179,6 +186,7 @@ def validate_sim_config(cfg: SimConfig, where: str = "simulation") -> SimConfig:
     """Range checks beyond types; raises :class:`ConfigError` naming the key."""
     checks = [
         ("frame_rate", cfg.frame_rate > 0, "a positive rate in Hz"),
+        ("duration", cfg.duration is None or cfg.duration > 0, "seconds > 0 (or null)"),
         ("telemetry.rate", cfg.telemetry.rate > 0, "a positive rate in Hz"),
         ("telemetry.start_offset", cfg.telemetry.start_offset >= 0, "seconds >= 0"),
         ("telemetry.velocity_sigma", min(cfg.telemetry.velocity_sigma) >= 0, "sigmas >= 0"),

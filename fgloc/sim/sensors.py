@@ -36,7 +36,8 @@ def in_image(uv, image_size, border_px: float = 0.0) -> np.ndarray:
 
 def sheet_visible(camera: Camera, landmarks: LandmarkMap, landmark_id: int, R_L_B, p_L,
                   min_depth: float = 0.1, border_px: float = 0.0) -> bool:
-    """True when the landmark's whole sheet is in view: its four corners lie at least
+    """True when the landmark's whole sheet is in view (thesis section 5.2: "a landmark will
+    only be recognised if the entire landmark falls within the FOV"): its four corners lie at least
     ``min_depth`` in front of the camera and project (undistorted pinhole) inside the image.
     The sheet and the image are convex, so four corners inside means the whole sheet inside.
     Also requires the 12 inner corners, distorted, to land in the image (they always do for a
@@ -98,11 +99,13 @@ def simulate_telemetry(t, v_L, R_L_B, o_la: float, cfg, rng=None) -> Telemetry:
     (n, 3, 3): NED velocity plus N(0, velocity_sigma^2) per axis, FRD-in-NED roll, pitch,
     yaw plus N(0, attitude_sigma^2) (yaw wrapped).  ``cfg`` is a TelemetryConfig."""
     rng = np.random.default_rng(rng)
-    v_ned = l_to_ned(v_L, o_la)
+    v_ned = l_to_ned(v_L, o_la)                        # inverse of eq. 4.13's NED -> L (spec section 1)
+    # The autopilot's FRD-in-NED angles of the true R_L_B, via the spec's full rotation chain
+    # (eq. 4.14's psi = u_psi - O_LA is its level-flight special case).
     roll, pitch, yaw = autopilot_from_R_L_B(R_L_B, o_la)
     rpy = np.stack([roll, pitch, yaw], axis=-1)
-    v_ned = v_ned + rng.normal(0.0, 1.0, v_ned.shape) * np.asarray(cfg.velocity_sigma, float)
-    rpy = rpy + rng.normal(0.0, 1.0, rpy.shape) * np.asarray(cfg.attitude_sigma, float)
+    v_ned = v_ned + rng.normal(0.0, 1.0, v_ned.shape) * np.asarray(cfg.velocity_sigma, float)   # q_v, eq. 4.13
+    rpy = rpy + rng.normal(0.0, 1.0, rpy.shape) * np.asarray(cfg.attitude_sigma, float)        # q_phi,theta,psi, eq. 4.14
     rpy[:, 0] = wrap_angle(rpy[:, 0])
     rpy[:, 2] = wrap_angle(rpy[:, 2])
     return Telemetry(t=np.asarray(t, float), v_ned=v_ned, rpy=rpy, source="simulated telemetry")

@@ -91,7 +91,8 @@ def simulate(config: SimConfig, seed: int = 0, progress: bool = False) -> SimRes
         true_map = nominal
     path = make_path(config.trajectory, nominal)
 
-    n_frames = int(np.floor(path.duration * config.frame_rate + 1e-9)) + 1
+    duration = path.duration if config.duration is None else config.duration
+    n_frames = int(np.floor(duration * config.frame_rate + 1e-9)) + 1
     t_capture = np.arange(n_frames) / config.frame_rate
     t_stamp = t_capture - config.time_offset
     st = path.state(t_capture)

@@ -62,6 +62,20 @@ def const_jet(t, value: float):
     return out
 
 
+def compose_jet(f, g):
+    """``f(g(t))`` from ``f`` = (f, df, d2f, d3f) evaluated at the values of the jet ``g``
+    (Faa di Bruno to third order)."""
+    g1, g2, g3 = g[1], g[2], g[3]
+    return np.stack([f[0], f[1] * g1, f[2] * g1**2 + f[1] * g2,
+                     f[3] * g1**3 + 3 * f[2] * g1 * g2 + f[1] * g3])
+
+
+def smoothstep_of_jet(g, start: float, width: float):
+    """``S((g - start) / width)`` for a jet ``g`` (e.g. a fade over distance, not time)."""
+    f = _smoothstep7((g[0] - start) / width) / (width ** np.arange(4))[:, None]
+    return compose_jet(f, g)
+
+
 def sin_jet(phi):
     """sin of a jet (chain rule to third order)."""
     p0, p1, p2, p3 = phi
@@ -153,7 +167,7 @@ def _stack_axes(x, y, z):
 
 def snake_path(cfg, landmarks) -> Path:
     """Thesis section 6.4: climb to ``cfg.altitude``, then a weave along +Y_L over the layout
-    (lateral amplitude ``cfg.amplitude``, ``cfg.wavelength`` along-track) from ``cfg.margin``
+    (lateral amplitude ``cfg.amplitude``, ``cfg.wavelength`` along track) from ``cfg.margin``
     before the first landmark sheet to ``cfg.margin`` past the last, heading following the
     velocity; then ``cfg.tail_time`` of hover (no landmark in view: the filter's covariance
     grows, as in the thesis's Figure 6.8)."""
@@ -164,17 +178,19 @@ def snake_path(cfg, landmarks) -> Path:
     V = cfg.speed
     Ta = min(cfg.accel_time, distance / V)           # ramps cover V*Ta of the distance
     t1 = 0.75 * cfg.climb_time                       # start forward before the climb ends
-    t_cruise = (distance - V * Ta) / V
-    t2 = t1 + Ta + t_cruise
+    t2 = t1 + Ta + (distance - V * Ta) / V
     t_end = t2 + Ta
-    # the weave fades in and out at cruise speed only: while the speed ramps to zero a
-    # lateral velocity would swing the velocity-following heading round
-    Te = min(Ta, 0.5 * t_cruise)
+    # The weave is a function of the along-track distance y, faded in and out over half a
+    # wavelength of distance once at cruise speed: the heading is then the path's tangent and
+    # yaw rates scale with the speed (no swing round while the speed ramps to zero).
+    ramp_dist = 0.5 * V * Ta
+    fade = min(0.5 * cfg.wavelength, max(0.5 * (distance - 2 * ramp_dist), 1e-6))
+    y_in, y_out = y_a + ramp_dist, y_b - ramp_dist - fade
     k = 2.0 * np.pi / cfg.wavelength
 
     def jets(t):
         y = const_jet(t, y_a) + ramp_jet(t, t1, Ta, V) + ramp_jet(t, t2, Ta, -V)
-        env = step_jet(t, t1 + Ta, Te, 1.0) - step_jet(t, t2 - Te, Te, 1.0)
+        env = smoothstep_of_jet(y, y_in, fade) - smoothstep_of_jet(y, y_out, fade)
         phase = k * (y - const_jet(t, y_a))
         x = const_jet(t, x_c) + cfg.amplitude * mul_jet(env, sin_jet(phase))
         z = const_jet(t, cfg.start_altitude) + step_jet(t, 0.0, cfg.climb_time, cfg.altitude - cfg.start_altitude)

@@ -314,7 +314,8 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
     offsets = np.array([int(o) for o in _BAD_HEADER.findall(text)], dtype=np.int64)
     skipped = len(offsets)
     chunks = int(1 + np.count_nonzero(np.diff(np.sort(offsets)) > 1)) if skipped else 0
-    chunks += text.count("Skipped ")
+    if not skipped:           # the reading pass reports the same damage once per chunk
+        chunks = text.count("Skipped ")
     unread = data_len - indexed - skipped
     meta = dict(n_messages=n_total, counts=counts, bad_data=chunks, bad_bytes=skipped + max(unread, 0),
                 truncated=unread < 0, system=None, notes=[])
@@ -465,6 +466,13 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
                              f" has 2 valid samples ({_holds(meta)})")
     used["attitude"] = att.name
     a_range = (int(att.arrival[0]), int(att.arrival[-1]))
+    # the stretch of the log that belongs to this boot: up to the neighbouring boots' samples
+    # (events without a boot-clock time, camera triggers, are assigned by log position)
+    all_att = next(s for s in candidates("attitude") if s.name == att.name)
+    labels_all = tl.split_boots(all_att.t, config.reboot_min_span)
+    before = all_att.arrival[(labels_all >= 0) & (labels_all < att_k)]
+    after = all_att.arrival[labels_all > att_k]
+    boot_bounds = (int(before.max()) if len(before) else -1, int(after.min()) if len(after) else np.inf)
 
     def pick(q, min_n=2):
         for s in candidates(q):
@@ -547,7 +555,7 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
         available["camera"][name] = len(c)
         if camera is not None:
             continue
-        keep = (c.arrival >= a_range[0]) & (c.arrival <= a_range[1])
+        keep = (c.arrival > boot_bounds[0]) & (c.arrival < boot_bounds[1])
         c = c.take(np.flatnonzero(keep))
         if not len(c):
             continue

@@ -90,3 +90,34 @@ def solve_pnp(corners_px, object_points, K, dist, method: str = "iterative") -> 
     proj = project_landmark(R, t, obj.reshape(-1, 3), K, dist)
     rms = float(np.sqrt(np.mean(np.sum((proj - img.reshape(-1, 2)) ** 2, axis=1))))
     return PnPResult(R_C_O=R, t_C=t, rms_px=rms)
+
+
+# --------------------------------------------------------------------------- added by the smoother (H4)
+def solve_pnp_candidates(corners_px, object_points, K, dist) -> list[PnPResult]:
+    """Both IPPE solutions of a planar landmark (``cv2.solvePnPGeneric`` with
+    ``SOLVEPNP_IPPE``), each refined by Levenberg-Marquardt, best reprojection first.
+
+    A single planar target seen nearly fronto-parallel has a two-fold ambiguity (the board
+    tilted one way or the mirror way); callers choose with outside information (the smoother
+    uses the autopilot's gravity direction).  Candidates behind the camera are dropped.
+    """
+    img = np.ascontiguousarray(np.asarray(corners_px, float).reshape(-1, 1, 2))
+    obj = np.ascontiguousarray(np.asarray(object_points, float).reshape(-1, 1, 3))
+    K = np.asarray(K, float)
+    dist = np.asarray(dist, float).ravel()
+    try:
+        n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, K, dist, flags=cv2.SOLVEPNP_IPPE)
+    except cv2.error:
+        return []
+    out = []
+    for rvec, tvec in zip(rvecs[:n], tvecs[:n]):
+        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec,
+                                          criteria=(cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-12))
+        R, _ = cv2.Rodrigues(rvec)
+        t = tvec.ravel()
+        if t[2] <= 0 or not np.all(np.isfinite(t)):
+            continue
+        proj = project_landmark(R, t, obj.reshape(-1, 3), K, dist)
+        rms = float(np.sqrt(np.mean(np.sum((proj - img.reshape(-1, 2)) ** 2, axis=1))))
+        out.append(PnPResult(R_C_O=R, t_C=t, rms_px=rms))
+    return sorted(out, key=lambda r: r.rms_px)

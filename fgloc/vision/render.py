@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from fgloc.config import config_path, load_section
-from fgloc.errors import VisionError
+from fgloc.errors import ConfigError, VisionError
 from fgloc.flight import Camera, LandmarkMap
 from fgloc.frames import rot_z
 from fgloc.vision import artwork
@@ -90,19 +90,19 @@ class RenderConfig:
 
     def __post_init__(self):
         if self.resolution_scale <= 0:
-            raise VisionError(f"render.resolution_scale: expected > 0, got {self.resolution_scale}")
+            raise ConfigError(f"render.resolution_scale: expected > 0, got {self.resolution_scale}")
         if self.supersample < 1:
-            raise VisionError(f"render.supersample: expected >= 1, got {self.supersample}")
+            raise ConfigError(f"render.supersample: expected >= 1, got {self.supersample}")
         if self.texture_dpi <= 0:
-            raise VisionError(f"render.texture_dpi: expected > 0, got {self.texture_dpi}")
+            raise ConfigError(f"render.texture_dpi: expected > 0, got {self.texture_dpi}")
         if self.image_ext not in ("png", "jpg"):
-            raise VisionError(f"render.image_ext: expected png or jpg, got {self.image_ext!r}")
+            raise ConfigError(f"render.image_ext: expected png or jpg, got {self.image_ext!r}")
         for name in ("gain_range", "offset_range"):
             lo, hi = getattr(self, name)
             if lo > hi:
-                raise VisionError(f"render.{name}: expected [low, high] with low <= high, got {[lo, hi]}")
+                raise ConfigError(f"render.{name}: expected [low, high] with low <= high, got {[lo, hi]}")
         if self.ground_tile < 8:
-            raise VisionError(f"render.ground_tile: expected >= 8, got {self.ground_tile}")
+            raise ConfigError(f"render.ground_tile: expected >= 8, got {self.ground_tile}")
 
 
 def load_render_config(path=None) -> RenderConfig:
@@ -229,24 +229,21 @@ def project_points(camera: Camera, X_C: np.ndarray) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- textures
-@functools.lru_cache(maxsize=20)
+@functools.lru_cache(maxsize=32)
 def _sheet_texture(landmark_id: int, dpi: float) -> np.ndarray:
-    """(H, W) float32 ink coverage of one sheet at ``dpi`` (read-only, cached)."""
+    """(H, W) float32 ink coverage of one sheet at ``dpi`` (exact pixel-area coverage;
+    read-only, cached)."""
     tex = artwork.ink_coverage(landmark_id, dpi)
     tex.setflags(write=False)
     return tex
 
 
-@functools.lru_cache(maxsize=20)
-def _sheet_premultiplied(landmark_id: int, dpi: float, paper: float, ink: float) -> np.ndarray:
-    """(H, W, 2) float32: the sheet's gray value and an alpha of 1 (premultiplied), so that
-    bilinear lookups with a zero border anti-alias the sheet's own edge too."""
-    tex = _sheet_texture(landmark_id, dpi)
-    out = np.empty(tex.shape + (2,), np.float32)
-    out[..., 0] = paper - (paper - ink) * tex
-    out[..., 1] = 1.0
-    out.setflags(write=False)
-    return out
+def texture_level(footprint: float, max_dpi: float) -> float:
+    """The dpi of the sheet raster to sample when one sample covers ``footprint`` texels
+    of the ``max_dpi`` raster: half-octave levels ``max_dpi / 2**(L/2)`` with the texel
+    closest to the sample spacing (a box-filtered mip level), never finer than ``max_dpi``."""
+    level = max(0, int(round(2.0 * np.log2(max(footprint, 1e-9)))))
+    return float(max_dpi / 2.0 ** (level / 2.0))
 
 
 @functools.lru_cache(maxsize=2)
@@ -422,7 +419,6 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
     # ---- sheets: supersampled homography lookups into the sheet raster
     s = config.supersample
     offsets = (np.arange(s) + 0.5) / s - 0.5                     # symmetric about the centre
-    A_tex = artwork.own_to_pixel_matrix(config.texture_dpi, landmarks_true.square_size)
     for lm in landmarks_true.landmarks:
         R_C_own = R_C_L @ rot_z(lm.yaw)
         G = np.column_stack([R_C_own[:, 0], R_C_own[:, 1], R_C_L @ (np.asarray(lm.position, float) - p_cam)])
@@ -433,8 +429,6 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         if box is None:
             continue
         u0, u1, v0, v1 = box
-        premult = _sheet_premultiplied(int(lm.id), float(config.texture_dpi), float(config.paper_level),
-                                       float(config.ink_level))
         # local Jacobian of the ray map (central differences; the map is smooth, so the
         # first-order expansion is exact to ~1e-6 px over a pixel)
         pu0, pv0 = (1 if u0 > 0 else 0), (1 if v0 > 0 else 0)
@@ -444,12 +438,22 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         dRu = np.gradient(R, axis=1)[core]
         dRv = np.gradient(R, axis=0)[core]
         R0 = R[core]
-        M = np.vstack([(A_tex @ G_inv)[:2], G_inv[2]])           # ray -> (tex u w, tex v w, w = 1/Z_C)
+        # texture level: sample a raster whose texel matches the sample spacing, so that
+        # s x s point samples of the box-filtered raster are the pixel's area average
+        A0 = artwork.own_to_pixel_matrix(config.texture_dpi, landmarks_true.square_size)
+        M0 = np.vstack([(A0 @ G_inv)[:2], G_inv[2]])
+        dpi = texture_level(_footprint(M0, R0, dRu, dRv) / s, config.texture_dpi)
+        tex = _sheet_texture(int(lm.id), dpi)
+        M = np.vstack([(artwork.own_to_pixel_matrix(dpi, landmarks_true.square_size) @ G_inv)[:2], G_inv[2]])
+        ppm = dpi / artwork.MM_PER_INCH
+        u_max = artwork.SHEET_MM[0] * ppm - 0.5                  # the sheet's edges in texels
+        v_max = artwork.SHEET_MM[1] * ppm - 0.5
         # the homography numerators are linear in the ray: expand them once per pixel
         base = [(M[j, 0] * R0[..., 0] + M[j, 1] * R0[..., 1] + M[j, 2]).astype(np.float32) for j in range(3)]
         du = [(M[j, 0] * dRu[..., 0] + M[j, 1] * dRu[..., 1]).astype(np.float32) for j in range(3)]
         dv = [(M[j, 0] * dRv[..., 0] + M[j, 1] * dRv[..., 1]).astype(np.float32) for j in range(3)]
-        acc = np.zeros(R0.shape[:2] + (2,), np.float32)
+        cov_sum = np.zeros(R0.shape[:2], np.float32)
+        alpha_sum = np.zeros(R0.shape[:2], np.float32)
         for oy in offsets.astype(np.float32):
             for ox in offsets.astype(np.float32):
                 hx, hy, hw = (base[j] + ox * du[j] + oy * dv[j] for j in range(3))
@@ -457,11 +461,15 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
                 inv = np.where(front, 1.0 / np.where(front, hw, 1.0), 0.0).astype(np.float32)
                 mx = np.where(front, hx * inv, -10.0).astype(np.float32)
                 my = np.where(front, hy * inv, -10.0).astype(np.float32)
-                acc += cv2.remap(premult, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-        acc /= s * s
+                inside = front & (mx >= -0.5) & (mx <= u_max) & (my >= -0.5) & (my <= v_max)
+                cov = cv2.remap(tex, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                cov_sum += np.where(inside, cov, 0.0).astype(np.float32)
+                alpha_sum += inside
+        n_samples = np.float32(s * s)
+        alpha = alpha_sum / n_samples
+        sheet = (config.paper_level * alpha_sum - (config.paper_level - config.ink_level) * cov_sum) / n_samples
         region = img[v0:v1 + 1, u0:u1 + 1]
-        alpha = acc[..., 1]
-        region[...] = acc[..., 0] + (1.0 - alpha) * region
+        region[...] = sheet + (1.0 - alpha) * region
         if sheet_alpha is not None:
             sheet_alpha[v0:v1 + 1, u0:u1 + 1] = np.maximum(sheet_alpha[v0:v1 + 1, u0:u1 + 1], alpha)
 
@@ -482,6 +490,25 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         out = out + rng.standard_normal(out.shape).astype(np.float32) * np.float32(config.noise_sigma)
     image = np.clip(np.rint(out), 0, 255).astype(np.uint8)
     return image, true_corners_px(camera, landmarks_true, R_L_B, p_L)
+
+
+def _footprint(M: np.ndarray, R0: np.ndarray, dRu: np.ndarray, dRv: np.ndarray) -> float:
+    """Median texels of the raster behind ``M`` (ray -> homogeneous texel) crossed by one
+    pixel step, over the sheet's visible pixels (sampled sparsely)."""
+    r, ru, rv = R0[::7, ::7], dRu[::7, ::7], dRv[::7, ::7]
+    h = [M[j, 0] * r[..., 0] + M[j, 1] * r[..., 1] + M[j, 2] for j in range(3)]
+    hu = [M[j, 0] * ru[..., 0] + M[j, 1] * ru[..., 1] for j in range(3)]
+    hv = [M[j, 0] * rv[..., 0] + M[j, 1] * rv[..., 1] for j in range(3)]
+    ok = h[2] > 1e-9
+    if not np.any(ok):
+        return 1.0
+    w = np.where(ok, h[2], 1.0)
+    steps = []
+    for d in (hu, hv):
+        tu = (d[0] * w - h[0] * d[2]) / w ** 2
+        tv = (d[1] * w - h[1] * d[2]) / w ** 2
+        steps.append(np.hypot(tu, tv))
+    return float(np.median(np.maximum(steps[0], steps[1])[ok]))
 
 
 def _vignetting(camera: Camera, amount: float) -> np.ndarray:
@@ -547,7 +574,8 @@ def render_flight(result, out_dir, config: RenderConfig | None = None, rng=None,
         ``result.flight`` (camera, frames) and ``result.truth`` (per-frame ``R_L_B``
         (n, 3, 3) and ``p_L`` (n, 3) at the frame times, and the true landmark map).
     out_dir : path
-        Receives ``images/frame_NNNNNN.png``, ``frames.csv`` (``fgloc.flight.write_frames``),
+        Receives ``images/`` (the file names of ``result.flight.frames`` when it lists
+        them, else ``frame_NNNNNN.<image_ext>``), ``frames.csv`` (``fgloc.flight.write_frames``),
         ``truth_corners.csv`` (header ``frame,landmark_id,u0,v0,...,u11,v11,sheet_in_view``)
         and, when ``config.resolution_scale != 1``, the scaled ``camera.yaml``.
     config : RenderConfig, optional
@@ -576,16 +604,20 @@ def render_flight(result, out_dir, config: RenderConfig | None = None, rng=None,
         frames = Frames(frame=np.arange(len(t)), t=t, file=tuple())
     n = len(frames.frame)
     R_all, p_all = _poses_from_truth(result.truth, n)
-    files = tuple(f"frame_{int(k):06d}.{config.image_ext}" for k in frames.frame)
+    if len(frames.file) == n and all(Path(f).suffix.lower() in (".png", ".jpg", ".jpeg") for f in frames.file):
+        files = tuple(frames.file)                       # the names the flight already lists
+    else:
+        files = tuple(f"frame_{int(k):06d}.{config.image_ext}" for k in frames.frame)
     img_dir = out_dir / "images"
     img_dir.mkdir(parents=True, exist_ok=True)
-    params = [cv2.IMWRITE_PNG_COMPRESSION, 1] if config.image_ext == "png" else [cv2.IMWRITE_JPEG_QUALITY, config.jpeg_quality]
     lines = [",".join(TRUTH_CORNERS_HEADER)]
     paths, n_corners, n_sheets = [], 0, 0
     for i in tqdm(range(n), desc="render", unit="frame", disable=None if progress else True):
         image, corners = render_frame(camera, landmarks, R_all[i], p_all[i], config, rng)
         path = img_dir / files[i]
-        ok, buf = cv2.imencode(f".{config.image_ext}", image, params)
+        ext = path.suffix.lower()
+        params = [cv2.IMWRITE_PNG_COMPRESSION, 1] if ext == ".png" else [cv2.IMWRITE_JPEG_QUALITY, config.jpeg_quality]
+        ok, buf = cv2.imencode(ext, image, params)
         if not ok:
             raise VisionError(f"{path}: cannot encode the rendered image")
         write_bytes(path, buf.tobytes())

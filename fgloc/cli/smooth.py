@@ -1,0 +1,88 @@
+"""``fgloc smooth FLIGHT/ [--mode batch|fixed-lag] [--lag S] [--measurement ...] [--config FILE]
+[--out DIR]``: the factor-graph smoother on a flight folder.
+
+Writes the spec's outputs (section 4; the same files as ``fgloc ukf``) into
+``FLIGHT/out/smoother-<mode>/`` by default, with the figures, and prints a one-screen summary.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("smooth", help="run the factor-graph smoother on a flight folder",
+                              description="Smooth a flight folder with the GTSAM factor graph (RAE landmark "
+                              "factors, velocity-between factors, attitude priors, one O_LA) and write "
+                              "trajectory.tum, trajectory.csv, summary.json and figures.")
+    p.add_argument("flight", type=Path, metavar="FLIGHT", help="flight folder (flight-format spec)")
+    p.add_argument("--mode", choices=("batch", "fixed-lag"), default="batch",
+                   help="batch Levenberg-Marquardt over the whole flight, or the fixed-lag smoother")
+    p.add_argument("--lag", type=float, default=None, metavar="S", help="fixed-lag window in seconds "
+                   "(default: fixed_lag.lag of the config)")
+    p.add_argument("--measurement", choices=("thesis", "propagated", "corners"), default=None,
+                   help="landmark noise model (default: measurement.model of the config)")
+    p.add_argument("--estimate-time-offset", action="store_true",
+                   help="estimate a constant camera-telemetry time offset (batch only)")
+    p.add_argument("--refine-landmarks", action="store_true",
+                   help="treat landmark positions as variables with placement_sigma priors")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="YAML file with a 'smoother:' section (default: bundled configs/smoother.yaml)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default FLIGHT/out/smoother-<mode>/)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from fgloc.errors import FglocError
+    from fgloc.evaluation.table import format_table
+    from fgloc.flight import read_flight
+    from fgloc.graph import load_smoother_config, smooth
+    from fgloc.runs import write_plots, write_run
+
+    cfg = load_smoother_config(args.config)
+    if args.measurement:
+        cfg = dataclasses.replace(cfg, measurement=dataclasses.replace(cfg.measurement, model=args.measurement))
+    if args.estimate_time_offset:
+        cfg = dataclasses.replace(cfg, time_offset=dataclasses.replace(cfg.time_offset, estimate=True))
+    if args.refine_landmarks:
+        cfg = dataclasses.replace(cfg, refinement=dataclasses.replace(cfg.refinement, enabled=True))
+    if args.lag is not None and not args.lag > 0:
+        raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")
+    flight = read_flight(args.flight)
+    traj = smooth(flight, cfg, mode=args.mode, lag=args.lag, progress=not args.no_progress)
+    out = args.out if args.out is not None else Path(args.flight) / "out" / traj.estimator
+    summary, acc = write_run(flight, traj, out)
+    i = traj.info
+    name = traj.estimator
+    print(f"{name}: {len(traj)} frames ({i['frames_with_landmarks']} with landmarks), "
+          f"{i['detections']} detections of {len(i['landmarks_seen'])} landmarks, "
+          f"measurement model '{i['measurement_model']}'")
+    print(f"{name}: O_LA = {traj.o_la:.5f} +- {traj.o_la_sigma:.5f} rad"
+          + ("" if i["o_la_observable"] else " (fewer than two landmarks seen: O_LA is not observable)"))
+    print(f"{name}: {i['robust_kernel']} kernel: {i['down_weighted']} detections down-weighted, "
+          f"{i['rejected']} rejected by the chi-square gate ({i['gate_chi2']:.1f})")
+    if i["unknown_id_detections"]:
+        print(f"{name}: skipped {i['unknown_id_detections']} detections of ids {i['unknown_ids']} "
+              "absent from landmarks.yaml")
+    if i["frames_outside_telemetry"]:
+        print(f"{name}: left out {i['frames_outside_telemetry']} frames outside the telemetry span")
+    if i["telemetry_gaps_bridged"]:
+        print(f"{name}: {i['telemetry_gaps_bridged']} frame intervals bridge telemetry gaps (inflated sigma)")
+    if i["time_offset_estimated"]:
+        print(f"{name}: time offset = {1e3 * i['time_offset']:.2f} +- {1e3 * i['time_offset_sigma']:.2f} ms")
+    if "landmark_offsets" in i:
+        worst = max(i["landmark_offsets"].items(), key=lambda kv: sum(v * v for v in kv[1]["offset"]))
+        off = worst[1]["offset"]
+        print(f"{name}: landmark refinement: largest offset id {worst[0]}: "
+              f"[{off[0]:+.4f}, {off[1]:+.4f}, {off[2]:+.4f}] m")
+    if acc is not None:
+        print(format_table({name: acc}))
+    if "update_ms_p95" in i:
+        print(f"{name}: lag {i['lag_s']:g} s, update p50 {i['update_ms_p50']:.2f} ms, p95 {i['update_ms_p95']:.2f} ms")
+    if not args.no_plots:
+        write_plots(flight, [traj], out)
+    print(f"{name}: {i['total_s']:.2f} s; wrote {out}/")
+    return 0

@@ -1,0 +1,732 @@
+"""``fgloc report``: the UKF and the smoother side by side, in the thesis's figures.
+
+:func:`build_report` runs (or reuses) the estimators on one flight folder and writes into
+the output folder:
+
+- ``report.html``: self-contained (every figure embedded as base64 PNG, inline CSS, no
+  scripts), readable offline in any browser;
+- the same figures as PNG files;
+- ``metrics.csv`` (one row per estimator, scalar figures) and ``metrics.json`` (everything:
+  per-estimator evaluation, residual statistics, rejections, Monte Carlo);
+- ``estimators/<name>/``: the spec section 4 outputs of every estimator run here.
+
+Estimators: ``ukf`` (``ukf_baseline.run_ukf_detailed``) and ``smoother-<mode>-<model>`` for
+each smoother mode (``batch``, ``fixed-lag``) and landmark measurement model (``thesis``,
+``propagated``, ``corners``) asked for (``fgloc.graph.smooth``).  An estimator whose module
+is missing, or that raises a :class:`~fgloc.errors.FglocError`, is listed as skipped with
+the reason; the report is written with the others.  Outputs already in
+``FLIGHT/out/<name>/trajectory.csv`` are reused unless ``rerun``; any other estimator output
+found there is included too (marked as reused).
+
+Without ``groundtruth.csv`` the report shows the estimates, covariances, residuals and
+rejections only and says so.  With ``runs`` > 0 on a simulated flight: Monte Carlo over
+seeds of the simulation config, mean +- sd per metric and the average NEES against its
+chi-square band.
+"""
+from __future__ import annotations
+
+import base64
+import csv
+import dataclasses
+import html
+import inspect
+import io
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from fgloc.atomic import write_text
+from fgloc.errors import FglocError
+from fgloc.evaluation import metrics
+from fgloc.evaluation.residuals import LandmarkResiduals, landmark_residuals
+from fgloc.evaluation.settings import EvaluationConfig
+from fgloc.frames import quat_to_matrix, wrap_angle
+
+MEASUREMENT_MODELS = ("thesis", "propagated", "corners")
+SMOOTHER_MODES = ("batch", "fixed-lag")
+
+#: Thesis Table 6.2 (simulation) and Table 7.1 (flight tests): mean absolute error per L axis
+#: (cm), mean standard deviation (cm, Table 7.1 only) and orientation error (degrees).
+THESIS_TABLE_6_2 = {"x_cm": 2.1, "y_cm": 4.6, "z_cm": 5.0, "yaw_deg": 0.15, "pitch_deg": 0.23, "roll_deg": 0.19}
+THESIS_TABLE_7_1 = {"x_cm": 6.0, "y_cm": 6.5, "z_cm": 7.8, "sd_x_cm": 7.0, "sd_y_cm": 13.0, "sd_z_cm": 15.0,
+                    "yaw_deg": 0.15, "pitch_deg": 0.23, "roll_deg": 0.19}
+
+
+# --------------------------------------------------------------------------- estimators
+@dataclass
+class EstimatorRun:
+    """One estimator's result on the flight."""
+
+    name: str
+    trajectory: Any                      # fgloc.trajectory.Trajectory
+    source: str                          # "run" or the reused folder
+    seconds: float = float("nan")
+    ukf_run: Any = None                  # ukf_baseline.UkfRun when run here
+
+
+def estimator_names(models: Sequence[str] = MEASUREMENT_MODELS, smoother_modes: Sequence[str] = SMOOTHER_MODES,
+                    ukf: bool = True) -> list[str]:
+    """Output names of the estimators a report asks for."""
+    for m in models:
+        if m not in MEASUREMENT_MODELS:
+            raise FglocError(f"unknown measurement model {m!r} (expected one of {', '.join(MEASUREMENT_MODELS)})")
+    for m in smoother_modes:
+        if m not in SMOOTHER_MODES:
+            raise FglocError(f"unknown smoother mode {m!r} (expected one of {', '.join(SMOOTHER_MODES)})")
+    return (["ukf"] if ukf else []) + [f"smoother-{mode}-{model}" for mode in smoother_modes for model in models]
+
+
+def _call(fn: Callable, *args, **kwargs):
+    """Call ``fn`` with only the keyword arguments its signature accepts."""
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return fn(*args, **kwargs)
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return fn(*args, **kwargs)
+    return fn(*args, **{k: v for k, v in kwargs.items() if k in params})
+
+
+def make_runner(name: str, ukf_config_path: str | Path | None = None,
+                smoother_config_path: str | Path | None = None) -> Callable:
+    """``runner(flight, progress) -> (Trajectory, ukf_run or None)`` for an estimator name.
+
+    Raises
+    ------
+    FglocError when the estimator's module is not available.
+    """
+    if name == "ukf":
+        try:
+            from ukf_baseline import load_ukf_config, run_ukf_detailed
+        except ImportError as exc:
+            raise FglocError(f"ukf: ukf_baseline is not available ({exc})") from None
+        cfg = load_ukf_config(ukf_config_path)
+
+        def run_ukf(flight, progress):
+            run = run_ukf_detailed(flight, cfg, progress=progress)
+            return run.trajectory, run
+        return run_ukf
+    if not name.startswith("smoother-"):
+        raise FglocError(f"unknown estimator {name!r}")
+    mode, _, model = name[len("smoother-"):].rpartition("-")
+    try:
+        from fgloc.graph import load_smoother_config, smooth
+    except ImportError as exc:
+        raise FglocError(f"{name}: fgloc.graph.smooth is not available ({exc})") from None
+    base = load_smoother_config(smoother_config_path)
+    cfg = dataclasses.replace(base, measurement=dataclasses.replace(base.measurement, model=model))
+
+    def run_smoother(flight, progress):
+        return _call(smooth, flight, cfg, mode=mode, progress=progress), None
+    return run_smoother
+
+
+def _reuse(flight_dir: Path, name: str):
+    from fgloc.flight import read_trajectory_csv
+    path = flight_dir / "out" / name / "trajectory.csv"
+    if not path.is_file():
+        return None
+    tr = read_trajectory_csv(path)
+    if tr.estimator != name:
+        tr = dataclasses.replace(tr, estimator=name)
+    return tr
+
+
+def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], out_dir: Path, rerun: bool = False,
+                       progress: bool = True, ukf_config: str | Path | None = None,
+                       smoother_config: str | Path | None = None,
+                       echo: Callable[[str], None] = lambda s: None) -> tuple[dict[str, EstimatorRun], dict[str, str]]:
+    """Run or reuse each estimator; returns ({name: EstimatorRun}, {name: reason skipped})."""
+    from fgloc.runs import write_run
+    runs: dict[str, EstimatorRun] = {}
+    skipped: dict[str, str] = {}
+    for name in names:
+        if not rerun and flight_dir is not None:
+            try:
+                tr = _reuse(flight_dir, name)
+            except FglocError as exc:
+                skipped[name] = f"cannot reuse {flight_dir / 'out' / name}: {exc}"
+                continue
+            if tr is not None:
+                runs[name] = EstimatorRun(name, tr, str(flight_dir / "out" / name))
+                echo(f"report: reusing {flight_dir / 'out' / name}/")
+                continue
+        try:
+            runner = make_runner(name, ukf_config, smoother_config)
+            echo(f"report: running {name} ...")
+            t0 = time.perf_counter()
+            tr, detail = runner(flight, progress)
+            secs = time.perf_counter() - t0
+        except FglocError as exc:
+            skipped[name] = str(exc)
+            echo(f"report: {name} skipped: {exc}")
+            continue
+        except Exception as exc:  # noqa: BLE001 - one broken estimator must not sink the report
+            skipped[name] = f"failed with {type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"
+            echo(f"report: {name} FAILED ({skipped[name]})")
+            continue
+        if tr.estimator != name:
+            tr = dataclasses.replace(tr, estimator=name)
+        write_run(flight, tr, out_dir / "estimators" / name)
+        runs[name] = EstimatorRun(name, tr, "run", secs, detail)
+    if flight_dir is not None and (flight_dir / "out").is_dir() and not rerun:
+        for sub in sorted((flight_dir / "out").iterdir()):
+            if sub.name in runs or sub.name in skipped or not (sub / "trajectory.csv").is_file():
+                continue
+            try:
+                runs[sub.name] = EstimatorRun(sub.name, _reuse(flight_dir, sub.name), str(sub))
+            except FglocError as exc:
+                skipped[sub.name] = f"cannot reuse {sub}: {exc}"
+    return runs, skipped
+
+
+# --------------------------------------------------------------------------- analysis
+def _reference(flight):
+    gt = flight.groundtruth
+    if gt is None:
+        return None
+    R = None if gt.q_L_B is None else quat_to_matrix(np.asarray(gt.q_L_B, float))
+    return np.asarray(gt.t, float), np.asarray(gt.p_L, float), R
+
+
+def covariance_update_frame(ukf_run) -> int | None:
+    """The frame index whose measurement update shrank the XY covariance the most (by the
+    ratio of determinants), for thesis Fig. 7.6; None without updates."""
+    counts = np.asarray(ukf_run.trajectory.landmarks_in_view)
+    best, best_ratio = None, 1.0
+    for k in np.flatnonzero(counts > 0):
+        d0 = np.linalg.det(ukf_run.P_prior[k, :2, :2])
+        d1 = np.linalg.det(ukf_run.P[k, :2, :2])
+        if d0 > 0 and d1 > 0 and d0 / d1 > best_ratio:
+            best, best_ratio = int(k), d0 / d1
+    return best
+
+
+def rejection_summary(run: EstimatorRun) -> dict[str, Any]:
+    """What the estimator down-weighted or rejected: UKF gated updates and per-landmark NIS
+    (normalised innovation squared, chi-square(3) when consistent); smoother counts from its
+    ``info`` (keys about rejection, down-weighting, gating, outliers or robust kernels)."""
+    out: dict[str, Any] = {}
+    if run.ukf_run is not None and run.ukf_run.innovations:
+        inn = run.ukf_run.innovations
+        ids = sorted({int(i["landmark_id"]) for i in inn})
+        per = []
+        for lid in ids:
+            mine = [i for i in inn if int(i["landmark_id"]) == lid]
+            nis = np.array([float(i["mahalanobis"]) ** 2 for i in mine if i.get("mahalanobis") is not None])
+            per.append({"landmark_id": lid, "updates": len(mine), "rejected": sum(not i["applied"] for i in mine),
+                        "mean_nis": float(np.mean(nis)) if nis.size else float("nan")})
+        out["ukf_updates"] = per
+        out["rejected_total"] = int(sum(p["rejected"] for p in per))
+    keys = ("reject", "down", "gate", "gated", "outlier", "robust", "weighted")
+    for k, v in (run.trajectory.info or {}).items():
+        if any(s in k.lower() for s in keys):
+            out[k] = v
+    return out
+
+
+@dataclass
+class EstimatorAnalysis:
+    run: EstimatorRun
+    evaluation: metrics.TrajectoryEvaluation | None
+    residuals: LandmarkResiduals
+    rejections: dict[str, Any]
+    row: dict[str, Any]
+
+
+def analyse(run: EstimatorRun, flight, cfg: EvaluationConfig) -> EstimatorAnalysis:
+    """Evaluation against groundtruth (if any), residuals and rejections of one estimator."""
+    tr = run.trajectory
+    ref = _reference(flight)
+    ev = None
+    if ref is not None:
+        try:
+            ev = metrics.evaluate_trajectory(tr, ref[0], ref[1], ref[2], max_dt=cfg.flight_max_dt, interpolate=True)
+        except ValueError:
+            ev = None
+    res = landmark_residuals(tr, flight.detections, flight.camera, flight.landmarks, cfg.residual_flag_sigma,
+                             min_scale=cfg.residual_min_scale)
+    rej = rejection_summary(run)
+    row: dict[str, Any] = {
+        "estimator": run.name, "source": run.source, "runtime_s": run.seconds,
+        "frames": len(tr), "frames_with_landmarks": int(np.sum(tr.with_landmarks)),
+        "o_la_deg": math.degrees(tr.o_la), "o_la_sigma_deg": math.degrees(tr.o_la_sigma),
+        "mean_sigma_x_cm": 100 * float(np.nanmean(tr.position_sigma[:, 0])),
+        "mean_sigma_y_cm": 100 * float(np.nanmean(tr.position_sigma[:, 1])),
+        "mean_sigma_z_cm": 100 * float(np.nanmean(tr.position_sigma[:, 2])),
+        "flagged_landmarks": " ".join(str(i) for i in res.flagged),
+        "rejected": rej.get("rejected_total", ""),
+    }
+    if ev is not None:
+        s = ev.summary
+        mae = s["mae_xyz_with_landmarks"]
+        sd = s["mean_sigma_xyz_with_landmarks"]
+        row.update({"ape_rmse_cm": 100 * s["ape_rmse"],
+                    "x_cm": 100 * mae[0], "y_cm": 100 * mae[1], "z_cm": 100 * mae[2],
+                    "sd_x_cm": 100 * sd[0], "sd_y_cm": 100 * sd[1], "sd_z_cm": 100 * sd[2],
+                    "inside_3sigma_x": s["share_inside_3sigma_xyz"][0],
+                    "inside_3sigma_y": s["share_inside_3sigma_xyz"][1],
+                    "inside_3sigma_z": s["share_inside_3sigma_xyz"][2],
+                    "nees_mean": s["nees_mean"]})
+        if "mae_rpy_deg_with_landmarks" in s:
+            r = s["mae_rpy_deg_with_landmarks"]
+            row.update({"roll_deg": r[0], "pitch_deg": r[1], "yaw_deg": r[2]})
+    return EstimatorAnalysis(run, ev, res, rej, row)
+
+
+# --------------------------------------------------------------------------- Monte Carlo
+MC_METRICS = ("ape_rmse_cm", "x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm", "roll_deg", "pitch_deg",
+              "yaw_deg", "nees_mean", "o_la_error_deg")
+
+
+def monte_carlo(sim_config, runs: int, names: Sequence[str], cfg: EvaluationConfig, seed0: int = 1,
+                ukf_config: str | Path | None = None, smoother_config: str | Path | None = None,
+                progress: bool = True) -> dict[str, Any]:
+    """Simulate ``runs`` flights (seeds ``seed0 .. seed0 + runs - 1``), run each estimator,
+    and summarise: per metric mean and sd over runs; per frame the average position NEES
+    (ANEES) with the two-sided chi-square band of the average over the runs."""
+    from fgloc.sim import simulate
+    runners, skipped = {}, {}
+    for n in names:
+        try:
+            runners[n] = make_runner(n, ukf_config, smoother_config)
+        except FglocError as exc:
+            skipped[n] = str(exc)
+    per_run: dict[str, list[dict[str, float]]] = {n: [] for n in runners}
+    nees_rows: dict[str, list[np.ndarray]] = {n: [] for n in runners}
+    t_ref = None
+    for i in tqdm(range(runs), desc="monte carlo", unit="run", disable=None if progress else True, leave=False):
+        sim = simulate(sim_config, seed0 + i)
+        flight = sim.flight
+        for n, runner in list(runners.items()):
+            try:
+                tr, _ = runner(flight, False)
+            except Exception as exc:  # noqa: BLE001 - as in collect_estimators
+                skipped[n] = f"seed {seed0 + i}: {type(exc).__name__}: {str(exc).strip()[:200]}"
+                runners.pop(n)
+                continue
+            tr = dataclasses.replace(tr, estimator=n)
+            a = analyse(EstimatorRun(n, tr, "monte-carlo"), flight, cfg)
+            row = {k: float(a.row[k]) for k in MC_METRICS if k in a.row and a.row[k] != ""}
+            row["o_la_error_deg"] = math.degrees(float(wrap_angle(tr.o_la - sim.truth.o_la)))
+            per_run[n].append(row)
+            if a.evaluation is not None:
+                q = np.full(len(tr), np.nan)
+                q[a.evaluation.i_est] = a.evaluation.nees
+                nees_rows[n].append(q)
+                if t_ref is None:
+                    t_ref = np.asarray(tr.t, float)
+    band = metrics.chi2_interval(3, max(runs, 1), cfg.nees_confidence)
+    out: dict[str, Any] = {"runs": runs, "seeds": [seed0, seed0 + runs - 1], "skipped": skipped,
+                           "nees_band": list(band), "nees_dof": 3, "confidence": cfg.nees_confidence,
+                           "estimators": {}}
+    anees = {}
+    for n, rows in per_run.items():
+        if not rows:
+            continue
+        stats = {}
+        for k in MC_METRICS:
+            v = np.array([r.get(k, np.nan) for r in rows], float)
+            stats[k] = {"mean": float(np.nanmean(v)) if np.isfinite(v).any() else float("nan"),
+                        "sd": float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else float("nan")}
+        entry: dict[str, Any] = {"metrics": stats, "runs_completed": len(rows)}
+        if nees_rows[n] and len({len(q) for q in nees_rows[n]}) == 1:
+            Q = np.stack(nees_rows[n])
+            a_n = np.nanmean(Q, axis=0)
+            anees[n] = a_n
+            ok = np.isfinite(a_n)
+            entry["anees_mean"] = float(np.nanmean(a_n))
+            entry["share_frames_in_band"] = float(np.mean((a_n[ok] >= band[0]) & (a_n[ok] <= band[1]))) if ok.any() else float("nan")
+        out["estimators"][n] = entry
+    out["_anees"] = anees
+    out["_t"] = t_ref
+    return out
+
+
+# --------------------------------------------------------------------------- HTML
+CSS = """
+body { font-family: -apple-system, 'Segoe UI', Helvetica, Arial, sans-serif; margin: 2em auto; max-width: 1100px;
+       color: #222; line-height: 1.45; padding: 0 1em; }
+h1 { font-size: 1.6em; border-bottom: 2px solid #c2185b; padding-bottom: .2em; }
+h2 { font-size: 1.25em; margin-top: 2em; border-bottom: 1px solid #ddd; }
+table { border-collapse: collapse; margin: .8em 0; font-size: .85em; }
+th, td { border: 1px solid #ccc; padding: .25em .55em; text-align: right; }
+th { background: #f4f4f4; }
+td.name, th.name { text-align: left; }
+tr.thesis td { background: #fdf0f6; font-style: italic; }
+tr.flag td { background: #ffe4e4; }
+figure { margin: 1.2em 0; }
+figure img { max-width: 100%; border: 1px solid #eee; }
+figcaption { font-size: .85em; color: #555; }
+.note { background: #fff8d6; border-left: 4px solid #e0b000; padding: .6em 1em; }
+.skip { color: #a00; }
+code { background: #f4f4f4; padding: 0 .2em; }
+"""
+
+
+def _esc(x: Any) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _fmt(v: Any, digits: int = 2) -> str:
+    if v is None or v == "":
+        return "–"
+    if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+        return str(int(v))
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return _esc(v)
+    if not math.isfinite(f):
+        return "–"
+    return f"{f:.{digits}f}"
+
+
+def _table(headers: Sequence[str], rows: Sequence[Sequence[Any]], classes: Sequence[str] | None = None,
+           name_cols: int = 1) -> str:
+    head = "".join(f'<th class="name">{_esc(h)}</th>' if i < name_cols else f"<th>{_esc(h)}</th>"
+                   for i, h in enumerate(headers))
+    body = []
+    for r, row in enumerate(rows):
+        cls = f' class="{classes[r]}"' if classes and classes[r] else ""
+        cells = "".join(f'<td class="name">{_esc(c)}</td>' if i < name_cols else f"<td>{c}</td>"
+                        for i, c in enumerate(row))
+        body.append(f"<tr{cls}>{cells}</tr>")
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+
+
+@dataclass
+class Figure:
+    file: str
+    title: str
+    caption: str
+    png: bytes
+
+
+@dataclass
+class ReportResult:
+    out_dir: Path
+    html_path: Path
+    figures: list[Figure]
+    metrics: dict[str, Any]
+    skipped: dict[str, str] = field(default_factory=dict)
+
+
+def _truth(flight_dir: Path | None) -> dict[str, Any] | None:
+    if flight_dir is None or not (flight_dir / "truth.yaml").is_file():
+        return None
+    import yaml
+    try:
+        data = yaml.safe_load((flight_dir / "truth.yaml").read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def _json_safe(obj):
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items() if not str(k).startswith("_")}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _json_safe(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, (str, int, float, bool)) or obj is None:
+        return obj
+    return str(obj)
+
+
+CSV_COLUMNS = ("estimator", "source", "runtime_s", "frames", "frames_with_landmarks", "ape_rmse_cm",
+               "x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm", "roll_deg", "pitch_deg", "yaw_deg",
+               "inside_3sigma_x", "inside_3sigma_y", "inside_3sigma_z", "nees_mean", "o_la_deg", "o_la_sigma_deg",
+               "mean_sigma_x_cm", "mean_sigma_y_cm", "mean_sigma_z_cm", "flagged_landmarks", "rejected")
+
+
+def _csv(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        cells = []
+        for c in columns:
+            v = r.get(c, "")
+            if isinstance(v, float):
+                v = "" if not math.isfinite(v) else f"{v:.6g}"
+            cells.append(v)
+        w.writerow(cells)
+    return buf.getvalue()
+
+
+def build_report(flight_dir: str | Path, out_dir: str | Path | None = None, runs: int = 0,
+                 models: Sequence[str] = MEASUREMENT_MODELS, smoother_modes: Sequence[str] = SMOOTHER_MODES,
+                 ukf: bool = True, rerun: bool = False, config: EvaluationConfig | None = None,
+                 sim_config: Any = None, ukf_config: str | Path | None = None,
+                 smoother_config: str | Path | None = None, progress: bool = True,
+                 echo: Callable[[str], None] = lambda s: None) -> ReportResult:
+    """Write the report of the flight folder ``flight_dir`` into ``out_dir``
+    (default ``FLIGHT/out/report/``); see the module docstring.
+
+    ``sim_config``: the simulation YAML (or a ``SimConfig``) for ``runs`` > 0 (default: the bundled
+    ``thesis_sim.yaml``, accepted only if re-simulating the seed in ``truth.yaml``
+    reproduces this flight's frames and groundtruth).
+    """
+    from fgloc.evaluation import plots
+    from fgloc.flight import read_flight
+    cfg = config or EvaluationConfig()
+    flight_dir = Path(flight_dir)
+    out = Path(out_dir) if out_dir is not None else flight_dir / "out" / "report"
+    flight = read_flight(flight_dir)
+    truth = _truth(flight_dir)
+    names = estimator_names(models, smoother_modes, ukf)
+    est_runs, skipped = collect_estimators(flight, flight_dir, names, out, rerun, progress, ukf_config,
+                                           smoother_config, echo)
+    if not est_runs:
+        raise FglocError(f"{flight_dir}: no estimator produced a trajectory: "
+                         + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
+    analyses = {n: analyse(r, flight, cfg) for n, r in est_runs.items()}
+    trajs = [r.trajectory for r in est_runs.values()]
+    ref = _reference(flight)
+    has_gt = ref is not None
+    k = cfg.sigma_k
+    figs: list[Figure] = []
+    dpi = cfg.figure_dpi
+
+    def add(file, title, caption, fig):
+        figs.append(Figure(file, title, caption, plots.figure_png_bytes(fig, dpi)))
+
+    ref_xy = (ref[0], ref[1]) if has_gt else None
+    add("xy.png", "XY trajectory (thesis Fig. 7.3)",
+        f"Estimated horizontal positions in L, to scale, with {k:g}-sigma ellipses every {cfg.ellipse_every} frames; "
+        "pink squares: the landmark boards of landmarks.yaml" + ("; black dots: groundtruth." if has_gt else "."),
+        plots.plot_xy(trajs, ref_xy, flight.landmarks, cfg.ellipse_every, k))
+    add("altitude.png", "Altitude (thesis Fig. 7.4)",
+        f"Z in L over time with {k:g}-sigma bands" + ("; black dots: groundtruth." if has_gt else "."),
+        plots.plot_altitude(trajs, ref_xy, k))
+    for n, a in analyses.items():
+        if a.evaluation is not None:
+            add(f"errors_{n}.png", f"Position error, {n} (thesis Fig. 7.5 a-c)",
+                f"Estimate minus groundtruth per L axis; grey: ±{k:g} sigma of the estimator; shaded: no landmark in view.",
+                plots.plot_axis_errors(a.evaluation, k))
+    add("orientation.png", "Orientation (thesis Fig. 7.5 d)", "Z-Y-X Euler angles of R_L_B, degrees.",
+        plots.plot_orientation(trajs, (ref[0], ref[2]) if has_gt and ref[2] is not None else None))
+    cov_frame = None
+    ukf_run = est_runs["ukf"].ukf_run if "ukf" in est_runs else None
+    if "ukf" in est_runs and ukf_run is None:
+        try:                                  # reused outputs lack the prior covariances: rerun the cheap UKF
+            _, ukf_run = make_runner("ukf", ukf_config)(flight, False)
+        except FglocError:
+            ukf_run = None
+    if ukf_run is not None:
+        cov_frame = covariance_update_frame(ukf_run)
+        if cov_frame is not None:
+            kf = cov_frame
+            add("covariance_update.png", "UKF covariance before and after a measurement update (thesis Fig. 7.6)",
+                f"Frame {kf} (t = {ukf_run.trajectory.t[kf]:.2f} s, {ukf_run.trajectory.landmarks_in_view[kf]} landmarks): "
+                f"blue, the predicted mean and {k:g}-sigma ellipse; red, after the landmark updates "
+                "(the frame where the updates shrank the XY covariance most).",
+                plots.plot_covariance_update(ukf_run.x_prior[kf, :3], ukf_run.P_prior[kf, :3, :3],
+                                             ukf_run.x[kf, :3], ukf_run.P[kf, :3, :3], k))
+    from fgloc.measurements import frame_times
+    _, t_frames = frame_times(flight)
+    det = flight.detections
+    in_view = next(iter(est_runs.values())).trajectory.landmarks_in_view if len(t_frames) == len(trajs[0]) else None
+    if det is not None:
+        add("visibility.png", "Landmark visibility", "A tick for each frame a landmark was detected in; below, landmarks per frame.",
+            plots.plot_visibility(t_frames, det.t, det.landmark_id, [lm.id for lm in flight.landmarks.landmarks], in_view))
+    true_ola = float(truth["o_la"]) if truth and isinstance(truth.get("o_la"), (int, float)) else None
+    add("o_la.png", "Landmark alignment angle O_LA",
+        f"Estimate with ±{k:g}-sigma bars" + ("; dashed: the simulation's true value." if true_ola is not None else "."),
+        plots.plot_o_la([n for n in est_runs], [r.trajectory.o_la for r in est_runs.values()],
+                        [r.trajectory.o_la_sigma for r in est_runs.values()], true_ola, k))
+    for n, a in analyses.items():
+        if len(a.residuals.ids):
+            add(f"residuals_{n}.png", f"Per-landmark residuals, {n}",
+                f"Measured minus mapped landmark position in L per detection; normalised by the robust spread of all "
+                f"detections; flagged above {cfg.residual_flag_sigma:g}.",
+                plots.plot_residuals(a.residuals.ids, a.residuals.rms_normalised, a.residuals.rms_offset,
+                                     cfg.residual_flag_sigma, a.residuals.flagged, title=f"{n}: per-landmark residuals"))
+    if has_gt:
+        series = [(n, a.evaluation.t, a.evaluation.nees) for n, a in analyses.items() if a.evaluation is not None]
+        if series:
+            band1 = metrics.chi2_interval(3, 1, cfg.nees_confidence)
+            add("nees.png", "Position NEES", f"e^T P^-1 e per frame; green: {100 * cfg.nees_confidence:g}% chi-square(3) band.",
+                plots.plot_nees(series, band1, 3))
+    mc = None
+    if runs and runs > 0:
+        sim_cfg = _sim_config_for(flight, flight_dir, truth, sim_config)
+        mc = monte_carlo(sim_cfg, runs, [n for n in names if n in est_runs] or names, cfg, ukf_config=ukf_config,
+                         smoother_config=smoother_config, progress=progress)
+        if mc.get("_anees"):
+            add("monte_carlo_nees.png", f"Monte Carlo consistency ({runs} runs)",
+                "Average position NEES over the runs per frame against the chi-square band of the average.",
+                plots.plot_monte_carlo_nees(mc["_t"], mc["_anees"], tuple(mc["nees_band"]), 3, runs))
+
+    # ---- write
+    out.mkdir(parents=True, exist_ok=True)
+    for f in figs:
+        from fgloc.atomic import write_bytes
+        write_bytes(out / f.file, f.png)
+    rows = [a.row for a in analyses.values()]
+    write_text(out / "metrics.csv", _csv(rows, CSV_COLUMNS))
+    metrics_json = {
+        "flight": str(flight_dir), "groundtruth": has_gt, "config": dataclasses.asdict(cfg),
+        "thesis_table_6_2": THESIS_TABLE_6_2, "thesis_table_7_1": THESIS_TABLE_7_1,
+        "estimators": {n: {"row": a.row,
+                           "evaluation": a.evaluation.summary if a.evaluation is not None else None,
+                           "residuals": a.residuals.as_rows(), "flagged_landmarks": list(a.residuals.flagged),
+                           "rejections": a.rejections, "info": a.run.trajectory.info}
+                       for n, a in analyses.items()},
+        "skipped": skipped, "covariance_update_frame": cov_frame, "truth": truth,
+        "monte_carlo": mc, "figures": [f.file for f in figs],
+    }
+    write_text(out / "metrics.json", json.dumps(_json_safe(metrics_json), indent=2) + "\n")
+    page = render_html(flight, flight_dir, analyses, skipped, figs, has_gt, mc, cfg, truth)
+    html_path = write_text(out / "report.html", page)
+    return ReportResult(out, html_path, figs, metrics_json, skipped)
+
+
+def _sim_config_for(flight, flight_dir: Path, truth: dict | None, sim_config: Any):
+    """The simulation config for Monte Carlo; the bundled one only if it reproduces this flight."""
+    from fgloc.config import config_path
+    from fgloc.sim import load_sim_config, simulate
+    if sim_config is not None and not isinstance(sim_config, (str, Path)):
+        return sim_config                                  # a SimConfig already
+    if sim_config is not None:
+        return load_sim_config(config_path(sim_config))
+    if truth is None or "seed" not in truth:
+        raise FglocError(f"{flight_dir}: --runs needs a simulated flight (truth.yaml with its seed) or --sim-config")
+    cfg = load_sim_config(config_path("thesis_sim.yaml"))
+    again = simulate(cfg, int(truth["seed"])).flight
+    gt, gt2 = flight.groundtruth, again.groundtruth
+    if gt is None or gt2 is None or len(gt.t) != len(gt2.t) or not np.allclose(gt.p_L, gt2.p_L, atol=1e-6):
+        raise FglocError(f"{flight_dir}: the bundled thesis_sim.yaml does not reproduce this flight; "
+                         "pass the simulation config with --sim-config")
+    return cfg
+
+
+def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis], skipped: dict[str, str],
+                figs: Sequence[Figure], has_gt: bool, mc: dict | None, cfg: EvaluationConfig,
+                truth: dict | None) -> str:
+    """The self-contained report page (well-formed XHTML-compatible HTML5)."""
+    name = flight.meta.name or flight_dir.name
+    det = flight.detections
+    parts = [f"<h1>fgloc report: {_esc(name)}</h1>"]
+    info_rows = [
+        ("flight folder", _esc(flight_dir)),
+        ("notes", _esc(flight.meta.notes or "–")),
+        ("camera frames", _fmt(len(flight.frames.t) if flight.frames is not None else len(set(det.frame.tolist())) if det is not None else 0)),
+        ("detections", _fmt(len(det.frame) if det is not None else 0)),
+        ("landmarks in landmarks.yaml", _fmt(len(flight.landmarks.landmarks))),
+        ("telemetry", f"{_esc(flight.telemetry.source)}, {len(flight.telemetry.t)} samples"),
+        ("groundtruth", "yes (groundtruth.csv)" if has_gt else "no"),
+    ]
+    parts.append(_table(["", ""], info_rows))
+    if not has_gt:
+        parts.append('<p class="note">This flight has no <code>groundtruth.csv</code>: the report shows the '
+                     "estimates, their covariances, the measurement residuals and what was rejected only; "
+                     "no error, NEES or accuracy figure can be computed.</p>")
+    # estimators
+    parts.append("<h2>Estimators</h2>")
+    rows = []
+    for n, a in analyses.items():
+        tr = a.run.trajectory
+        rows.append([n, _esc(a.run.source), _fmt(a.run.seconds, 2), _fmt(len(tr)), _fmt(int(np.sum(tr.with_landmarks))),
+                     f"{math.degrees(tr.o_la):.3f} ± {math.degrees(tr.o_la_sigma):.3f}" if math.isfinite(tr.o_la) else "–",
+                     _esc(" ".join(map(str, a.residuals.flagged)) or "none")])
+    parts.append(_table(["estimator", "source", "run time [s]", "frames", "with landmarks", "O_LA ± 1σ [deg]",
+                         "flagged landmarks"], rows))
+    if truth and isinstance(truth.get("o_la"), (int, float)):
+        parts.append(f"<p>Simulation truth: O_LA = {math.degrees(float(truth['o_la'])):.3f} deg (truth.yaml).</p>")
+    if skipped:
+        parts.append("<p>Skipped:</p><ul>" + "".join(f'<li class="skip"><b>{_esc(k)}</b>: {_esc(v)}</li>'
+                                                       for k, v in skipped.items()) + "</ul>")
+    # accuracy table
+    if has_gt:
+        parts.append("<h2>Accuracy: UKF vs smoother vs the thesis (Tables 6.2 and 7.1)</h2>")
+        hdr = ["estimator", "X [cm]", "Y [cm]", "Z [cm]", "SD X [cm]", "SD Y [cm]", "SD Z [cm]", "yaw [deg]",
+               "pitch [deg]", "roll [deg]", "APE RMSE [cm]", "in 3σ X/Y/Z", "NEES"]
+        rows, cls = [], []
+        for tname, t in (("thesis Table 6.2 (simulation)", THESIS_TABLE_6_2), ("thesis Table 7.1 (flight tests)", THESIS_TABLE_7_1)):
+            rows.append([tname] + [_fmt(t.get(c), 2) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
+                        + [_fmt(t.get(c), 3) for c in ("yaw_deg", "pitch_deg", "roll_deg")] + ["–", "–", "–"])
+            cls.append("thesis")
+        for n, a in analyses.items():
+            r = a.row
+            if a.evaluation is None:
+                continue
+            rows.append([n] + [_fmt(r.get(c), 2) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
+                        + [_fmt(r.get(c), 3) for c in ("yaw_deg", "pitch_deg", "roll_deg")]
+                        + [_fmt(r.get("ape_rmse_cm"), 2),
+                           "/".join(_fmt(r.get(f"inside_3sigma_{ax}"), 2) for ax in "xyz"), _fmt(r.get("nees_mean"), 2)])
+            cls.append("")
+        parts.append(_table(hdr, rows, cls))
+        parts.append("<p>X/Y/Z: mean absolute error per L axis over the frames with landmarks in view (the thesis's "
+                     "rule, Table 6.2); SD: mean 1-sigma over those frames; yaw/pitch/roll: mean absolute Z-Y-X Euler "
+                     "error of R_L_B; APE RMSE over all frames; in 3σ: share of frames whose error is inside ±3 sigma "
+                     "(0.997 for a consistent Gaussian); NEES: mean position NEES (3 for a consistent estimator).</p>")
+    # figures
+    parts.append("<h2>Figures</h2>")
+    for f in figs:
+        b64 = base64.b64encode(f.png).decode("ascii")
+        parts.append(f'<figure id="{_esc(f.file[:-4])}"><img src="data:image/png;base64,{b64}" alt="{_esc(f.title)}" '
+                     f'data-file="{_esc(f.file)}" /><figcaption><b>{_esc(f.title)}.</b> {_esc(f.caption)} '
+                     f'(<a href="{_esc(f.file)}">{_esc(f.file)}</a>)</figcaption></figure>')
+    # residuals and rejections
+    parts.append("<h2>Per-landmark residuals, down-weighting and rejection</h2>")
+    for n, a in analyses.items():
+        rr = a.residuals.as_rows()
+        parts.append(f"<h3>{_esc(n)}</h3>")
+        if not rr:
+            parts.append("<p>No detection matches a frame of this trajectory.</p>")
+        else:
+            nis = {p["landmark_id"]: p for p in a.rejections.get("ukf_updates", [])}
+            hdr = ["landmark", "detections", "mean offset X [cm]", "Y [cm]", "Z [cm]", "RMS offset [cm]", "RMS normalised"]
+            if nis:
+                hdr += ["mean NIS", "rejected"]
+            rows, cls = [], []
+            for r in rr:
+                row = [str(r["landmark_id"]), _fmt(r["detections"]), _fmt(r["mean_offset_x_cm"]), _fmt(r["mean_offset_y_cm"]),
+                       _fmt(r["mean_offset_z_cm"]), _fmt(r["rms_offset_cm"]), _fmt(r["rms_normalised"])]
+                if nis:
+                    p = nis.get(r["landmark_id"], {})
+                    row += [_fmt(p.get("mean_nis")), _fmt(p.get("rejected"))]
+                rows.append(row)
+                cls.append("flag" if r["flagged"] else "")
+            parts.append(_table(hdr, rows, cls))
+            flagged = a.residuals.flagged
+            parts.append(f"<p>Flagged (RMS normalised offset above {cfg.residual_flag_sigma:g}): "
+                         f"{_esc(', '.join(map(str, flagged)) or 'none')}. Robust spread of all offsets: "
+                         + ", ".join(f"{ax} {100 * s:.2f} cm" for ax, s in zip("XYZ", a.residuals.scale_L)) + ".</p>")
+        other = {k: v for k, v in a.rejections.items() if k != "ukf_updates"}
+        if other:
+            parts.append("<p>Down-weighted / rejected: " + _esc(", ".join(f"{k} = {v}" for k, v in other.items())) + "</p>")
+        elif "ukf_updates" not in a.rejections:
+            parts.append("<p>The estimator reported no down-weighting or rejection figures.</p>")
+    # Monte Carlo
+    if mc is not None:
+        parts.append(f"<h2>Monte Carlo over {mc['runs']} simulated flights (seeds {mc['seeds'][0]}–{mc['seeds'][1]})</h2>")
+        hdr = ["estimator", "runs"] + list(MC_METRICS) + ["ANEES", "frames in band"]
+        rows = []
+        for n, e in mc["estimators"].items():
+            rows.append([n, _fmt(e["runs_completed"])]
+                        + [f"{_fmt(e['metrics'][k]['mean'])} ± {_fmt(e['metrics'][k]['sd'])}" for k in MC_METRICS]
+                        + [_fmt(e.get("anees_mean")), _fmt(e.get("share_frames_in_band"))])
+        parts.append(_table(hdr, rows))
+        b = mc["nees_band"]
+        parts.append(f"<p>mean ± sd over runs; ANEES: average position NEES over runs and frames; its "
+                     f"{100 * mc['confidence']:g}% band for {mc['runs']} runs is [{b[0]:.2f}, {b[1]:.2f}].</p>")
+        if mc["skipped"]:
+            parts.append("<ul>" + "".join(f'<li class="skip">{_esc(k)}: {_esc(v)}</li>' for k, v in mc["skipped"].items()) + "</ul>")
+    body = "\n".join(parts)
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\" />"
+            f"<title>fgloc report: {_esc(name)}</title><style>{CSS}</style></head>\n<body>\n{body}\n"
+            "<p><small>Written by fgloc report.</small></p></body></html>\n")

@@ -1,0 +1,162 @@
+"""``fgloc report`` under Agg on a short simulated flight: well-formed self-contained HTML with
+every referenced figure present, metrics checked against the simulator's truth, a flight
+without groundtruth, Monte Carlo, and per-landmark residuals that find a misplaced landmark."""
+from __future__ import annotations
+
+import base64
+import csv
+import dataclasses
+import json
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from fgloc.cli import main
+from fgloc.evaluation.metrics import chi2_interval
+from fgloc.evaluation.report import build_report
+from fgloc.evaluation.residuals import landmark_residuals
+from fgloc.flight import Landmark
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def short_sim_config():
+    from fgloc.config import config_path
+    from fgloc.sim import load_sim_config
+    # five landmarks: a ~20 s flight instead of the thesis's 33 s
+    return load_sim_config(config_path("thesis_sim.yaml")).replace(layout__n_landmarks=5)
+
+
+@pytest.fixture(scope="module")
+def sim_flight(tmp_path_factory, short_sim_config):
+    from fgloc.sim import simulate, write_simulation
+    out = tmp_path_factory.mktemp("flight")
+    result = simulate(short_sim_config, seed=3)
+    write_simulation(result, out)
+    return out, result
+
+
+def _parse(html_text: str) -> ET.Element:
+    assert html_text.startswith("<!DOCTYPE html>")
+    return ET.fromstring(html_text.split("\n", 1)[1])          # well formed: parses as XML
+
+
+def _check_figures(root: ET.Element, out_dir) -> list[str]:
+    files = []
+    for img in root.iter("img"):
+        src = img.get("src")
+        assert src.startswith("data:image/png;base64,")          # embedded: opens offline
+        data = base64.b64decode(src.split(",", 1)[1], validate=True)
+        assert data[:8] == PNG_MAGIC
+        name = img.get("data-file")
+        assert (out_dir / name).read_bytes() == data             # the PNG beside it is the same figure
+        files.append(name)
+    for a in root.iter("a"):
+        assert (out_dir / a.get("href")).is_file()
+    assert not list(root.iter("script"))
+    return files
+
+
+def test_report_on_simulated_flight(sim_flight, tmp_path):
+    flight_dir, sim = sim_flight
+    out = tmp_path / "report"
+    res = build_report(flight_dir, out, smoother_modes=(), progress=False)   # UKF only: fast, always present
+    assert "ukf" in res.metrics["estimators"]
+    root = _parse((out / "report.html").read_text(encoding="utf-8"))
+    files = _check_figures(root, out)
+    for expected in ("xy.png", "altitude.png", "errors_ukf.png", "orientation.png", "covariance_update.png",
+                     "visibility.png", "o_la.png", "residuals_ukf.png", "nees.png"):
+        assert expected in files
+    assert sorted(files) == sorted(res.metrics["figures"])
+    text = "".join(root.itertext())
+    assert "thesis Table 6.2" in text and "thesis Table 7.1" in text
+
+    # metrics.csv against an independent computation from the simulator's truth: frames and
+    # groundtruth share their stamps, so the error is a plain difference
+    rows = {r["estimator"]: r for r in csv.DictReader((out / "metrics.csv").open())}
+    tr = res.metrics["estimators"]["ukf"]
+    from fgloc.flight import read_trajectory_csv
+    est = read_trajectory_csv(out / "estimators" / "ukf" / "trajectory.csv")
+    vis = est.landmarks_in_view > 0
+    assert np.array_equal(est.t, sim.truth.t)
+    err = est.p_L - sim.truth.p_L
+    mae = np.mean(np.abs(err[vis]), axis=0) * 100
+    np.testing.assert_allclose([float(rows["ukf"][c]) for c in ("x_cm", "y_cm", "z_cm")], mae, rtol=1e-4)
+    ape = 100 * math.sqrt(np.mean(np.sum(err ** 2, axis=1)))
+    assert float(rows["ukf"]["ape_rmse_cm"]) == pytest.approx(ape, rel=1e-4)
+    assert tr["row"]["o_la_deg"] == pytest.approx(math.degrees(sim.truth.o_la), abs=1.0)
+    data = json.loads((out / "metrics.json").read_text())
+    assert data["groundtruth"] is True and data["estimators"]["ukf"]["evaluation"]["pairs"] == len(est)
+    assert data["truth"]["o_la"] == pytest.approx(sim.truth.o_la)
+
+
+def test_report_without_groundtruth_says_so(sim_flight, tmp_path, capsys):
+    import shutil
+    flight_dir, _ = sim_flight
+    bare = tmp_path / "bare"
+    shutil.copytree(flight_dir, bare, ignore=shutil.ignore_patterns("groundtruth.csv", "truth.yaml", "out"))
+    out = tmp_path / "report"
+    rc = main(["report", str(bare), "--out", str(out), "--smoother", "--no-progress"])
+    assert rc == 0
+    root = _parse((out / "report.html").read_text(encoding="utf-8"))
+    files = _check_figures(root, out)
+    text = " ".join(root.itertext())
+    assert "no groundtruth.csv" in text.replace("  ", " ")
+    assert not any(f.startswith("errors_") or f == "nees.png" for f in files)
+    assert {"xy.png", "altitude.png", "covariance_update.png", "residuals_ukf.png"} <= set(files)
+    assert "Accuracy" not in text
+    row = next(csv.DictReader((out / "metrics.csv").open()))
+    assert row["estimator"] == "ukf" and row["x_cm"] == "" and float(row["mean_sigma_x_cm"]) > 0
+
+
+def test_report_reuses_outputs_and_runs_monte_carlo(sim_flight, tmp_path, short_sim_config):
+    flight_dir, _ = sim_flight
+    first = build_report(flight_dir, tmp_path / "a", smoother_modes=(), progress=False)
+    # put the UKF's outputs where `fgloc ukf` writes them: the report reuses them
+    import shutil
+    reuse_flight = tmp_path / "flight"
+    shutil.copytree(flight_dir, reuse_flight)
+    shutil.copytree(tmp_path / "a" / "estimators" / "ukf", reuse_flight / "out" / "ukf")
+    res = build_report(reuse_flight, tmp_path / "b", smoother_modes=(), progress=False, runs=2,
+                       sim_config=short_sim_config)
+    assert res.metrics["estimators"]["ukf"]["row"]["source"].endswith("ukf")
+    assert res.metrics["estimators"]["ukf"]["row"]["x_cm"] == pytest.approx(
+        first.metrics["estimators"]["ukf"]["row"]["x_cm"], rel=1e-6)
+    mc = res.metrics["monte_carlo"]
+    assert mc["runs"] == 2 and list(mc["nees_band"]) == pytest.approx(list(chi2_interval(3, 2, 0.95)))
+    m = mc["estimators"]["ukf"]["metrics"]
+    assert m["x_cm"]["mean"] > 0 and m["x_cm"]["sd"] >= 0 and abs(m["o_la_error_deg"]["mean"]) < 1.0
+    assert "monte_carlo_nees.png" in res.metrics["figures"]
+    _check_figures(_parse(res.html_path.read_text(encoding="utf-8")), tmp_path / "b")
+
+
+def test_residuals_flag_the_misplaced_landmark(sim_flight):
+    _, sim = sim_flight
+    flight = sim.flight
+    from fgloc.trajectory import Trajectory
+    n = len(sim.truth.t)
+    truth_traj = Trajectory(t=sim.truth.t, p_L=sim.truth.p_L, R_L_B=sim.truth.R_L_B,
+                            position_cov=np.broadcast_to(np.eye(3) * 1e-6, (n, 3, 3)).copy(),
+                            attitude_sigma=np.zeros((n, 3)), o_la=sim.truth.o_la, o_la_sigma=0.0,
+                            landmarks_in_view=np.array([len(v) for v in sim.truth.visible]), estimator="truth")
+    res = landmark_residuals(truth_traj, flight.detections, flight.camera, flight.landmarks)
+    assert res.flagged == ()                                    # the true pose sees every landmark where mapped
+    assert np.all(res.rms_offset < 0.01)
+    seen = sorted(set(flight.detections.landmark_id.tolist()))
+    bad = seen[len(seen) // 2]
+    moved = tuple(Landmark(lm.id, lm.position + (np.array([0.0, 0.08, 0.0]) if lm.id == bad else 0.0), lm.yaw)
+                  for lm in flight.landmarks.landmarks)
+    wrong_map = dataclasses.replace(flight.landmarks, landmarks=moved)
+    res = landmark_residuals(truth_traj, flight.detections, flight.camera, wrong_map)
+    assert res.flagged == (bad,)
+    i = list(res.ids).index(bad)
+    np.testing.assert_allclose(res.mean_offset_L[i], [0.0, -0.08, 0.0], atol=0.01)
+
+
+def test_report_cli_errors(tmp_path, capsys):
+    assert main(["report", str(tmp_path / "nowhere"), "--no-progress"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("fgloc: error:") and "\n" not in err
