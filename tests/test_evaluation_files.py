@@ -88,3 +88,15 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "within 0.01 s" in capsys.readouterr().err
     assert main(["evaluate", str(tmp_path / "missing.txt"), str(tmp_path / "est.txt")]) == 1
     assert "file not found" in capsys.readouterr().err
+
+
+def test_shipped_evaluation_config_equals_defaults(tmp_path):
+    from fgloc.errors import ConfigError
+    from fgloc.evaluation.settings import EvaluationConfig, load_evaluation_config
+    assert load_evaluation_config() == EvaluationConfig()
+    (tmp_path / "e.yaml").write_text("max_dt: 0.02\nalign: sideways\n")
+    with pytest.raises(ConfigError, match="align"):
+        load_evaluation_config(tmp_path / "e.yaml")
+    (tmp_path / "f.yaml").write_text("max_dtt: 0.02\n")
+    with pytest.raises(ConfigError, match="max_dtt"):
+        load_evaluation_config(tmp_path / "f.yaml")

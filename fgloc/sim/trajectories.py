@@ -203,7 +203,7 @@ def snake_path(cfg, landmarks) -> Path:
 def lawnmower_path(cfg, landmarks) -> Path:
     """Parallel legs along Y_L (alternating direction), ``cfg.lane_spacing`` apart across
     the layout, each a C3 smoothstep (at rest at both ends) with peak speed ``cfg.speed``;
-    the lane change is a smoothstep in X_L while the leg ends.  Fixed heading along +Y_L
+    after each leg (at rest) the lane change is a smoothstep in X_L.  Fixed heading along +Y_L
     (a survey multi-rotor does not turn round at each leg)."""
     lo, hi = layout_extent(landmarks)
     x_c = 0.5 * (lo[0] + hi[0])
