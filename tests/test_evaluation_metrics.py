@@ -222,3 +222,13 @@ def test_evaluate_trajectory_rotates_covariance_with_alignment():
     # the estimator's x axis becomes (cos 0.7, sin 0.7) in the reference frame
     np.testing.assert_allclose(ev.sigma[0], [math.sqrt(1e-2 * math.cos(0.7) ** 2 + 1e-4 * math.sin(0.7) ** 2),
                                              math.sqrt(1e-2 * math.sin(0.7) ** 2 + 1e-4 * math.cos(0.7) ** 2), 1e-2])
+
+
+def test_evaluate_trajectory_ape_with_landmarks():
+    t = np.arange(4) * 0.1
+    p_ref = np.zeros((4, 3))
+    p = np.array([[0.3, 0, 0], [0, 0.4, 0], [0, 0, 0.0], [1.0, 0, 0]])
+    cov = np.broadcast_to(np.eye(3), (4, 3, 3)).copy()
+    ev = m.evaluate_trajectory(_trajectory(t, p, cov, np.array([1, 1, 0, 0])), t, p_ref, max_dt=1e-9)
+    assert ev.summary["ape_rmse_with_landmarks"] == pytest.approx(math.sqrt((0.09 + 0.16) / 2))
+    assert ev.summary["ape_rmse"] == pytest.approx(math.sqrt((0.09 + 0.16 + 1.0) / 4))

@@ -160,3 +160,18 @@ def test_report_cli_errors(tmp_path, capsys):
     assert main(["report", str(tmp_path / "nowhere"), "--no-progress"]) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith("fgloc: error:") and "\n" not in err
+
+
+def test_report_default_output_is_reused(sim_flight, tmp_path, capsys):
+    import shutil
+    flight_dir, _ = sim_flight
+    fl = tmp_path / "flight"
+    shutil.copytree(flight_dir, fl)
+    assert main(["report", str(fl), "--smoother", "--no-progress"]) == 0
+    assert (fl / "out" / "report" / "report.html").is_file()
+    assert (fl / "out" / "ukf" / "trajectory.csv").is_file()          # where `fgloc ukf` writes
+    capsys.readouterr()
+    assert main(["report", str(fl), "--smoother", "--no-progress"]) == 0
+    assert "reusing" in capsys.readouterr().err
+    data = json.loads((fl / "out" / "report" / "metrics.json").read_text())
+    assert data["estimators"]["ukf"]["row"]["source"] == str(fl / "out" / "ukf")

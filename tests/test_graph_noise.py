@@ -45,15 +45,15 @@ def test_pnp_translation_covariance_matches_monte_carlo():
     dist = np.array([-0.03, 0.02, 0.0, 0.0, 0.0])
     corners_own = thesis_map().corners_own()
     R_C_O = euler_zyx_to_matrix(0.05, -0.04, 0.3)
-    t_C = np.array([0.2, -0.1, 2.5])
+    t_C = np.array([0.2, -0.1, 1.5])   # farther, IPPE's mirror solution starts to win sometimes (heavier tails)
     sigma = 0.5
     cov = N.pnp_translation_covariance(t_C, R_C_O, corners_own, cam.K, dist, sigma)
     uv = project_landmark(R_C_O, t_C, corners_own, cam.K, dist)
     samples = np.array([solve_pnp(uv + rng.normal(0, sigma, uv.shape), corners_own, cam.K, dist).t_C
                         for _ in range(600)])
     mc = np.cov(samples.T)
-    # variances within 20 % (600 samples: ~6 % sampling error), correlation of depth and x alike
-    np.testing.assert_allclose(np.diag(cov), np.diag(mc), rtol=0.2)
+    # variances within 15 % (600 samples: ~6 % sampling error), correlation of depth and x alike
+    np.testing.assert_allclose(np.diag(cov), np.diag(mc), rtol=0.15)
     corr = lambda c: c[0, 2] / np.sqrt(c[0, 0] * c[2, 2])
     assert corr(cov) == pytest.approx(corr(mc), abs=0.1)
 
@@ -86,29 +86,34 @@ def test_euler_covariance_inverts_the_rate_matrix():
 
 
 def test_single_landmark_ippe_ambiguity_is_resolved_with_gravity():
+    """One board seen nearly fronto-parallel from 3 m with 0.5 px noise: IPPE's two solutions
+    are often both plausible and the best reprojection is frequently the mirror one; the
+    candidate agreeing with the autopilot's gravity direction is the right one every time."""
+    from fgloc.vision.pnp import solve_pnp_candidates
     cam = camera()
     corners_own = thesis_map().corners_own()
-    rpy = np.array([0.06, -0.04, 0.8])                  # autopilot attitude
-    o_la = 0.5
-    R_L_B = R_L_B_from_autopilot(*rpy, o_la)
-    p_L = np.array([0.1, 0.15, 0.9])                    # low: 0.9 m over landmark 0 (yaw 0 at origin)
-    R_C_O = R_BODY_CAMERA_THESIS.T @ R_L_B.T            # landmark axes = L axes
-    t_C = R_BODY_CAMERA_THESIS.T @ (R_L_B.T @ (np.zeros(3) - p_L))
-    uv = project_landmark(R_C_O, t_C, corners_own, cam.K, cam.dist)
-    rng = np.random.default_rng(5)
+    rpy = np.array([0.06, -0.04, 0.8])
+    R_L_B = R_L_B_from_autopilot(*rpy, 0.5)
     A = autopilot_A(rpy)
-    chosen_second = 0
-    for _ in range(20):
+    p_L = np.array([0.1, 0.15, 3.0])                     # over landmark 0 (yaw 0, at the origin)
+    R_C_O = R_BODY_CAMERA_THESIS.T @ R_L_B.T
+    t_C = R_BODY_CAMERA_THESIS.T @ (R_L_B.T @ -p_L)
+    uv = project_landmark(R_C_O, t_C, corners_own, cam.K, cam.dist)
+    ang = lambda R, Q: np.arccos(np.clip((np.trace(R.T @ Q) - 1) / 2, -1, 1))
+    rng = np.random.default_rng(5)
+    distinct = by_gravity = by_rms = 0
+    for _ in range(60):
         noisy = uv + rng.normal(0, 0.5, uv.shape)
+        cands = solve_pnp_candidates(noisy, corners_own, cam.K, cam.dist)
+        Rs = [rot_z(0.0) @ c.R_C_O.T @ R_BODY_CAMERA_THESIS.T for c in cands]
+        if len(Rs) < 2 or ang(Rs[0], Rs[1]) < 0.02:
+            continue
+        distinct += 1
+        right = int(ang(Rs[1], R_L_B) < ang(Rs[0], R_L_B))
         R_est, which = vision_attitude(noisy, corners_own, 0.0, A, cam)
-        angle = np.arccos(np.clip((np.trace(R_est.T @ R_L_B) - 1) / 2, -1, 1))
-        assert angle < 0.02                             # the right one of the two
-        chosen_second += which
-        # with the gravity direction of the *mirror* solution, the other candidate is taken
-    from fgloc.vision.pnp import solve_pnp_candidates
-    cands = solve_pnp_candidates(uv + rng.normal(0, 0.5, uv.shape), corners_own, cam.K, cam.dist)
-    assert len(cands) == 2
-    R_mirror = rot_z(0.0) @ cands[1].R_C_O.T @ R_BODY_CAMERA_THESIS.T
-    R_true_like = rot_z(0.0) @ cands[0].R_C_O.T @ R_BODY_CAMERA_THESIS.T
-    tilt = lambda R: np.degrees(np.arccos(np.clip(R[2] @ A[2], -1, 1)))
-    assert min(tilt(R_mirror), tilt(R_true_like)) < 2 < max(tilt(R_mirror), tilt(R_true_like))
+        by_gravity += which == right
+        by_rms += right == 0
+        np.testing.assert_allclose(R_est, Rs[which])
+    assert distinct >= 10
+    assert by_gravity == distinct
+    assert by_rms < 0.8 * distinct

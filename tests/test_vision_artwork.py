@@ -247,3 +247,26 @@ def test_cli_prints_sheets_and_layout(tmp_path, capsys):
     assert cli_main(["landmarks", "print", "--ids", "0-16", "--out", str(tmp_path / "x")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "16" in err[0]
+
+
+def test_layout_sheet_draws_each_sheet_to_scale():
+    from matplotlib.patches import Polygon
+
+    from fgloc.flight import Landmark, LandmarkMap
+    from fgloc.vision.layout_sheet import layout_figure
+
+    lms = LandmarkMap(0.07, (4, 5), 4, (Landmark(2, np.array([0.0, 1.0, 0.0]), 0.0),
+                                        Landmark(5, np.array([1.0, 1.5, 0.0]), np.pi / 2)))
+    fig = layout_figure(lms)
+    ax = fig.axes[0]
+    outlines = [p.get_xy()[:4] for p in ax.patches if isinstance(p, Polygon) and p.get_facecolor()[:3] == (1, 1, 1)
+                and len(p.get_xy()) <= 5]
+    assert len(outlines) == 2
+    # id 2, yaw 0: 297 mm along X_L, 420 mm along Y_L, corner 0 at 78.5 mm from the left, 130 mm up
+    np.testing.assert_allclose(np.ptp(outlines[0], axis=0), [0.297, 0.420], atol=1e-9)
+    np.testing.assert_allclose(outlines[0].min(axis=0), [-0.0785, 1.0 - 0.130], atol=1e-9)
+    # id 5, yaw 90 deg: the sheet's width now lies along Y_L
+    np.testing.assert_allclose(np.ptp(outlines[1], axis=0), [0.420, 0.297], atol=1e-9)
+    assert ax.get_aspect() == 1.0
+    labels = [t.get_text() for t in ax.texts]
+    assert any(t.startswith("id 2\n(0.00, 1.00)") for t in labels) and any(t.startswith("id 5") for t in labels)

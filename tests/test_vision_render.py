@@ -15,7 +15,7 @@ from fgloc.flight import Camera, Frames, Landmark, LandmarkMap, read_camera, rea
 from fgloc.frames import R_BODY_CAMERA_THESIS, rot_x, rot_y, rot_z
 from fgloc.vision import artwork
 from fgloc.vision.render import (RenderConfig, distort_normalised, load_render_config, ray_map,
-                                 read_truth_corners, render_flight, render_frame, scale_camera,
+                                 read_truth_corners, render_flight, render_frame, scale_camera, texture_level,
                                  undistort_normalised)
 
 DIST = np.array([-0.03, 0.02, 0.0008, -0.0005, 0.0])
@@ -173,7 +173,8 @@ def test_id_circles_and_handedness_in_the_image(tilted_frame):
     assert checked >= 8
 
 
-def test_subpixel_edges_on_a_fronto_parallel_view():
+@pytest.mark.parametrize("depth", [0.25, 1.0, 2.9])   # magnified texture .. coarse mip level
+def test_subpixel_edges_on_a_fronto_parallel_view(depth):
     """Looking straight down without distortion, blur, noise or vignetting, each square edge
     of the sheet lands where the pinhole model puts it: measured as the area under the
     pixel profile (exact for any symmetric anti-aliasing), to a few hundredths of a pixel."""
@@ -181,22 +182,30 @@ def test_subpixel_edges_on_a_fronto_parallel_view():
     lms = LandmarkMap(0.07, (4, 5), 4, (Landmark(9, np.zeros(3), 0.0),))
     cfg = replace(RenderConfig(), blur_sigma=0.0, noise_sigma=0.0, vignetting=0.0, gain_range=(1.0, 1.0),
                   offset_range=(0.0, 0.0))
-    p = np.array([0.07, 0.08, 1.0])
+    p = np.array([0.07, 0.08, depth])
     image, _ = render_frame(cam, lms, np.eye(3), p, cfg, rng=0)
-    f, cx, cy = cam.K[0, 0], cam.K[0, 2], cam.K[1, 2]
-    # R_L_B = I with the thesis mounting: u grows with Y_L, v with X_L, depth 1 m
+    f, cx, cy = cam.K[0, 0] / depth, cam.K[0, 2], cam.K[1, 2]       # pixels per metre on the sheet
+    # R_L_B = I with the thesis mounting: u grows with Y_L, v with X_L
     u = int(round(f * (0.105 - p[1]) + cx))                    # own y = 0.105 m: middle of a square row
     ink = (cfg.paper_level - image[:, u].astype(float)) / (cfg.paper_level - cfg.ink_level)
     v_lo, v_hi = int(f * (-0.07 - p[0]) + cy) + 3, int(f * (0.21 - p[0]) + cy) - 3
     inner_edges = [f * (a - p[0]) + cy for a in (0.0, 0.07, 0.14)]
     measured = []
     for e in inner_edges:
-        lo, hi = int(e) - 6, int(e) + 7
+        half = int(min(6, 0.4 * f * 0.07))
+        lo, hi = int(e) - half, int(e) + half + 1
         seg = np.clip(ink[lo:hi], 0, 1)
         dark_first = seg[0] > 0.5
         measured.append(lo - 0.5 + seg.sum() if dark_first else hi - 0.5 - seg.sum())
-    assert v_lo < min(inner_edges) and max(inner_edges) < v_hi
+    assert v_lo < min(inner_edges) and max(inner_edges) < v_hi or depth < 0.5
     np.testing.assert_allclose(measured, inner_edges, atol=0.03)
+
+
+def test_texture_level_matches_the_sample_spacing():
+    assert texture_level(0.3, 254.0) == 254.0                  # magnification: the finest raster
+    assert texture_level(1.0, 254.0) == 254.0
+    assert texture_level(2.0, 254.0) == pytest.approx(127.0)
+    assert texture_level(2.9, 254.0) == pytest.approx(254.0 / 2 ** 1.5)
 
 
 def test_brightness_changes_between_frames_over_a_fixed_ground():
@@ -222,6 +231,12 @@ def test_bad_inputs_raise_vision_errors():
     with pytest.raises(VisionError):
         render_frame(cam, thesis_layout(1), np.eye(3), np.array([0, np.nan, 1.0]))
     assert issubclass(VisionError, FglocError)
+    folding = replace(cam, dist=np.array([-1.5, 0.0, 0.0, 0.0, 0.0]))    # r_d(r) turns back inside the image
+    with pytest.raises(VisionError, match="cannot be inverted"):
+        render_frame(folding, thesis_layout(1), np.eye(3), np.array([0, 0, 1.0]))
+    rational = replace(cam, dist=np.array([-0.03, 0.02, 0, 0, 0, 0.1, 0, 0]))
+    with pytest.raises(VisionError, match="5-coefficient"):
+        render_frame(rational, thesis_layout(1), np.eye(3), np.array([0, 0, 1.0]))
 
 
 def _fake_result(camera, landmarks, R, p, t):

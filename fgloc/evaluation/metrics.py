@@ -585,6 +585,7 @@ def evaluate_trajectory(trajectory, t_ref: np.ndarray, p_ref: np.ndarray, R_ref:
         "pairs_with_landmarks": int(vis.sum()),
         "align": A.mode,
         "ape_rmse": a.stats.rmse,
+        "ape_rmse_with_landmarks": error_stats(a.errors[vis]).rmse,
         "ape": a.stats.as_dict(),
         "mae_xyz": _vec(mean_absolute_error(err)),
         "mae_xyz_with_landmarks": _vec(mae_vis),

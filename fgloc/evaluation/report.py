@@ -8,7 +8,9 @@ the output folder:
 - the same figures as PNG files;
 - ``metrics.csv`` (one row per estimator, scalar figures) and ``metrics.json`` (everything:
   per-estimator evaluation, residual statistics, rejections, Monte Carlo);
-- ``estimators/<name>/``: the spec section 4 outputs of every estimator run here.
+- the spec section 4 outputs of every estimator run here: in ``FLIGHT/out/<name>/`` (where
+  ``fgloc ukf`` writes, so the next report reuses them) for the default output folder, else in
+  ``OUT/estimators/<name>/``.
 
 Estimators: ``ukf`` (``ukf_baseline.run_ukf_detailed``) and ``smoother-<mode>-<model>`` for
 each smoother mode (``batch``, ``fixed-lag``) and landmark measurement model (``thesis``,
@@ -138,11 +140,12 @@ def _reuse(flight_dir: Path, name: str):
     return tr
 
 
-def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], out_dir: Path, rerun: bool = False,
+def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], estimators_dir: Path, rerun: bool = False,
                        progress: bool = True, ukf_config: str | Path | None = None,
                        smoother_config: str | Path | None = None,
                        echo: Callable[[str], None] = lambda s: None) -> tuple[dict[str, EstimatorRun], dict[str, str]]:
-    """Run or reuse each estimator; returns ({name: EstimatorRun}, {name: reason skipped})."""
+    """Run or reuse each estimator; outputs of runs go to ``estimators_dir/<name>/``.
+    Returns ({name: EstimatorRun}, {name: reason skipped})."""
     from fgloc.runs import write_run
     runs: dict[str, EstimatorRun] = {}
     skipped: dict[str, str] = {}
@@ -173,7 +176,7 @@ def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], ou
             continue
         if tr.estimator != name:
             tr = dataclasses.replace(tr, estimator=name)
-        write_run(flight, tr, out_dir / "estimators" / name)
+        write_run(flight, tr, estimators_dir / name)
         runs[name] = EstimatorRun(name, tr, "run", secs, detail)
     if flight_dir is not None and (flight_dir / "out").is_dir() and not rerun:
         for sub in sorted((flight_dir / "out").iterdir()):
@@ -268,6 +271,7 @@ def analyse(run: EstimatorRun, flight, cfg: EvaluationConfig) -> EstimatorAnalys
         mae = s["mae_xyz_with_landmarks"]
         sd = s["mean_sigma_xyz_with_landmarks"]
         row.update({"ape_rmse_cm": 100 * s["ape_rmse"],
+                    "ape_rmse_with_landmarks_cm": 100 * s["ape_rmse_with_landmarks"],
                     "x_cm": 100 * mae[0], "y_cm": 100 * mae[1], "z_cm": 100 * mae[2],
                     "sd_x_cm": 100 * sd[0], "sd_y_cm": 100 * sd[1], "sd_z_cm": 100 * sd[2],
                     "inside_3sigma_x": s["share_inside_3sigma_xyz"][0],
@@ -446,6 +450,7 @@ def _json_safe(obj):
 
 
 CSV_COLUMNS = ("estimator", "source", "runtime_s", "frames", "frames_with_landmarks", "ape_rmse_cm",
+               "ape_rmse_with_landmarks_cm",
                "x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm", "roll_deg", "pitch_deg", "yaw_deg",
                "inside_3sigma_x", "inside_3sigma_y", "inside_3sigma_z", "nees_mean", "o_la_deg", "o_la_sigma_deg",
                "mean_sigma_x_cm", "mean_sigma_y_cm", "mean_sigma_z_cm", "flagged_landmarks", "rejected")
@@ -484,10 +489,12 @@ def build_report(flight_dir: str | Path, out_dir: str | Path | None = None, runs
     cfg = config or EvaluationConfig()
     flight_dir = Path(flight_dir)
     out = Path(out_dir) if out_dir is not None else flight_dir / "out" / "report"
+    # default output: runs land where `fgloc ukf` / `fgloc smooth` write (and are reused next time)
+    estimators_dir = flight_dir / "out" if out_dir is None else out / "estimators"
     flight = read_flight(flight_dir)
     truth = _truth(flight_dir)
     names = estimator_names(models, smoother_modes, ukf)
-    est_runs, skipped = collect_estimators(flight, flight_dir, names, out, rerun, progress, ukf_config,
+    est_runs, skipped = collect_estimators(flight, flight_dir, names, estimators_dir, rerun, progress, ukf_config,
                                            smoother_config, echo)
     if not est_runs:
         raise FglocError(f"{flight_dir}: no estimator produced a trajectory: "
@@ -653,25 +660,25 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
     if has_gt:
         parts.append("<h2>Accuracy: UKF vs smoother vs the thesis (Tables 6.2 and 7.1)</h2>")
         hdr = ["estimator", "X [cm]", "Y [cm]", "Z [cm]", "SD X [cm]", "SD Y [cm]", "SD Z [cm]", "yaw [deg]",
-               "pitch [deg]", "roll [deg]", "APE RMSE [cm]", "in 3σ X/Y/Z", "NEES"]
+               "pitch [deg]", "roll [deg]", "APE RMSE [cm]", "APE RMSE seen [cm]", "in 3σ X/Y/Z", "NEES"]
         rows, cls = [], []
         for tname, t in (("thesis Table 6.2 (simulation)", THESIS_TABLE_6_2), ("thesis Table 7.1 (flight tests)", THESIS_TABLE_7_1)):
             rows.append([tname] + [_fmt(t.get(c), 2) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
-                        + [_fmt(t.get(c), 3) for c in ("yaw_deg", "pitch_deg", "roll_deg")] + ["–", "–", "–"])
+                        + [_fmt(t.get(c), 3) for c in ("yaw_deg", "pitch_deg", "roll_deg")] + ["–", "–", "–", "–"])
             cls.append("thesis")
         for n, a in analyses.items():
             r = a.row
             if a.evaluation is None:
                 continue
-            rows.append([n] + [_fmt(r.get(c), 2) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
+            rows.append([n] + [_fmt(r.get(c), 3) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
                         + [_fmt(r.get(c), 3) for c in ("yaw_deg", "pitch_deg", "roll_deg")]
-                        + [_fmt(r.get("ape_rmse_cm"), 2),
+                        + [_fmt(r.get("ape_rmse_cm"), 2), _fmt(r.get("ape_rmse_with_landmarks_cm"), 3),
                            "/".join(_fmt(r.get(f"inside_3sigma_{ax}"), 2) for ax in "xyz"), _fmt(r.get("nees_mean"), 2)])
             cls.append("")
         parts.append(_table(hdr, rows, cls))
         parts.append("<p>X/Y/Z: mean absolute error per L axis over the frames with landmarks in view (the thesis's "
                      "rule, Table 6.2); SD: mean 1-sigma over those frames; yaw/pitch/roll: mean absolute Z-Y-X Euler "
-                     "error of R_L_B; APE RMSE over all frames; in 3σ: share of frames whose error is inside ±3 sigma "
+                     "error of R_L_B; APE RMSE over all frames, and (seen) over the frames with landmarks; in 3σ: share of frames whose error is inside ±3 sigma "
                      "(0.997 for a consistent Gaussian); NEES: mean position NEES (3 for a consistent estimator).</p>")
     # figures
     parts.append("<h2>Figures</h2>")

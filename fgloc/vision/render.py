@@ -5,17 +5,20 @@ does, rather than warping a picture and hoping the geometry agrees:
 
 1. **Distortion**: for every *distorted* pixel ``(u, v)`` of the image, the undistorted
    normalised ray ``(x, y, 1)`` with ``distort(x, y) = K^-1 (u, v)`` (OpenCV's 5-coefficient
-   model).  It is solved once per camera with ``cv2.undistortPoints`` (iterated to convergence) and polished by
-   Newton steps on the forward model in numpy (residual < 1e-9 px), then cached.
+   model).  It is solved once per camera with ``cv2.undistortPoints`` (iterated to
+   convergence), polished by Newton steps on the forward model in numpy and checked
+   (residual < 1e-4 px, typically 1e-12), then cached.
 2. **Ground**: each ray is intersected with the plane Z_L = 0 and a periodic, seeded
    1/f-noise texture (same ground on every frame of a flight) is looked up there.
 3. **Sheets**: each landmark's sheet is a plane homography from the normalised image plane
    to the sheet raster of :func:`fgloc.vision.artwork.ink_coverage`
    (``own = G^-1 (x, y, 1)``, ``G = [r1 r2 t]`` with ``r1, r2, t`` the sheet's own x, y axes
    and origin in the camera frame C).  Inside the sheet's bounding box every pixel is
-   supersampled ``s x s`` times at offsets symmetric about the pixel centre, and the
-   samples are box-averaged: the image is anti-aliased without shifting any edge, so the
-   truth corners below are the right sub-pixel places.
+   supersampled ``s x s`` times at offsets symmetric about the pixel centre and the samples
+   are averaged; each sample reads (bilinearly) a raster whose texel matches the sample
+   spacing (half-octave mip levels, each rasterised with exact area coverage), so the pixel
+   value is its area average of the artwork and no edge is shifted: the truth corners below
+   are the right sub-pixel places (measured: OpenCV's finder lands 0.03 px RMS from them).
 4. **Sensor**: per-frame brightness (gain and offset drawn from the config), vignetting,
    Gaussian optical blur, Gaussian sensor noise, rounding to 8 bits.
 
@@ -34,6 +37,7 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from fgloc.config import config_path, load_section
@@ -172,10 +176,8 @@ def undistort_normalised(xy_d: np.ndarray, dist, initial: np.ndarray | None = No
     return xy
 
 
-@functools.lru_cache(maxsize=4)
+@functools.lru_cache(maxsize=2)
 def _ray_map_cached(size: tuple[int, int], K_key: bytes, dist_key: bytes) -> np.ndarray:
-    import cv2
-
     w, h = size
     K = np.frombuffer(K_key).reshape(3, 3)
     dist = np.frombuffer(dist_key)
@@ -194,27 +196,41 @@ def _ray_map_cached(size: tuple[int, int], K_key: bytes, dist_key: bytes) -> np.
             continue
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-12)
         guess = cv2.undistortPoints(np.stack([U, V], -1).reshape(-1, 1, 2), K, dist, criteria=crit)
-        out[v0:v0 + len(v)] = undistort_normalised(xy_d, dist, guess.reshape(xy_d.shape), iterations=3)
+        xy = undistort_normalised(xy_d, dist, guess.reshape(xy_d.shape), iterations=3)
+        resid_px = np.abs(distort_normalised(xy, dist) - xy_d).max() * max(K[0, 0], K[1, 1])
+        if not resid_px < 1e-4:
+            raise VisionError(f"camera.yaml: dist {dist.tolist()} cannot be inverted over the image "
+                              f"(residual {resid_px:.3g} px); the renderer needs a monotonic distortion")
+        out[v0:v0 + len(v)] = xy
     out.setflags(write=False)
     return out
+
+
+def _dist5(camera: Camera) -> np.ndarray:
+    """The camera's k1, k2, p1, p2, k3 (zero-padded); higher OpenCV models are refused."""
+    d = np.array(camera.dist, np.float64).ravel()
+    if len(d) > 5 and np.any(d[5:] != 0):
+        raise VisionError(f"camera.yaml: dist has {len(d)} coefficients; the renderer models "
+                          f"OpenCV's 5-coefficient distortion (k1, k2, p1, p2, k3)")
+    return np.ascontiguousarray(np.r_[d, np.zeros(5)][:5])
 
 
 def ray_map(camera: Camera) -> np.ndarray:
     """(H, W, 2) float64 undistorted normalised ray ``(x, y)`` (with z = 1, camera frame C)
     of every distorted pixel; cached per camera."""
     K = np.ascontiguousarray(np.array(camera.K, np.float64))
-    dist = np.ascontiguousarray(np.array(camera.dist, np.float64).ravel()[:5])
+    dist = _dist5(camera)
     return _ray_map_cached(tuple(int(v) for v in camera.image_size), K.tobytes(), dist.tobytes())
 
 
 def ray_bounds(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) (2,) the range of normalised ray coordinates covered by the image."""
     K = np.ascontiguousarray(np.array(camera.K, np.float64))
-    dist = np.ascontiguousarray(np.array(camera.dist, np.float64).ravel()[:5])
+    dist = _dist5(camera)
     return _ray_bounds_cached(tuple(int(v) for v in camera.image_size), K.tobytes(), dist.tobytes())
 
 
-@functools.lru_cache(maxsize=4)
+@functools.lru_cache(maxsize=2)
 def _ray_bounds_cached(size, K_key, dist_key):
     flat = _ray_map_cached(size, K_key, dist_key).reshape(-1, 2)
     return flat.min(0), flat.max(0)
@@ -349,7 +365,7 @@ def _sheet_bbox(camera, landmarks, lm_yaw, lm_pos, R_C_L, p_cam):
         np.c_[nlo[0] + t * (nhi[0] - nlo[0]), np.full_like(t, nhi[1])],
         np.c_[np.full_like(t, nlo[0]), nlo[1] + t * (nhi[1] - nlo[1])],
         np.c_[np.full_like(t, nhi[0]), nlo[1] + t * (nhi[1] - nlo[1])]])
-    uv = distort_normalised(edge, camera.dist) @ np.asarray(camera.K, float)[:2, :2].T + np.asarray(camera.K, float)[:2, 2]
+    uv = distort_normalised(edge, _dist5(camera)) @ np.asarray(camera.K, float)[:2, :2].T + np.asarray(camera.K, float)[:2, 2]
     u0, v0 = np.floor(uv.min(0)).astype(int) - 2
     u1, v1 = np.ceil(uv.max(0)).astype(int) + 2
     u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, w - 1), min(v1, h - 1)
@@ -384,8 +400,6 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         Distorted pixel positions (OpenCV pixel-centre convention) of the 12 inner corners,
         spec section 3 order, of every landmark whose corners are all inside the image.
     """
-    import cv2
-
     config = config or RenderConfig()
     rng = np.random.default_rng(rng)
     _check_landmarks(landmarks_true)
@@ -413,7 +427,6 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         gy = np.where(hit, np.mod(gy, config.ground_tile), 0).astype(np.float32)
         g = cv2.remap(gtex, gx, gy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
         img[v0:v0 + rows] = np.where(hit, config.ground_mean + config.ground_contrast * g, config.sky_level)
-    ground_only = img.copy() if config.color else None
     sheet_alpha = np.zeros((h, w), np.float32) if config.color else None
 
     # ---- sheets: supersampled homography lookups into the sheet raster
@@ -584,7 +597,6 @@ def render_flight(result, out_dir, config: RenderConfig | None = None, rng=None,
     progress : bool
         Show a tqdm bar on stderr.
     """
-    import cv2
     from tqdm import tqdm
 
     from fgloc.atomic import write_bytes, write_text

@@ -1,0 +1,127 @@
+"""The smoother on simulated thesis flights (fgloc.sim, 0.5 px corner noise): accuracy against
+the simulator's ground truth and the UKF, outliers (wrong landmark ids), time-offset
+estimation, landmark refinement, a long fixed-lag run and single-landmark frames flown low.
+The figures themselves are benchmarked by evaluation/bench_smoother_accuracy.py; these are
+the small-seed versions with margins."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fgloc.flight import Landmark
+from fgloc.graph import SmootherConfig, smooth
+from fgloc.sim import SimConfig, simulate
+
+pytestmark = pytest.mark.slow
+CFG = SmootherConfig()
+SIM = SimConfig().replace(detection__pixel_sigma=0.5)
+
+
+def _with(cfg=CFG, **sections):
+    return dataclasses.replace(cfg, **{k: dataclasses.replace(getattr(cfg, k), **v) for k, v in sections.items()})
+
+
+def _rmse(tr, truth, vis_only=True):
+    err = tr.p_L - truth.p_L
+    if vis_only:
+        err = err[tr.landmarks_in_view > 0]
+    return float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+
+
+@pytest.fixture(scope="module")
+def thesis_flight():
+    return simulate(SIM, seed=11)
+
+
+def test_accuracy_modes_and_honest_covariance(thesis_flight):
+    res = thesis_flight
+    out = {m: smooth(res.flight, _with(measurement={"model": m}), progress=False)
+           for m in ("thesis", "propagated", "corners")}
+    fl = smooth(res.flight, CFG, mode="fixed-lag", lag=2.0, progress=False)
+    rm = {m: _rmse(tr, res.truth) for m, tr in out.items()}
+    assert rm["propagated"] < 0.008                          # metres, frames with landmarks
+    assert rm["corners"] < rm["propagated"] < rm["thesis"]
+    assert _rmse(fl, res.truth) < 1.3 * rm["propagated"]
+    tr = out["propagated"]
+    err = tr.p_L - res.truth.p_L
+    nees = np.einsum("ni,nij,nj->n", err, np.linalg.inv(tr.position_cov), err)
+    assert 2.0 < nees.mean() < 4.5                           # chi-square(3): mean 3
+    th = out["thesis"]                                        # the thesis noise is over-confident
+    err = th.p_L - res.truth.p_L
+    assert np.einsum("ni,nij,nj->n", err, np.linalg.inv(th.position_cov), err).mean() > 3 * nees.mean()
+    assert abs(tr.o_la - res.truth.o_la) < 3 * tr.o_la_sigma + 1e-4
+    ukf = pytest.importorskip("ukf_baseline")
+    u = ukf.run_ukf(res.flight, ukf.load_ukf_config(), progress=False)
+    assert rm["propagated"] < 0.6 * _rmse(u, res.truth)
+
+
+def test_wrong_landmark_ids_are_rejected(thesis_flight):
+    res = thesis_flight
+    det = res.flight.detections
+    rng = np.random.default_rng(4)
+    ids = det.landmark_id.copy()
+    bad = rng.choice(len(ids), int(round(0.1 * len(ids))), replace=False)
+    for i in bad:
+        ids[i] = (ids[i] + rng.integers(1, 15)) % 15
+    corrupted = dataclasses.replace(res.flight, detections=dataclasses.replace(det, landmark_id=ids))
+    clean = smooth(res.flight, CFG, progress=False)
+    tr = smooth(corrupted, CFG, progress=False)
+    assert _rmse(tr, res.truth) <= 1.5 * _rmse(clean, res.truth)
+    assert set(bad) <= set(tr.info["rejected_rows"])           # every wrong id was caught
+    assert tr.info["rejected"] <= len(bad) + 5
+    fl = smooth(corrupted, CFG, mode="fixed-lag", progress=False)
+    assert _rmse(fl, res.truth) <= 1.5 * _rmse(clean, res.truth)
+
+
+def test_time_offset_of_60_ms_is_recovered():
+    res = simulate(SIM.replace(time_offset=0.06), seed=12)
+    tr = smooth(res.flight, _with(time_offset={"estimate": True}), progress=False)
+    assert abs(tr.info["time_offset"] - 0.06) < 0.005
+    assert 0 < tr.info["time_offset_sigma"] < 0.005
+    assert abs(tr.info["time_offset"] - 0.06) < 4 * tr.info["time_offset_sigma"]
+
+
+def test_landmark_refinement_absorbs_a_misplaced_landmark(thesis_flight):
+    res = thesis_flight
+    shift = np.array([0.03, -0.02, 0.0])
+    lms = tuple(Landmark(lm.id, lm.position + shift if lm.id == 6 else lm.position, lm.yaw)
+                for lm in res.flight.landmarks.landmarks)
+    wrong_map = dataclasses.replace(res.flight, landmarks=dataclasses.replace(res.flight.landmarks, landmarks=lms,
+                                                                              placement_sigma=0.005))
+    plain = smooth(wrong_map, CFG, progress=False)
+    ref = smooth(wrong_map, _with(refinement={"enabled": True}), progress=False)
+    off = ref.info["landmark_offsets"]
+    est, sig = np.array(off["6"]["offset"][:2]), np.array(off["6"]["sigma"][:2])
+    assert np.all(np.abs(est + shift[:2]) < 3 * sig + 2e-3)      # it moved back by the shift
+    others = [np.linalg.norm(v["offset"][:2]) for k, v in off.items() if k != "6"]
+    assert max(others) < 0.012
+    assert _rmse(ref, res.truth) < _rmse(plain, res.truth)
+
+
+def test_long_fixed_lag_run_stays_accurate_and_consistent():
+    res = simulate(SIM.replace(trajectory__kind="lawnmower"), seed=13)       # ~530 frames
+    fl = smooth(res.flight, CFG, mode="fixed-lag", lag=1.0, progress=False)
+    batch = smooth(res.flight, CFG, progress=False)
+    assert len(fl) == len(res.truth.t) > 500
+    assert _rmse(fl, res.truth) < 1.3 * _rmse(batch, res.truth)
+    assert abs(fl.o_la - batch.o_la) < 3 * batch.o_la_sigma
+    n = len(fl)
+    assert np.all(np.isfinite(fl.position_cov)) and np.all(np.linalg.eigvalsh(fl.position_cov) > 0)
+    upd = np.asarray(fl.info["update_s"])
+    assert upd[-100:].mean() < 5 * upd[100:200].mean() + 1e-3       # no blow-up over the run
+    assert n == len(upd)
+
+
+def test_single_landmark_frames_flown_low():
+    """Hovering 1.1 m over the layout: one sheet in view per frame, so O_LA comes from the
+    vision yaw (PnP, two-fold ambiguity resolved by gravity) and positions from single
+    detections."""
+    res = simulate(SIM.replace(trajectory__kind="hover", trajectory__altitude=1.1, o_la=-2.5), seed=3)
+    assert max(len(v) for v in res.truth.visible) == 1
+    tr = smooth(res.flight, CFG, progress=False)
+    assert tr.info["init_o_la_source"] == "vision-yaw"
+    assert abs(tr.info["init_o_la"] - (-2.5)) < 0.01
+    assert abs(tr.o_la - (-2.5)) < 3 * tr.o_la_sigma
+    assert _rmse(tr, res.truth) < 0.01
