@@ -30,8 +30,10 @@ smoother:
     gap_policy: error        # error | inflate (adds gap_velocity_sigma * gap to the sigma, counted)
     gap_velocity_sigma: 1.0  # m/s
 
-  o_la:
-    prior_sigma: 3.0         # rad, weak prior at the initial value (from the data)
+  o_la:                      # weak prior at the initial value found from the data:
+    prior_sigma: 0.1         # rad (~300x the posterior sigma of the thesis flight; keeps the fixed-lag
+                             # smoother steady while one landmark alone leaves O_LA unobservable)
+    unobserved_prior_sigma: 3.0  # rad, when the initialisation could not see O_LA
 
   time_offset:
     estimate: false          # batch only: estimate a constant camera - telemetry offset

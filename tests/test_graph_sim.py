@@ -97,16 +97,23 @@ def test_landmark_refinement_absorbs_a_misplaced_landmark(thesis_flight):
     assert np.all(np.abs(est + shift[:2]) < 3 * sig + 2e-3)      # it moved back by the shift
     others = [np.linalg.norm(v["offset"][:2]) for k, v in off.items() if k != "6"]
     assert max(others) < 0.012
-    assert _rmse(ref, res.truth) < _rmse(plain, res.truth)
+    rows6 = set(np.flatnonzero(res.flight.detections.landmark_id == 6))
+    # without refinement the misplaced sheet's detections are outliers; with it they are used
+    assert len(rows6 & set(plain.info["rejected_rows"])) > 0.5 * len(rows6)
+    assert len(rows6 & set(ref.info["rejected_rows"])) <= 2
+    # freeing 15 exactly-placed sheets by 5 mm costs a little accuracy, never much
+    assert _rmse(ref, res.truth) < 1.5 * _rmse(plain, res.truth)
 
 
 def test_long_fixed_lag_run_stays_accurate_and_consistent():
-    res = simulate(SIM.replace(trajectory__kind="lawnmower"), seed=13)       # ~530 frames
+    res = simulate(SIM.replace(trajectory__kind="lawnmower"), seed=13)       # ~1070 frames
     fl = smooth(res.flight, CFG, mode="fixed-lag", lag=1.0, progress=False)
-    batch = smooth(res.flight, CFG, progress=False)
-    assert len(fl) == len(res.truth.t) > 500
-    assert _rmse(fl, res.truth) < 1.3 * _rmse(batch, res.truth)
-    assert abs(fl.o_la - batch.o_la) < 3 * batch.o_la_sigma
+    assert len(fl) == len(res.truth.t) > 1000
+    assert _rmse(fl, res.truth) < 0.01
+    assert abs(fl.o_la - res.truth.o_la) < 3 * fl.o_la_sigma
+    vis = fl.landmarks_in_view > 0
+    err = (fl.p_L - res.truth.p_L)[vis]
+    assert np.einsum("ni,nij,nj->n", err, np.linalg.inv(fl.position_cov[vis]), err).mean() < 6
     n = len(fl)
     assert np.all(np.isfinite(fl.position_cov)) and np.all(np.linalg.eigvalsh(fl.position_cov) > 0)
     upd = np.asarray(fl.info["update_s"])

@@ -220,6 +220,26 @@ def test_pdf_is_well_formed_a3_at_true_scale():
     assert content.count("\nf*\n") == 4 - bin(13).count("1")
 
 
+@pytest.mark.parametrize("landmark_id", [0, 13, 15])
+def test_pdf_reads_in_an_independent_parser(landmark_id):
+    """pypdf in strict mode (rejects a broken xref or trailer) sees one A3 page whose content
+    stream fills 10 rectangles and one path per circle (even-odd for the 0-bit rings)."""
+    import io
+    from collections import Counter
+
+    pypdf = pytest.importorskip("pypdf")
+    reader = pypdf.PdfReader(io.BytesIO(artwork.landmark_pdf(landmark_id)), strict=True)
+    assert len(reader.pages) == 1
+    page = reader.pages[0]
+    assert [float(v) for v in page.mediabox] == pytest.approx([0, 0, 297 / 25.4 * 72, 420 / 25.4 * 72], abs=0.01)
+    ops = Counter(op for _, op in pypdf.generic.ContentStream(page.get_contents(), reader).operations)
+    ones = bin(landmark_id).count("1")
+    assert ops[b"re"] == 10
+    assert ops[b"m"] == 4 + (4 - ones) and ops[b"c"] == 4 * ops[b"m"]
+    assert ops[b"f"] == 1 + ones and ops[b"f*"] == 4 - ones
+    assert str(landmark_id) in reader.metadata.title
+
+
 def test_parse_ids():
     assert artwork.parse_ids("0-3,7, 9") == [0, 1, 2, 3, 7, 9]
     for bad in ("3-1", "x", "16", ""):

@@ -180,7 +180,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     for k in range(n):
         values.insert(X(k), gtsam.Pose3(gtsam.Rot3(init.R_L_B[k]), init.p_L[k]))
     values.insert(OLA, np.array([init.o_la]))
-    priors = [F.scalar_prior_factor(OLA, init.o_la, config.o_la.prior_sigma)]
+    ola_sigma = config.o_la.prior_sigma if init.o_la_source != "none" else config.o_la.unobserved_prior_sigma
+    priors = [F.scalar_prior_factor(OLA, init.o_la, ola_sigma)]
     if estimate_offset:
         values.insert(OFFSET, np.array([offset0]))
         priors.append(F.scalar_prior_factor(OFFSET, offset0, config.time_offset.prior_sigma))
@@ -313,6 +314,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         "init_detections_agreeing": int(init.agreeing.sum()),
         "o_la_observable": bool(init.ola_observable),
         "init_o_la_source": init.o_la_source,
+        "o_la_prior_sigma": float(ola_sigma),
         "init_ippe_second_chosen": int(init.ippe_second_chosen),
         "velocity_noise": mot.velocity_noise,
         "build_s": time.perf_counter() - t_start,

@@ -82,9 +82,16 @@ class MotionConfig:
 
 @dataclass(frozen=True)
 class OlaConfig:
-    """O_LA: one scalar variable; ``prior_sigma`` (rad) of its weak prior at the initial value."""
+    """O_LA: one scalar variable with a weak prior at its initial value (from the data).
 
-    prior_sigma: float = 3.0
+    prior_sigma : rad, when the initialisation found O_LA from the data (hundreds of times the
+        posterior sigma on the thesis flight, so it does not bias the solution, but it keeps
+        the fixed-lag smoother from wandering while only one landmark has been seen, when
+        O_LA is unobservable).  unobserved_prior_sigma : rad, when it could not.
+    """
+
+    prior_sigma: float = 0.1
+    unobserved_prior_sigma: float = 3.0
 
 
 @dataclass(frozen=True)
@@ -166,6 +173,7 @@ class SmootherConfig:
             (all(s > 0 for s in self.motion.attitude_sigma), "motion.attitude_sigma must be > 0"),
             (self.motion.max_gap > 0, "motion.max_gap must be > 0"),
             (self.o_la.prior_sigma > 0, "o_la.prior_sigma must be > 0"),
+            (self.o_la.unobserved_prior_sigma > 0, "o_la.unobserved_prior_sigma must be > 0"),
             (self.time_offset.prior_sigma > 0, "time_offset.prior_sigma must be > 0"),
             (self.time_offset.max_abs > 0, "time_offset.max_abs must be > 0"),
             (self.refinement.placement_sigma > 0, "refinement.placement_sigma must be > 0"),

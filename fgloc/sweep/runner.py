@@ -1,0 +1,179 @@
+"""Execute a sweep: in-process (one worker), a local process pool (default: all cores) or an
+existing Dask distributed cluster (``scheduler=ADDRESS``, the ``fgloc[cluster]`` extra).
+
+The parent process is the only writer of the results log: each job's rows are appended as
+the job finishes, so an interruption loses at most the jobs in flight, which a restart
+re-runs (their keys are not in the log).  Rows do not depend on where a job ran.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator
+
+from tqdm import tqdm
+
+from fgloc.errors import FglocError
+from fgloc.sweep.job import run_job
+from fgloc.sweep.results import RESULTS_NAME, ResultsLog
+from fgloc.sweep.spec import Job, SweepPlan
+
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
+
+
+@dataclass
+class SweepRun:
+    """What :func:`run_sweep` did: ``total`` runs in the plan, ``skipped`` already in the log,
+    ``executed`` now, ``failed`` rows with status failed (all rows), ``seconds`` wall time,
+    ``backend`` used, ``workers``, the results ``log`` and the output folder ``out_dir``."""
+
+    total: int
+    skipped: int
+    executed: int
+    failed: int
+    seconds: float
+    backend: str
+    workers: int
+    log: ResultsLog
+    out_dir: Path
+    outputs: dict[str, Any] = field(default_factory=dict)
+
+
+def pending_jobs(plan: SweepPlan, done: set[str]) -> list[Job]:
+    """The plan's jobs with the runs not yet in ``done`` (jobs with nothing left are dropped)."""
+    out = []
+    for job in plan.jobs:
+        runs = tuple(r for r in job.runs if r.key not in done)
+        if runs:
+            out.append(job if len(runs) == len(job.runs) else replace(job, runs=runs))
+    return out
+
+
+def default_workers() -> int:
+    """All cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _serial(jobs: list[Job]) -> Iterator[list[dict]]:
+    for job in jobs:
+        yield run_job(job)
+
+
+def _worker_init() -> None:                           # pragma: no cover - runs in the children
+    for var in _THREAD_VARS:
+        os.environ.setdefault(var, "1")
+
+
+def _pool(jobs: list[Job], workers: int) -> Iterator[list[dict]]:
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    # spawned children (not forked: the parent may hold GTSAM / TBB thread state); one BLAS
+    # thread per worker, set before the children import numpy
+    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
+    for v in _THREAD_VARS:
+        os.environ.setdefault(v, "1")
+    try:
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                    initializer=_worker_init) as ex:
+            futures = [ex.submit(run_job, job) for job in jobs]
+            try:
+                for fut in cf.as_completed(futures):
+                    yield fut.result()
+            finally:
+                for fut in futures:
+                    fut.cancel()
+    finally:
+        for v, old in saved.items():
+            if old is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = old
+
+
+def _dask(jobs: list[Job], scheduler) -> Iterator[list[dict]]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise FglocError("--scheduler needs dask.distributed: pip install 'fgloc[cluster]'") from None
+    own = isinstance(scheduler, str)
+    try:
+        client = Client(scheduler, timeout="20s") if own else scheduler
+    except (OSError, TimeoutError) as exc:
+        raise FglocError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
+    try:
+        futures = [client.submit(run_job, job, key=f"fgloc-sweep-{job.key}-{len(job.runs)}", pure=False)
+                   for job in jobs]
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
+        finally:
+            client.cancel(futures)
+    finally:
+        if own:
+            client.close()
+
+
+def run_sweep(plan: SweepPlan, out_dir: str | Path, workers: int | None = None, scheduler=None,
+              progress: bool = True, on_row: Callable[[dict], None] | None = None,
+              report: bool = True) -> SweepRun:
+    """Run every run of ``plan`` not yet in ``out_dir/results.jsonl`` and, when all are
+    done, write the aggregated table, plots and summary (:func:`fgloc.sweep.summary.write_report`).
+
+    Parameters
+    ----------
+    plan : SweepPlan from :func:`fgloc.sweep.spec.load_sweep`
+    out_dir : output folder (created); ``results.jsonl`` there is resumed
+    workers : local worker processes (default: all cores); 1 runs in this process
+    scheduler : a Dask scheduler address (``tcp://host:8786``) or a ``distributed.Client``;
+        when given, the jobs run on that cluster and ``workers`` is ignored
+    progress : tqdm bar with ETA on stderr (runs, counting those already logged)
+    on_row : called with each row after it is logged
+    report : write the report when the plan is complete
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    log = ResultsLog(out_dir / RESULTS_NAME).load()
+    keys = plan.keys
+    done = log.keys & set(keys)
+    jobs = pending_jobs(plan, done)
+    n_todo = sum(len(j.runs) for j in jobs)
+    if scheduler is not None:
+        backend, n_workers, stream = "dask", 0, (lambda: _dask(jobs, scheduler))
+    else:
+        n_workers = default_workers() if workers is None else int(workers)
+        if n_workers < 1:
+            raise FglocError(f"--workers: expected an integer >= 1, got {workers}")
+        n_workers = min(n_workers, max(1, len(jobs)))
+        backend = "serial" if n_workers == 1 else "process-pool"
+        stream = (lambda: _serial(jobs)) if n_workers == 1 else (lambda: _pool(jobs, n_workers))
+    t0 = time.perf_counter()
+    executed = 0
+    bar = tqdm(total=len(keys), initial=len(done), unit="run", desc=f"sweep {plan.config.name}",
+               disable=(not progress) or None, dynamic_ncols=True, smoothing=0.1)
+    try:
+        if jobs:
+            for rows in stream():
+                for row in rows:
+                    log.append(row)
+                    executed += 1
+                    bar.update(1)
+                    if on_row is not None:
+                        on_row(row)
+    finally:
+        bar.close()
+    seconds = time.perf_counter() - t0
+    rows = log.ordered(keys)
+    run = SweepRun(total=len(keys), skipped=len(done), executed=executed,
+                   failed=sum(r.get("status") != "ok" for r in rows), seconds=seconds, backend=backend,
+                   workers=n_workers, log=log, out_dir=out_dir)
+    if report and len(rows) == len(keys):
+        from fgloc.sweep.summary import write_report
+        run.outputs = write_report(plan, rows, out_dir)
+    assert executed == n_todo or not jobs or executed <= n_todo
+    return run
