@@ -53,10 +53,10 @@ smoother:
 
   optimizer:                 # batch Levenberg-Marquardt
     max_iterations: 100
-    relative_error_tol: 1.0e-6
+    relative_error_tol: 1.0e-5   # a relative decrease of the cost below this stops
     absolute_error_tol: 1.0e-6
 
   initialisation:
     cluster_radius: 0.25     # m, per-detection position hypotheses closer than this agree
     window: 3.0              # s of neighbouring frames voting for the dead-reckoning offset
-    ola_grid_step: 0.01      # rad, O_LA grid search step (then golden-section refinement)
+    ola_grid_step: 0.02      # rad, O_LA grid search step (then golden-section refinement)

@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+ALT = (1.0, 3.5)   # altitude range of the frames, m (issue 7 item 4)
+
 
 def make_frames(n, scale=1.0, seed=0, plain_every=4, progress=True):
     """Render ``n`` random frames; returns (camera, [(image, layout, truth, in_view ids)])."""
@@ -47,7 +49,7 @@ def make_frames(n, scale=1.0, seed=0, plain_every=4, progress=True):
     base = RenderConfig()
     out = []
     for i in tqdm(range(n), desc="render", unit="frame", disable=None if progress else True, file=sys.stderr):
-        alt = rng.uniform(1.0, 3.5)
+        alt = rng.uniform(*ALT)
         roll, pitch = rng.uniform(-np.radians(15), np.radians(15), 2)
         yaw = rng.uniform(-np.pi, np.pi)
         R_L_B = R_L_B_from_autopilot(roll, pitch, yaw, 0.0)

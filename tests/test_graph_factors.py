@@ -157,3 +157,34 @@ def test_corner_factor_matches_generic_projection_factor():
     fac_fn = lambda p, q: F.corner_error(p, bTc, cal, corners_own @ R_L_lm.T + q, uv)[0]
     np.testing.assert_allclose(Hx.reshape(-1, 3), numericalDerivative22(fac_fn, wTb, p_lm, 1e-6), rtol=1e-5, atol=1e-3)
     np.testing.assert_allclose(Hp, numericalDerivative21(fac_fn, wTb, p_lm, 1e-6), rtol=1e-5, atol=1e-3)
+
+
+def test_vectorised_evaluation_equals_per_factor_evaluation():
+    """The smoother's vectorised path (fgloc.graph.vectorised) linearises every factor exactly
+    as the factors do on their own."""
+    from fgloc.graph import SmootherConfig
+    from fgloc.graph.build import build_problem
+    from fgloc.graph.smoother import _Prepared, _graph
+    from tests.graph_synthetic import synthetic_flight
+    import dataclasses as dc
+    cfg = SmootherConfig()
+    cfg = dc.replace(cfg, refinement=dc.replace(cfg.refinement, enabled=True))
+    flight, _ = synthetic_flight(n_frames=8)
+    prob = build_problem(flight, cfg)
+    assert prob.evaluator is not None
+    graph = _graph(prob, set())
+    values = gtsam.Values(prob.initial)
+    for k in range(8):                                   # move away from the (exact) initial values
+        values.update(X(k), values.atPose3(X(k)).retract(RNG.normal(0, 0.02, 6)))
+    values.update(OLA, values.atVector(OLA) + 0.01)
+    for j in prob.landmark_keys.values():
+        values.update(j, values.atPoint3(j) + RNG.normal(0, 0.01, 3))
+    plain = graph.linearize(values)
+    with _Prepared(prob, values):
+        fast = graph.linearize(values)
+        err_fast = graph.error(values)
+    A1, b1 = plain.jacobian()
+    A2, b2 = fast.jacobian()
+    np.testing.assert_allclose(A2, A1, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(b2, b1, rtol=1e-12, atol=1e-12)
+    assert err_fast == pytest.approx(graph.error(values), rel=1e-12)

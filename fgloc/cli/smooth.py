@@ -51,6 +51,8 @@ def run(args) -> int:
         cfg = dataclasses.replace(cfg, refinement=dataclasses.replace(cfg.refinement, enabled=True))
     if args.lag is not None and not args.lag > 0:
         raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")
+    from fgloc.vision.pipeline import ensure_detections
+    ensure_detections(args.flight, progress=not args.no_progress)   # images/ -> detections.csv when needed
     flight = read_flight(args.flight)
     traj = smooth(flight, cfg, mode=args.mode, lag=args.lag, progress=not args.no_progress)
     out = args.out if args.out is not None else Path(args.flight) / "out" / traj.estimator

@@ -29,6 +29,8 @@ def run(args) -> int:
     from ukf_baseline import load_ukf_config, run_ukf
 
     config = load_ukf_config(args.config)
+    from fgloc.vision.pipeline import ensure_detections
+    ensure_detections(args.flight, progress=not args.no_progress)   # images/ -> detections.csv when needed
     flight = read_flight(args.flight)
     traj = run_ukf(flight, config, progress=not args.no_progress)
     out = args.out if args.out is not None else Path(args.flight) / "out" / "ukf"

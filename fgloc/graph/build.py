@@ -20,10 +20,11 @@ from fgloc.frames import euler_zyx_to_matrix, matrix_to_quat, quat_to_matrix, ro
 from fgloc.graph import factors as F
 from fgloc.graph import noise as N
 from fgloc.graph.config import SmootherConfig
-from fgloc.graph.initialise import InitialEstimate, dead_reckoning_ned, initialise
+from fgloc.graph.initialise import InitialEstimate, autopilot_A, initialise
 from fgloc.graph.keys import OFFSET, OLA, L, X
+from fgloc.graph.vectorised import VectorisedResiduals
 from fgloc.measurements import frame_times, group_by_frame
-from fgloc.models import MeasurementNoise
+from fgloc.models import MeasurementNoise, rae_jacobian
 
 _R_FLU_FRD = np.diag([1.0, -1.0, -1.0])
 
@@ -62,6 +63,7 @@ class Problem:
     estimate_offset: bool
     time_offset0: float
     gate_chi2: dict[int, float]
+    evaluator: VectorisedResiduals | None = None
     info: dict = field(default_factory=dict)
 
 
@@ -163,7 +165,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     rpy = sample.rpy
     gaps = telemetry_gaps(tel, mot.max_gap)
     interp = TelemetryInterpolator(tel)
-    d_ned = dead_reckoning_ned(tel, t, offset0)
+    deltas = np.array([integrate_velocity(tel, float(t[k - 1]), float(t[k]), offset0) for k in range(1, n)]).reshape(-1, 3)
+    d_ned = np.concatenate([np.zeros((1, 3)), np.cumsum(deltas, axis=0)])
 
     # ---- initial values
     det_frame = np.concatenate([np.full(len(m.landmark_id), k) for k, m in enumerate(per_frame) if m is not None])
@@ -197,6 +200,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                                                   gtsam.noiseModel.Isotropic.Sigma(3, sig)))
 
     # ---- motion factors
+    ev = None if estimate_offset else VectorisedResiduals()
+    A_all = autopilot_A(rpy)                           # R_L_B = Rz(o_la)^T A, all frames at once
     white = mot.velocity_noise == "samples"
     idx_w, w_w = N.interpolation_weights(t_tel, t + offset0)
     motion: list[list] = [[] for _ in range(n)]
@@ -211,7 +216,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
             fac = F.attitude_prior_factor(att_noise, X(k), OLA, key_offset=OFFSET,
                                           rpy_fn=lambda dt, tk=tk: interp.attitude(tk + dt))
         else:
-            fac = F.attitude_prior_factor(att_noise, X(k), OLA, rpy[k])
+            fac = F.attitude_prior_factor(att_noise, X(k), OLA, rpy[k], evaluator=ev, A=A_all[k])
         motion[k].append(fac)
         if k == 0:
             continue
@@ -238,8 +243,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
             fac = F.velocity_between_factor(vel_noise, X(k - 1), X(k), OLA, key_offset=OFFSET,
                                             delta_fn=lambda dt, t0=t0, t1=t1: interp.delta(t0, t1, dt))
         else:
-            fac = F.velocity_between_factor(vel_noise, X(k - 1), X(k), OLA,
-                                            integrate_velocity(tel, float(t[k - 1]), float(t[k]), offset0))
+            fac = F.velocity_between_factor(vel_noise, X(k - 1), X(k), OLA, deltas[k - 1], evaluator=ev)
         motion[k].append(fac)
 
     # ---- landmark factors
@@ -267,6 +271,20 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     rb = config.robust
     k_eff = rb.k * np.sqrt(dof / 3.0)        # the same share of clean residuals below it at any dof
     landmarks: list[list[LandmarkFactor]] = [[] for _ in range(n)]
+    yaw_R = {i: rot_z(lm.yaw) for i, lm in lm_by_id.items()}
+    if model == "propagated":                       # all detections at once
+        t_bc = np.asarray(cam.t_body_camera, float)
+        R_C_lm = np.array([R_bc.T @ init.R_L_B[k].T @ yaw_R[int(i)] for k, i in zip(det_frame, det_id)])
+        cov_C = N.pnp_translation_covariance_batch((det_v - t_bc) @ R_bc, R_C_lm, corners_own, cam.K, cam.dist,
+                                                   pixel_sigma)
+        J = rae_jacobian(det_v)
+        cov_all = J @ (R_bc @ cov_C @ R_bc.T) @ np.swapaxes(J, 1, 2)
+    elif model == "thesis":
+        det_rae = np.concatenate([m.rae for m in per_frame if m is not None])
+        cov_all = np.array([N.thesis_rae_covariance(z, thesis_noise) for z in det_rae])     # eq. 4.33-4.34
+    if model != "corners":
+        sqrt_info_all = np.swapaxes(np.linalg.cholesky(np.linalg.inv(cov_all)), 1, 2)
+    j_det = 0
     for k in tqdm(range(n), desc="build graph", unit="frame", disable=not progress or None, leave=False):
         m = per_frame[k]
         if m is None:
@@ -279,19 +297,13 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                 base = corner_noise
                 sqrt_info = np.eye(dof) / pixel_sigma
                 fac = F.corner_factor(N.robust_model(base, rb.kernel, k_eff), X(k), m.corners_px[i], corners_own,
-                                      rot_z(lm.yaw), bTc, calib, p_landmark_L=lm.position, landmark_key=key)
+                                      yaw_R[lid], bTc, calib, p_landmark_L=lm.position, landmark_key=key)
             else:
-                if model == "thesis":
-                    cov = N.thesis_rae_covariance(m.rae[i], thesis_noise)             # eq. 4.33-4.34
-                else:
-                    R_C_lm = R_bc.T @ init.R_L_B[k].T @ rot_z(lm.yaw)
-                    p_C = (m.v_B[i] - np.asarray(cam.t_body_camera, float)) @ R_bc
-                    cov_C = N.pnp_translation_covariance(p_C, R_C_lm, corners_own, cam.K, cam.dist, pixel_sigma)
-                    cov = N.propagated_rae_covariance(m.v_B[i], R_bc @ cov_C @ R_bc.T)
-                base = N.gaussian_model(cov)
-                sqrt_info = np.linalg.cholesky(np.linalg.inv(cov)).T
+                base = N.gaussian_model(cov_all[j_det])
+                sqrt_info = sqrt_info_all[j_det]
                 fac = F.rae_factor(N.robust_model(base, rb.kernel, k_eff), X(k), m.rae[i],
-                                   p_landmark_L=lm.position, landmark_key=key)
+                                   p_landmark_L=lm.position, landmark_key=key, evaluator=ev)
+            j_det += 1
             landmarks[k].append(LandmarkFactor(fac, k, int(m.rows[i]), lid, sqrt_info, dof))
 
     info = {
@@ -321,4 +333,4 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     }
     return Problem(t=t, frame=frames, initial=values, priors=priors, motion=motion, landmarks=landmarks,
                    landmark_keys=landmark_keys, init=init, estimate_offset=estimate_offset,
-                   time_offset0=offset0, gate_chi2=gate_chi2, info=info)
+                   time_offset0=offset0, gate_chi2=gate_chi2, evaluator=ev, info=info)

@@ -133,7 +133,7 @@ class OptimizerConfig:
     """Levenberg-Marquardt (batch)."""
 
     max_iterations: int = 100
-    relative_error_tol: float = 1.0e-6
+    relative_error_tol: float = 1.0e-5
     absolute_error_tol: float = 1.0e-6
 
 
@@ -148,7 +148,7 @@ class InitialisationConfig:
 
     cluster_radius: float = 0.25
     window: float = 3.0
-    ola_grid_step: float = 0.01
+    ola_grid_step: float = 0.02
 
 
 @dataclass(frozen=True)

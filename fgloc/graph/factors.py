@@ -65,13 +65,21 @@ def rae_error(R_L_B, p_L, p_landmark_L, z_rae, jacobians: bool = True):
     return e, H_pose, H_lm
 
 
-def rae_factor(noise_model, pose_key: int, z_rae, p_landmark_L=None, landmark_key: int | None = None):
-    """RAE landmark factor on ``X(k)`` (and ``L(j)`` when the landmark is a variable)."""
+def rae_factor(noise_model, pose_key: int, z_rae, p_landmark_L=None, landmark_key: int | None = None,
+               evaluator=None):
+    """RAE landmark factor on ``X(k)`` (and ``L(j)`` when the landmark is a variable).
+    ``evaluator``: a :class:`fgloc.graph.vectorised.VectorisedResiduals` to register with."""
     z = np.array(z_rae, float)
+    ev = evaluator
+    idx = None if ev is None else ev.add_rae(pose_key, z, p_landmark_L, landmark_key)
     if landmark_key is None:
         p_lm = np.array(p_landmark_L, float)
 
         def error_func(this, values, H):
+            if ev is not None and ev.active:
+                if H is not None:
+                    H[0] = ev.rae_Hp[idx]
+                return ev.rae_e[idx]
             pose = values.atPose3(pose_key)
             e, Hp, _ = rae_error(pose.rotation().matrix(), pose.translation(), p_lm, z, H is not None)
             if H is not None:
@@ -81,6 +89,11 @@ def rae_factor(noise_model, pose_key: int, z_rae, p_landmark_L=None, landmark_ke
         return gtsam.CustomFactor(noise_model, [pose_key], error_func)
 
     def error_func_lm(this, values, H):
+        if ev is not None and ev.active:
+            if H is not None:
+                H[0] = ev.rae_Hp[idx]
+                H[1] = ev.rae_Hl[idx]
+            return ev.rae_e[idx]
         pose = values.atPose3(pose_key)
         e, Hp, Hl = rae_error(pose.rotation().matrix(), pose.translation(), values.atPoint3(landmark_key), z,
                               H is not None)
@@ -115,13 +128,20 @@ def velocity_between_error(p_prev_L, R_prev, p_cur_L, R_cur, o_la, delta_ned, ra
 
 def velocity_between_factor(noise_model, key_prev: int, key_cur: int, key_ola: int, delta_ned=None,
                             key_offset: int | None = None,
-                            delta_fn: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None):
+                            delta_fn: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None,
+                            evaluator=None):
     """Velocity-between factor on (X(k-1), X(k), O) [and T when the time offset is estimated:
     then ``delta_fn(dt) -> (delta_ned, rate_ned)`` is called at the current offset]."""
     if key_offset is None:
         d = np.array(delta_ned, float)
+        ev = evaluator
+        idx = None if ev is None else ev.add_velocity(key_prev, key_cur, d)
 
         def error_func(this, values, H):
+            if ev is not None and ev.active:
+                if H is not None:
+                    H[0], H[1], H[2] = ev.vel_Ha[idx], ev.vel_Hb[idx], ev.vel_Ho[idx]
+                return ev.vel_e[idx]
             a, b = values.atPose3(key_prev), values.atPose3(key_cur)
             o = values.atVector(key_ola)[0]
             e, Ha, Hb, Ho, _ = velocity_between_error(a.translation(), a.rotation().matrix(),
@@ -183,13 +203,20 @@ def attitude_prior_error(R_L_B, o_la, rpy_ned, omega_B=None, A=None):
 
 
 def attitude_prior_factor(noise_model, pose_key: int, key_ola: int, rpy_ned=None, key_offset: int | None = None,
-                          rpy_fn: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None):
+                          rpy_fn: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None,
+                          evaluator=None, A=None):
     """Attitude prior on (X(k), O) [and T: ``rpy_fn(dt) -> (R_NED_FRD or rpy, omega_B)``]."""
     if key_offset is None:
         rpy = np.array(rpy_ned, float)
-        A = autopilot_A(rpy)
+        A = autopilot_A(rpy) if A is None else np.asarray(A, float)
+        ev = evaluator
+        idx = None if ev is None else ev.add_attitude(pose_key, A)
 
         def error_func(this, values, H):
+            if ev is not None and ev.active:
+                if H is not None:
+                    H[0], H[1] = ev.att_Hp[idx], ev.att_Ho[idx]
+                return ev.att_e[idx]
             e, Hp, Ho, _ = attitude_prior_error(values.atPose3(pose_key).rotation().matrix(),
                                                 values.atVector(key_ola)[0], rpy, A=A)
             if H is not None:

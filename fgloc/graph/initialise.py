@@ -77,7 +77,7 @@ def _pair_terms(lm, w, frame_idx, lm_id, t, window, max_pairs, rng):
 
 
 def estimate_o_la(lm, w, frame_idx, lm_id, t, radius: float, step: float, window: float = 1.0,
-                  max_pairs: int = 40000, rng=None) -> tuple[float, bool]:
+                  max_pairs: int = 20000, rng=None) -> tuple[float, bool]:
     """Robust 1-D search of O_LA (rad) over [-pi, pi) (see module doc).
 
     lm (m, 3) landmark positions in L of each detection, w (m, 3) its ENU vector

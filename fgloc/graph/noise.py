@@ -146,17 +146,26 @@ def pnp_translation_covariance(p_C, R_C_lm, corners_own, K, dist, pixel_sigma: f
     has covariance ``sigma^2 (J^T J)^-1``, J the (2n, 6) Jacobian of the projections w.r.t. a
     [rotation, translation] perturbation; the translation block is returned.
     """
-    X = corners_own @ np.asarray(R_C_lm, float).T + np.asarray(p_C, float)
-    Jp = projection_jacobian(X, K, dist)                       # (n, 2, 3)
-    RC = corners_own @ np.asarray(R_C_lm, float).T             # (n, 3) = R c_i
-    skew = np.zeros((len(X), 3, 3))
-    skew[:, 0, 1], skew[:, 0, 2] = -RC[:, 2], RC[:, 1]
-    skew[:, 1, 0], skew[:, 1, 2] = RC[:, 2], -RC[:, 0]
-    skew[:, 2, 0], skew[:, 2, 1] = -RC[:, 1], RC[:, 0]
+    return pnp_translation_covariance_batch(np.asarray(p_C, float)[None], np.asarray(R_C_lm, float)[None],
+                                            corners_own, K, dist, pixel_sigma)[0]
+
+
+def pnp_translation_covariance_batch(p_C, R_C_lm, corners_own, K, dist, pixel_sigma: float) -> np.ndarray:
+    """:func:`pnp_translation_covariance` for m detections at once: p_C (m, 3), R_C_lm
+    (m, 3, 3) -> (m, 3, 3)."""
+    p_C = np.asarray(p_C, float)
+    m, n = len(p_C), len(corners_own)
+    RC = np.einsum("mij,nj->mni", np.asarray(R_C_lm, float), np.asarray(corners_own, float))   # R c_i
+    X = (RC + p_C[:, None, :]).reshape(-1, 3)
+    Jp = projection_jacobian(X, K, dist).reshape(m, n, 2, 3)
     # dX_i = -[R c_i]x dtheta + dt   (left perturbation R <- Exp(dtheta) R)
-    J = np.concatenate([np.einsum("nij,njk->nik", Jp, -skew), Jp], axis=2).reshape(-1, 6)
-    cov6 = np.linalg.inv(J.T @ J) * pixel_sigma**2
-    return cov6[3:, 3:]
+    skew = np.zeros((m, n, 3, 3))
+    skew[..., 0, 1], skew[..., 0, 2] = -RC[..., 2], RC[..., 1]
+    skew[..., 1, 0], skew[..., 1, 2] = RC[..., 2], -RC[..., 0]
+    skew[..., 2, 0], skew[..., 2, 1] = -RC[..., 1], RC[..., 0]
+    J = np.concatenate([-Jp @ skew, Jp], axis=3).reshape(m, 2 * n, 6)
+    cov6 = np.linalg.inv(np.swapaxes(J, 1, 2) @ J) * pixel_sigma**2
+    return cov6[:, 3:, 3:]
 
 
 def propagated_rae_covariance(v_B, cov_v_B) -> np.ndarray:

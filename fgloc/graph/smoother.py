@@ -30,6 +30,85 @@ def _d2(lf: LandmarkFactor, values) -> float:
     return float(e @ e)
 
 
+class _Prepared:
+    """``with _Prepared(prob, values):`` - the factors answer from one vectorised evaluation."""
+
+    def __init__(self, prob: Problem, values):
+        self.ev, self.values = prob.evaluator, values
+
+    def __enter__(self):
+        if self.ev is not None:
+            self.ev.prepare(self.values)
+        return self
+
+    def __exit__(self, *exc):
+        if self.ev is not None:
+            self.ev.release()
+        return False
+
+
+def _key_dims(prob: Problem) -> dict[int, int]:
+    dims = {X(k): 6 for k in range(len(prob.t))}
+    dims[OLA] = 1
+    if prob.estimate_offset:
+        dims[OFFSET] = 1
+    for key in prob.landmark_keys.values():
+        dims[key] = 3
+    return dims
+
+
+def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False):
+    """Levenberg-Marquardt (damping ``lambda I``, GTSAM's default scheme) driven from Python.
+
+    Same algorithm as ``gtsam.LevenbergMarquardtOptimizer`` (initial lambda 1e-5, x10 on a
+    rejected step, /10 on an accepted one; stops on relative / absolute error decrease), but
+    each linearisation and error evaluation goes through the vectorised residuals
+    (:mod:`fgloc.graph.vectorised`) - GTSAM's optimiser calls Python factors from its worker
+    threads, where they contend for the interpreter lock.  Returns (values, iterations).
+    """
+    dims = _key_dims(prob)
+    dampers: dict[float, list] = {}
+
+    def damping(lam):
+        if lam not in dampers:
+            dampers[lam] = [gtsam.JacobianFactor(k, np.sqrt(lam) * np.eye(d), np.zeros(d), gtsam.noiseModel.Unit.Create(d))
+                            for k, d in dims.items()]
+        return dampers[lam]
+
+    def error(v):
+        with _Prepared(prob, v):
+            return graph.error(v)
+
+    opt = cfg.optimizer
+    lam, err = 1e-5, error(values)
+    it = 0
+    bar = tqdm(total=opt.max_iterations, desc="levenberg-marquardt", unit="it", disable=not progress or None, leave=False)
+    for it in range(1, opt.max_iterations + 1):
+        bar.update(1)
+        with _Prepared(prob, values):
+            lin = graph.linearize(values)
+        while True:
+            damped = gtsam.GaussianFactorGraph()
+            damped.push_back(lin)
+            for f in damping(lam):
+                damped.add(f)
+            new = values.retract(damped.optimize())
+            new_err = error(new)
+            if new_err <= err:
+                break
+            lam *= 10.0
+            if lam > 1e10:
+                bar.close()
+                return values, it
+        decrease = err - new_err
+        values, err = new, new_err
+        lam = max(lam / 10.0, 1e-12)
+        if decrease <= opt.absolute_error_tol or decrease <= opt.relative_error_tol * max(err, 1e-300):
+            break
+    bar.close()
+    return values, it
+
+
 def _pose_outputs(R, cov6):
     """Position covariance in L (3, 3) and (roll, pitch, yaw) sigma (3,) from a Pose3 marginal
     (tangent [rotation, translation], translation in the body frame)."""
@@ -39,6 +118,11 @@ def _pose_outputs(R, cov6):
 
 
 def _landmark_stats(prob: Problem, values, rejected: set, k: float) -> dict:
+    with _Prepared(prob, values):
+        return _landmark_stats_at(prob, values, rejected, k)
+
+
+def _landmark_stats_at(prob: Problem, values, rejected: set, k: float) -> dict:
     down = 0
     for lfs in prob.landmarks:
         for lf in lfs:
@@ -56,14 +140,6 @@ def _landmark_offsets(prob: Problem, values, marginals_fn) -> dict:
         out[str(lid)] = {"offset": [float(v) for v in est - nominal],
                          "sigma": [float(v) for v in np.sqrt(np.diag(cov))]}
     return out
-
-
-def _lm_params(cfg: SmootherConfig):
-    params = gtsam.LevenbergMarquardtParams()
-    params.setMaxIterations(cfg.optimizer.max_iterations)
-    params.setRelativeErrorTol(cfg.optimizer.relative_error_tol)
-    params.setAbsoluteErrorTol(cfg.optimizer.absolute_error_tol)
-    return params
 
 
 def _graph(prob: Problem, rejected: set) -> gtsam.NonlinearFactorGraph:
@@ -84,21 +160,24 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     t0 = time.perf_counter()
     rejected: set = set()
     graph = _graph(prob, rejected)
-    values = gtsam.LevenbergMarquardtOptimizer(graph, prob.initial, _lm_params(cfg)).optimize()
-    solves = 1
+    values, iters = levenberg_marquardt(prob, graph, prob.initial, cfg, progress)
+    solves, iterations = 1, [iters]
     for _ in range(cfg.robust.gate_iterations):
-        new = {lf.row for lfs in prob.landmarks for lf in lfs
-               if lf.row not in rejected and _d2(lf, values) > prob.gate_chi2[lf.dof]}
+        with _Prepared(prob, values):
+            new = {lf.row for lfs in prob.landmarks for lf in lfs
+                   if lf.row not in rejected and _d2(lf, values) > prob.gate_chi2[lf.dof]}
         if not new:
             break
         rejected |= new
         graph = _graph(prob, rejected)
-        values = gtsam.LevenbergMarquardtOptimizer(graph, values, _lm_params(cfg)).optimize()
+        values, iters = levenberg_marquardt(prob, graph, values, cfg, progress)
         solves += 1
+        iterations.append(iters)
     t_solve = time.perf_counter() - t0
     t1 = time.perf_counter()
     try:
-        marg = gtsam.Marginals(graph, values)
+        with _Prepared(prob, values):
+            marg = gtsam.Marginals(graph, values)
     except RuntimeError as exc:
         raise EstimationError(f"smoother: the solution's covariance is singular ({exc}); "
                               "is some frame or the landmark alignment unconstrained?") from None
@@ -113,7 +192,7 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
         pos_cov[k], att_sig[k] = _pose_outputs(R_all[k], marg.marginalCovariance(X(k)))
     o_la = float(values.atVector(OLA)[0])
     o_sig = float(np.sqrt(marg.marginalCovariance(OLA)[0, 0]))
-    info = {"solves": solves, "rejected": len(rejected), "rejected_rows": sorted(int(r) for r in rejected),
+    info = {"solves": solves, "lm_iterations": iterations, "rejected": len(rejected), "rejected_rows": sorted(int(r) for r in rejected),
             "solve_s": t_solve, "covariance_s": time.perf_counter() - t1,
             "final_error": float(graph.error(values))}
     info.update(_landmark_stats(prob, values, rejected, prob.info["robust_k"]))

@@ -11,7 +11,7 @@ import os
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any, Callable, Iterator
 
 from tqdm import tqdm
 
@@ -142,7 +142,6 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, workers: int | None = None, 
     keys = plan.keys
     done = log.keys & set(keys)
     jobs = pending_jobs(plan, done)
-    n_todo = sum(len(j.runs) for j in jobs)
     if scheduler is not None:
         backend, n_workers, stream = "dask", 0, (lambda: _dask(jobs, scheduler))
     else:
@@ -175,5 +174,4 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, workers: int | None = None, 
     if report and len(rows) == len(keys):
         from fgloc.sweep.summary import write_report
         run.outputs = write_report(plan, rows, out_dir)
-    assert executed == n_todo or not jobs or executed <= n_todo
     return run

@@ -360,8 +360,16 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
             raise ConfigError(f"{where}.grid.{name}: expected a non-empty list of values, got {values!r}")
     for name in cfg.fixed:
         parameter(name)
-    for h in cfg.headlines:
+    from fgloc.sweep.job import METRICS
+    known = set(METRICS) | {"runtime_s"}
+    for i, h in enumerate(cfg.headlines):
         parameter(h.parameter)
+        if h.metric not in known:
+            raise ConfigError(f"{where}.headlines[{i}].metric: unknown metric {h.metric!r} "
+                              f"(expected one of: {', '.join(sorted(known))})")
+    for m in cfg.plot_metrics:
+        if m not in known:
+            raise ConfigError(f"{where}.plot_metrics: unknown metric {m!r} (expected one of: {', '.join(sorted(known))})")
     grid_names = list(cfg.grid)
     grid_points = [dict(zip(grid_names, combo)) for combo in itertools.product(*(cfg.grid[n] for n in grid_names))]
     rand_points = _random_points(cfg.random, where)

@@ -219,7 +219,7 @@ def find_quads(small: np.ndarray, config: DetectorConfig) -> list[np.ndarray]:
         q = approx.reshape(4, 2).astype(float)
         if cv2.contourArea(approx) < 0.8 * area or cv2.contourArea(approx) > 1.25 * area:
             continue
-        sides = np.linalg.norm(q - np.roll(q, 1, axis=0), axis=1)
+        sides = np.linalg.norm(q - q[[3, 0, 1, 2]], axis=1)
         if sides.min() < config.min_quad_px or sides.max() > 4.0 * sides.min():
             continue
         quads.append(q)
@@ -413,8 +413,12 @@ class Detector:
             near_border = _near_border(np.concatenate(mq), small.shape, 2.0)
             try:
                 if len(members) != 10 or len(pts) != n_inner:
+                    # second chance for a cluster well inside the image, or one with extra
+                    # quads (ground texture touching the board); a short cluster at the
+                    # border is a partial board whatever findChessboardCorners would say
+                    retry = len(members) >= 10 or (len(members) >= 5 and not near_border)
                     cand = (_chessboard_in_roi(small, mq, self.geom["inner"])
-                            if cfg.fallback_chessboard else None)
+                            if cfg.fallback_chessboard and retry else None)
                     if cand is None:
                         raise _Reject("partial" if near_border else "ambiguous")
                     pts = cand

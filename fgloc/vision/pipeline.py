@@ -295,7 +295,10 @@ def detect_flight(root, config: DetectorConfig | None = None, workers: int | Non
             results = map(_detect_file, todo_paths)
             executor = None
         else:
-            ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else None)
+            # fresh interpreters: forking a parent whose OpenCV / BLAS thread pools are live
+            # can deadlock the children
+            method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+            ctx = multiprocessing.get_context(method)
             executor = cf.ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_init_worker,
                                               initargs=(camera, landmarks, config))
             results = executor.map(_detect_file, todo_paths, chunksize=max(1, pipeline.chunksize))
@@ -303,6 +306,15 @@ def detect_flight(root, config: DetectorConfig | None = None, workers: int | Non
             for i, rec in zip(todo, results):
                 records[i] = rec
                 bar.update(1)
+        except cf.process.BrokenProcessPool:
+            # e.g. a script without the ``if __name__ == "__main__":`` guard that the
+            # forkserver / spawn start methods need: finish in this process instead
+            log.warning("the detection process pool failed; detecting the remaining frames in this process")
+            _init_worker(camera, landmarks, config)
+            for i in todo:
+                if records[i] is None:
+                    records[i] = _detect_file(str(images / frames.file[i]))
+                    bar.update(1)
         finally:
             if executor is not None:
                 executor.shutdown(cancel_futures=True)

@@ -1,0 +1,49 @@
+"""``fgloc sweep CONFIG [--workers N] [--scheduler ADDRESS] [--out DIR]``: a Monte Carlo sweep
+over simulation and estimator parameters (issue 6), resumable, locally or on Dask."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep", help="Monte Carlo sweep over landmark placement, layout, camera, estimators (resumable)",
+        description="Run every cell x seed of a sweep config (configs/sweep_*.yaml): simulate, estimate, score "
+                    "against ground truth; one row per run in OUT/results.jsonl (a restart skips the runs "
+                    "already there), then OUT/table.csv, OUT/results.csv, OUT/plots/ and OUT/summary.md.")
+    p.add_argument("config", metavar="CONFIG", help="sweep YAML (a path, or a bundled name like sweep_placement)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask distributed cluster (e.g. tcp://10.0.0.5:8786)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default: sweep-<name>/)")
+    p.add_argument("--seeds", type=int, default=None, help="override the number of seeds per cell")
+    p.add_argument("--report-only", action="store_true",
+                   help="do not run anything: rebuild the report from the rows already logged")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from fgloc.errors import FglocError
+    from fgloc.sweep import ResultsLog, load_sweep, run_sweep, write_report
+    from fgloc.sweep.results import RESULTS_NAME
+
+    plan = load_sweep(args.config, seeds=args.seeds)
+    out = args.out if args.out is not None else Path(f"sweep-{plan.config.name}")
+    if args.report_only:
+        log = ResultsLog(out / RESULTS_NAME).load()
+        rows = log.ordered(plan.keys)
+        if not rows:
+            raise FglocError(f"{out / RESULTS_NAME}: no rows of this sweep logged yet")
+        outputs = write_report(plan, rows, out)
+        print(f"report of {len(rows)}/{len(plan.keys)} runs -> {outputs['summary']}")
+    else:
+        res = run_sweep(plan, out, workers=args.workers, scheduler=args.scheduler, progress=True)
+        where = "dask" if res.backend == "dask" else f"{res.backend}, {res.workers} worker(s)"
+        print(f"sweep {plan.config.name}: {res.executed} runs executed, {res.skipped} already logged, "
+              f"{res.failed} failed ({res.seconds:.1f} s, {where}) -> {out / RESULTS_NAME}")
+        outputs = res.outputs
+    for a in outputs.get("headlines", []):
+        print(f"  {a['sentence']}")
+    if outputs.get("summary"):
+        print(f"summary: {outputs['summary']}")
+    return 0
