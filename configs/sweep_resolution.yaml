@@ -21,10 +21,10 @@ sweep:
       threshold: 0.01
       parameter: resolution_scale
       goal: min
-      text: "{estimator} at {cell}: to stay under {threshold}, the camera needs at least {value} the Raspicam's resolution"
+      text: "{estimator} ({cell}): to stay under {threshold}, the camera needs at least {value} the Raspicam's resolution"
     - metric: rmse_3d
       threshold: 0.005
       parameter: resolution_scale
       goal: min
-      text: "{estimator} at {cell}: to stay under {threshold}, at least {value}"
+      text: "{estimator} ({cell}): to stay under {threshold}, at least {value}"
   plot_metrics: [rmse_3d, orientation_deg_mean, nees_mean]

@@ -157,6 +157,7 @@ def main(argv=None) -> int:
         cv2.setNumThreads(1)
         det = Detector(camera, all_ids, det_cfg)
         t_fast = t_thesis = 0.0
+        by_ground: dict[str, list[float]] = {}
         r_fast = r_thesis = n_view = 0
         print(f"\nthesis method vs this detector on the first {k} frames (in-process, 1 thread each)")
         for i in range(k):
@@ -174,11 +175,16 @@ def main(argv=None) -> int:
             t_fast += t1 - t0
             t_thesis += t2 - t1
             ground = "plain" if i % 4 == 3 else "textured"
+            by_ground.setdefault(ground, [0.0, 0.0])
+            by_ground[ground][0] += t2 - t1
+            by_ground[ground][1] += t1 - t0
             print(f"  frame {i} ({ground:8s}, {sf[0]} in view): thesis {t2 - t1:7.2f} s, recall {ss[1]}/{ss[0]}; "
                   f"fast {1000 * (t1 - t0):6.1f} ms, recall {sf[1]}/{sf[0]}")
         print(f"  total: thesis {t_thesis:.2f} s (recall {r_thesis}/{n_view}), fast {t_fast:.3f} s "
               f"(recall {r_fast}/{n_view}): {t_thesis / max(t_fast, 1e-9):.0f}x faster   (target >= 20x, "
               f"equal or better recall: {'yes' if r_fast >= r_thesis else 'NO'})")
+        for ground, (ts, tf) in sorted(by_ground.items()):
+            print(f"  {ground} ground only: {ts / max(tf, 1e-9):.0f}x faster")
     return 0
 
 

@@ -4,7 +4,10 @@ Simulated thesis flights (fgloc.sim, configs/thesis_sim.yaml with the corner noi
 0.5 px), over many seeds; per-axis position RMSE (frames with landmarks in view, the thesis's
 rule; and over all frames), orientation error, and the position NEES, for the UKF (thesis
 noise) and the batch and fixed-lag smoothers in each measurement mode, all on the same
-flights.  Prints the table and the issue's target ratios.
+flights.  Prints the table and the issue's target ratios.  "batch thesis" is the smoother as configured
+(Cauchy kernel, chi-square gate) with the thesis noise; since that noise is over-confident the
+gate rejects about half of the detections, so the same noise without kernel and gate is shown
+too.
 
     /tmp/venv/bin/python evaluation/bench_smoother_accuracy.py [--seeds 20] [--pixel-sigma 0.5]
 """
@@ -79,6 +82,10 @@ def main(argv=None) -> int:
             runs.setdefault(f"fixed-lag {m}", []).append(
                 evaluate(timed(smooth, res.flight, cfg, mode="fixed-lag", lag=args.lag, progress=False),
                          res.truth))
+        cfg = dataclasses.replace(base, measurement=dataclasses.replace(base.measurement, model="thesis"),
+                                  robust=dataclasses.replace(base.robust, kernel="none", gate_iterations=0))
+        runs.setdefault("batch thesis, no robust", []).append(
+            evaluate(timed(smooth, res.flight, cfg, progress=False), res.truth))
         print(f"seed {s} done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
 
     n = args.seeds
@@ -114,6 +121,7 @@ def main(argv=None) -> int:
 
     print("\nTargets (3D RMSE ratios over frames with landmarks; per-axis X/Y/Z in brackets):")
     checks = [("batch propagated", "batch thesis", 1 / 3, "batch propagated <= 1/3 batch thesis"),
+              ("batch propagated", "batch thesis, no robust", 1 / 3, "  (thesis without kernel and gate)"),
               ("batch corners", "batch propagated", 0.9, "batch corners <= 0.9 batch propagated")]
     if "ukf (thesis noise)" in table:
         checks.append(("batch propagated", "ukf (thesis noise)", 0.5, "batch propagated <= 0.5 UKF"))

@@ -59,7 +59,8 @@ def main(argv=None) -> int:
     tb_long, t_long = best_time(lambda: smooth(long_.flight, cfg, progress=False), args.repeat)
     tb_short, t_short = best_time(lambda: smooth(short.flight, cfg, progress=False), args.repeat)
     tf, t_fl = best_time(lambda: smooth(long_.flight, cfg, mode="fixed-lag", lag=2.0, progress=False), args.repeat)
-    upd = 1e3 * np.asarray(tf.info["update_s"])
+    upd = 1e3 * np.asarray(tf.info["frame_s"])          # all per-frame work: gate, update, marginal out
+    isam = 1e3 * np.asarray(tf.info["update_s"])        # the iSAM2 update alone
     p95 = float(np.percentile(upd, 95))
     p95_early = float(np.percentile(upd[100:400], 95))
     p95_late = float(np.percentile(upd[-300:], 95))
@@ -74,17 +75,21 @@ def main(argv=None) -> int:
         print(f"  {name:52s} {value:>14s}   target {target:>10s}   {'met' if ok else 'MISSED'}")
 
     print("\nSmoother speed (wall clock, shared 2-core machine):")
-    i = tb_long.info
-    print(f"  batch {n_long} frames: total {t_long:.2f} s = build {i['build_s']:.2f} + solve {i['solve_s']:.2f} "
-          f"({i['solves']} LM solves) + covariances {i['covariance_s']:.2f} s (+ initialisation inside build)")
+    for nf, tb, tt in ((n_long, tb_long, t_long), (n_short, tb_short, t_short)):
+        i = tb.info
+        print(f"  batch {nf} frames: total {tt:.2f} s = build {i['build_s']:.2f} (incl. initialisation) + solve "
+              f"{i['solve_s']:.2f} (LM iterations {i['lm_iterations']}, {i['rejected']} gated out) + covariances "
+              f"{i['covariance_s']:.2f} s")
     row(f"batch, {n_long} frames, share of the flight's {dur:.0f} s", f"{100 * t_long / dur:.2f} %", "<= 2 %",
         t_long <= 0.02 * dur)
     row(f"batch time({n_long}) / time({n_short})", f"{t_long / t_short:.2f}", "<= 6", t_long / t_short <= 6)
-    row("fixed-lag (2 s) update p95 per frame", f"{p95:.2f} ms", "<= 10 ms", p95 <= 10)
+    row("fixed-lag (2 s) per-frame time p95", f"{p95:.2f} ms", "<= 10 ms", p95 <= 10)
     row("fixed-lag p95 last 300 / p95 frames 100-400", f"{p95_late / p95_early:.2f}", "<= 1.3",
         p95_late <= 1.3 * p95_early)
     print(f"  fixed-lag: p50 {np.percentile(upd, 50):.2f} ms, p95 frames 100-400 {p95_early:.2f} ms, "
           f"last 300 {p95_late:.2f} ms, max {upd.max():.1f} ms; whole run {t_fl:.2f} s")
+    print(f"  (iSAM2 update alone: p50 {np.percentile(isam, 50):.2f} ms, p95 {np.percentile(isam, 95):.2f} ms; "
+          "per-frame time adds the gate and the marginal of the frame leaving the window)")
     print(f"  UKF on the {n_long}-frame flight: {t_ukf:.2f} s; batch smoother / UKF = {t_long / t_ukf:.2f}, "
           f"fixed-lag / UKF = {t_fl / t_ukf:.2f}")
     return 0

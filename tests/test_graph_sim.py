@@ -106,9 +106,9 @@ def test_landmark_refinement_absorbs_a_misplaced_landmark(thesis_flight):
 
 
 def test_long_fixed_lag_run_stays_accurate_and_consistent():
-    res = simulate(SIM.replace(trajectory__kind="lawnmower"), seed=13)       # ~1070 frames
+    res = simulate(SIM.replace(trajectory__kind="lawnmower"), seed=13)       # ~530 frames
     fl = smooth(res.flight, CFG, mode="fixed-lag", lag=1.0, progress=False)
-    assert len(fl) == len(res.truth.t) > 1000
+    assert len(fl) == len(res.truth.t) > 500
     assert _rmse(fl, res.truth) < 0.01
     assert abs(fl.o_la - res.truth.o_la) < 3 * fl.o_la_sigma
     vis = fl.landmarks_in_view > 0

@@ -90,3 +90,16 @@ def test_time_offset_option_is_batch_only():
     cfg = dataclasses.replace(CFG, time_offset=dataclasses.replace(CFG.time_offset, estimate=True))
     with pytest.raises(EstimationError, match="batch smoother only"):
         smooth(flight, cfg, mode="fixed-lag", progress=False)
+
+
+def test_one_landmark_without_corners_reports_o_la_as_unobservable():
+    from tests.graph_synthetic import thesis_map
+    one = thesis_map(n=1)
+    flight, truth = synthetic_flight(p0=(0.1, -0.2, 2.0), v_L=(0.02, 0.05, 0.0), lmap=one)
+    assert set(flight.detections.landmark_id) == {0}
+    tr = smooth(flight, CFG, progress=False)
+    assert tr.info["init_o_la_source"] == "none" and not tr.info["o_la_observable"]
+    assert tr.o_la_sigma > 1.0                  # the weak prior is all there is: said, not hidden
+    # positions relative to the landmark are still right up to a rotation about it
+    np.testing.assert_allclose(np.linalg.norm(tr.p_L[:, :2], axis=1), np.linalg.norm(truth["p_L"][:, :2], axis=1),
+                               atol=1e-6)

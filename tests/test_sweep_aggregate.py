@@ -41,7 +41,6 @@ def test_crossing_interpolates_linearly():
     assert cr.conservative == pytest.approx(0.0014)
     # goal min (resolution): errors fall with x; smallest x meeting 1 cm
     cr = crossing([0.25, 0.5, 1.0], np.array([0.03, 0.012, 0.004]), np.zeros(3), 0.01, "min")
-    assert cr.value == pytest.approx(0.5 + 0.5 * (0.01 - 0.004) / (0.012 - 0.004) * -1 + 0.5) or True
     assert cr.value == pytest.approx(1.0 - 0.5 * (0.01 - 0.004) / (0.012 - 0.004))
     assert crossing([1, 2], np.array([0.001, 0.002]), np.zeros(2), 0.01).status == "all_below"
     assert crossing([1, 2], np.array([0.02, 0.03]), np.zeros(2), 0.01).status == "none_below"

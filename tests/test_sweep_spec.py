@@ -1,9 +1,7 @@
 """Sweep configs -> runs: counts, run keys, seeds, random sampling, strict errors."""
 from __future__ import annotations
 
-import dataclasses
 
-import numpy as np
 import pytest
 
 from fgloc.config import from_mapping

@@ -87,7 +87,7 @@ def test_gps_velocity_status_and_unix_time(tmp_path):
     # the first fixed GPS sample is at 1.60005 s, so the first row is the ATT at 1.7 s
     assert res.telemetry.t[0] == pytest.approx(1.7, abs=1e-9)
     assert r.available["velocity"]["GPS"] == 12
-    np.testing.assert_allclose(res.telemetry.lla, [[-35.0, 149.0, 500.0]] * r.rows, atol=1e-6)
+    np.testing.assert_allclose(res.telemetry.lla, [[np.deg2rad(-35.0), np.deg2rad(149.0), 500.0]] * r.rows, atol=1e-6)
     # GPS week 2300, 345600.600 s of week at boot 1.60005 s; minus 18 leap seconds
     unix = 315964800 + 2300 * 604800 + 345600.6 - 18
     assert r.unix_offset == pytest.approx(unix - 1.60005, abs=1e-6)

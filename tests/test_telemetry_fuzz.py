@@ -89,3 +89,34 @@ def test_mutated_dataflash(tmp_path_factory, ops):
     p = tmp_path_factory.mktemp("m") / "mutated.bin"
     p.write_bytes(_mutate(_bin(), ops))
     _check(p)
+
+
+def test_corrupt_format_length_does_not_hang(tmp_path):
+    # found by the fuzz test above: a FMT whose Length is 0 made pymavlink's DataFlash reader
+    # re-read the same bytes for ever; now the import ends with a clear error
+    import struct
+    import threading
+
+    w = standard_writer()
+    data = bytearray(w.buf)
+    data += b"\xa3\x95\x80" + struct.pack("<BB4s16s64s", 200, 0, b"ZZZ", b"", b"") + b"\xa3\x95\xc8"
+    w.buf = bytearray()
+    for i in range(20):
+        w.write("ATT", 1_000_000 + i * 100_000, 0.0, 0.0, 0.0)
+        w.write("XKF1", 1_000_000 + i * 100_000, 0, 1.0, 2.0, 3.0)
+    p = tmp_path / "fmt0.bin"
+    p.write_bytes(bytes(data + w.buf))
+    outcome = []
+
+    def run():
+        try:
+            read_log(p)
+            outcome.append("ok")
+        except TelemetryError as exc:
+            outcome.append(str(exc))
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    th.join(30)
+    assert outcome, "read_log did not return within 30 s"
+    assert "fmt0.bin: no attitude" in outcome[0] and "could not be read" in outcome[0]

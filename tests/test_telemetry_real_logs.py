@@ -89,10 +89,10 @@ def test_vtol_velocity_heading_position_units(results, vtol_msgs):
     hdg = np.unwrap(np.deg2rad([m.hdg / 100.0 for m in gk]))
     ref_h = np.mod(np.interp(tel.t, t_g[kg], hdg), 2 * np.pi)
     np.testing.assert_allclose(np.angle(np.exp(1j * (tel.heading - ref_h))), 0.0, atol=1e-9)
-    lla = np.array([[m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3] for m in gk])
+    lla = np.array([[np.deg2rad(m.lat * 1e-7), np.deg2rad(m.lon * 1e-7), m.alt * 1e-3] for m in gk])
     ref_p = np.stack([np.interp(tel.t, t_g[kg], lla[:, i]) for i in range(3)], -1)
     np.testing.assert_allclose(tel.lla, ref_p, atol=1e-9)
-    assert -36 < tel.lla[0, 0] < -35 and 149 < tel.lla[0, 1] < 150     # Canberra, SITL's home
+    assert -36 < np.rad2deg(tel.lla[0, 0]) < -35 and 149 < np.rad2deg(tel.lla[0, 1]) < 150     # Canberra, SITL's home
 
 
 def test_vtol_unix_time_from_system_time(results, vtol_msgs):

@@ -67,8 +67,8 @@ def _telemetry(n=40, rate=5.0, heading=True, lla=True):
     rpy = np.stack([0.1 * np.sin(t), 0.05 * np.cos(t), yaw], -1)
     v = np.stack([np.cos(t), 0.5 * np.sin(t), 0.1 * t - 0.3], -1)
     h = np.mod(yaw + 0.01, 2 * np.pi) if heading else None
-    pos = np.stack([47.397742 + 1e-6 * np.arange(n), 8.545594 + 2e-6 * np.arange(n), 488.0 + 0.01 * np.arange(n)], -1) \
-        if lla else None
+    pos = np.stack([np.deg2rad(47.397742 + 1e-6 * np.arange(n)), np.deg2rad(8.545594 + 2e-6 * np.arange(n)),
+                    488.0 + 0.01 * np.arange(n)], -1) if lla else None          # radians (spec section 1)
     return Telemetry(t=t, v_ned=v, rpy=rpy, heading=h, lla=pos, source="sim")
 
 
@@ -87,7 +87,7 @@ def test_write_tlog_as_pymavlink_reads_it(tmp_path):
     g = got["GLOBAL_POSITION_INT"]
     assert [m.vx for m in g] == [int(round(x * 100)) for x in tel.v_ned[:, 0]]          # cm/s
     assert [m.hdg for m in g] == [int(round(np.rad2deg(h) * 100)) for h in tel.heading]   # cdeg
-    assert [m.lat for m in g] == [int(round(x * 1e7)) for x in tel.lla[:, 0]]            # degE7
+    assert [m.lat for m in g] == [int(round(np.rad2deg(x) * 1e7)) for x in tel.lla[:, 0]]            # degE7
     assert [m.alt for m in g] == [int(round(x * 1e3)) for x in tel.lla[:, 2]]            # mm
     np.testing.assert_allclose([[m.vx, m.vy, m.vz] for m in got["LOCAL_POSITION_NED"]],
                                tel.v_ned.astype(np.float32), rtol=0, atol=0)
@@ -109,7 +109,7 @@ def test_roundtrip_through_a_tlog(tmp_path):
     np.testing.assert_allclose(out.v_ned, tel.v_ned, atol=1e-6)        # float32
     assert_angles_close(out.rpy, tel.rpy, 1e-6)
     assert_angles_close(out.heading, tel.heading, np.deg2rad(0.005) + 1e-9)    # cdeg
-    np.testing.assert_allclose(out.lla[:, :2], tel.lla[:, :2], atol=1e-7)
+    np.testing.assert_allclose(out.lla[:, :2], tel.lla[:, :2], atol=np.deg2rad(1e-7))
     np.testing.assert_allclose(out.lla[:, 2], tel.lla[:, 2], atol=1e-3)
     assert np.all(np.diff(out.t) > 0)
     assert res.report.rows == len(tel.t) and res.report.gaps == []
@@ -150,7 +150,7 @@ def test_source_priority_and_override(tmp_path):
     res2 = read_log(tmp_path / "p.tlog", cfg)
     assert res2.report.used["velocity"] == "GLOBAL_POSITION_INT"
     np.testing.assert_allclose(res2.telemetry.v_ned, [[1.50, -0.20, 0.07]] * 20, atol=1e-12)   # cm/s -> m/s
-    np.testing.assert_allclose(res2.telemetry.lla[0], [47.397742, 8.545594, 500.0], atol=1e-9)
+    np.testing.assert_allclose(res2.telemetry.lla[0], [np.deg2rad(47.397742), np.deg2rad(8.545594), 500.0], atol=1e-9)
     np.testing.assert_allclose(res2.telemetry.heading, np.deg2rad(90.0), atol=1e-12)
     # a config file overrides the same way
     (tmp_path / "c.yaml").write_text("telemetry:\n  velocity: [GLOBAL_POSITION_INT]\n")
@@ -301,6 +301,11 @@ def test_cli_writes_the_spec_csv(tmp_path, capsys):
     np.testing.assert_array_equal(back.v_ned, res.telemetry.v_ned)
     np.testing.assert_array_equal(back.rpy, res.telemetry.rpy)
     np.testing.assert_array_equal(back.lla, res.telemetry.lla)
+    # --out and --plot
+    png = tmp_path / "fig" / "telemetry.png"
+    assert main(["import-telemetry", str(log), "--out", str(tmp_path / "x.csv"), "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20000
+    assert (tmp_path / "x.csv").is_file()
 
 
 def test_shipped_config_equals_the_defaults():

@@ -163,9 +163,10 @@ def test_rejections_partial_small_low_contrast_and_unknown_id(camera):
     # too small: the same board with a minimum square size above its size
     res = Detector(camera, all_ids_map(), DetectorConfig(min_square_px=200.0)).detect(image)
     assert res.boards == () and res.rejected["too_small"] >= 1
-    # low contrast: ink printed nearly as light as the paper
-    faint = replace(RenderConfig(), ink_level=190.0, paper_level=215.0, gain_range=(1.0, 1.0),
-                    offset_range=(0.0, 0.0), ground_contrast=10.0)
+    # low contrast: ink printed nearly as light as the paper (25 grey levels < 30), on a
+    # light ground so that the faint board is still a candidate
+    faint = replace(RenderConfig(), ink_level=185.0, paper_level=210.0, gain_range=(1.0, 1.0),
+                    offset_range=(0.0, 0.0), ground_mean=200.0, ground_contrast=5.0, vignetting=0.0)
     image, _ = render_frame(camera, layout, R_L_B, p_L, faint, rng)
     res = Detector(camera, all_ids_map()).detect(image)
     assert res.boards == () and res.rejected["low_contrast"] >= 1

@@ -166,6 +166,12 @@ def test_folder_problems_are_one_clear_error(flight, tmp_path):
         detect_flight(root, workers=1, progress=False)
 
 
+def test_shipped_config_equals_the_defaults():
+    from fgloc.vision.pipeline import PipelineConfig, load_detector_config
+
+    assert load_detector_config() == (DetectorConfig(), PipelineConfig())
+
+
 def test_cli_detect(flight, capsys):
     root, _ = flight
     assert cli_main(["detect", str(root), "--workers", "2", "--no-progress"]) == 0
@@ -194,8 +200,12 @@ def test_end_to_end_rendered_flight_through_detection_and_smoother(tmp_path):
     write_simulation(result, imaged)
     (imaged / "detections.csv").unlink()
     render_flight(result, imaged, RenderConfig(), rng=4, progress=False)
-    path = ensure_detections(imaged, progress=False, workers=1)
-    assert path == imaged / "detections.csv"
+    # `fgloc smooth` on a flight with images/ but no detections.csv detects first (item 7)
+    assert cli_main(["smooth", str(imaged), "--no-progress", "--no-plots", "--out", str(tmp_path / "out")]) == 0
+    path = imaged / "detections.csv"
+    assert path.is_file() and detections_are_current(imaged) is True
+    mtime = path.stat().st_mtime_ns
+    assert ensure_detections(imaged, progress=False) == path and path.stat().st_mtime_ns == mtime
     cfg = load_smoother_config()
     rmse = {}
     for name, root in (("direct", direct), ("imaged", imaged)):
@@ -209,3 +219,32 @@ def test_end_to_end_rendered_flight_through_detection_and_smoother(tmp_path):
     print(f"position RMSE: {rmse}, rows: direct {n_direct}, imaged {n_imaged}")
     assert rmse["imaged"] <= 1.5 * rmse["direct"], rmse
     assert rmse["direct"] < 0.2
+
+
+def test_bad_detector_config_is_a_config_error(tmp_path):
+    from fgloc.errors import ConfigError
+    from fgloc.vision.pipeline import load_detector_config
+
+    bad = tmp_path / "det.yaml"
+    bad.write_text("detector:\n  candidate_max_width: 10\n")
+    with pytest.raises(ConfigError, match="candidate_max_width"):
+        load_detector_config(bad)
+    bad.write_text("detector:\n  no_such_key: 1\n")
+    with pytest.raises(ConfigError, match="no_such_key"):
+        load_detector_config(bad)
+
+
+def test_ids_not_in_landmarks_yaml_are_logged_counted_and_not_used(flight, caplog):
+    from fgloc.flight import LandmarkMap, read_landmarks
+
+    root, truth = flight
+    full = read_landmarks(root / "landmarks.yaml")
+    seen = {lid for corners in truth.values() for lid in corners}
+    drop = min(seen)
+    write_landmarks(LandmarkMap(full.square_size, full.squares, full.id_bits,
+                                tuple(lm for lm in full.landmarks if lm.id != drop)), root / "landmarks.yaml")
+    with caplog.at_level(logging.WARNING, logger="fgloc.vision.pipeline"):
+        report = detect_flight(root, workers=1, progress=False)
+    assert report.unknown_ids.get(drop, 0) >= 1
+    assert f"landmark id {drop} seen" in caplog.text
+    assert drop not in set(read_detections(root / "detections.csv").landmark_id.tolist())

@@ -1,4 +1,4 @@
-"""``fgloc import-telemetry LOG [--out telemetry.csv] [--config FILE]``.
+"""``fgloc import-telemetry LOG [--out telemetry.csv] [--plot PNG] [--config FILE]``.
 
 Reads a MAVLink ``.tlog`` or DataFlash ``.bin`` autopilot log, writes the spec's
 telemetry.csv and prints what it used (messages, counts, time span, rate, gaps, what was
@@ -15,10 +15,12 @@ def register(subparsers) -> None:
         help="read an autopilot log (.tlog / DataFlash .bin) into telemetry.csv",
         description="Read a MAVLink telemetry log (.tlog) or an ArduPilot DataFlash log (.bin) with "
                     "pymavlink, write the flight-format telemetry.csv and print what was used.")
-    p.add_argument("log", type=Path, help="the autopilot log")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("log", type=Path, metavar="LOG", help="the autopilot log (.tlog or DataFlash .bin)")
+    p.add_argument("--out", type=Path, default=None, metavar="CSV",
                    help="telemetry.csv to write (default: telemetry.csv beside the log)")
-    p.add_argument("--config", default=None,
+    p.add_argument("--plot", type=Path, default=None, metavar="PNG",
+                   help="also draw attitude, velocity and heading against time (gaps shaded)")
+    p.add_argument("--config", default=None, metavar="FILE",
                    help="YAML with a 'telemetry:' section (default: the bundled configs/telemetry.yaml)")
     p.set_defaults(func=run)
 
@@ -32,4 +34,8 @@ def run(args) -> int:
     write_telemetry(result.telemetry, out)
     print(result.format())
     print(f"wrote {out} ({result.report.rows} rows)")
+    if args.plot is not None:
+        from fgloc.telemetry.plot import save_telemetry_figure
+        save_telemetry_figure(result, args.plot)
+        print(f"wrote {args.plot}")
     return 0

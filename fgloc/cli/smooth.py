@@ -63,7 +63,8 @@ def run(args) -> int:
           f"{i['detections']} detections of {len(i['landmarks_seen'])} landmarks, "
           f"measurement model '{i['measurement_model']}'")
     print(f"{name}: O_LA = {traj.o_la:.5f} +- {traj.o_la_sigma:.5f} rad"
-          + ("" if i["o_la_observable"] else " (fewer than two landmarks seen: O_LA is not observable)"))
+          + {"pairs": "", "vision-yaw": " (started from the vision yaw: one landmark per frame)",
+             "none": " (one landmark at a time and no corner pixels: O_LA is barely observable)"}[i["init_o_la_source"]])
     print(f"{name}: {i['robust_kernel']} kernel: {i['down_weighted']} detections down-weighted, "
           f"{i['rejected']} rejected by the chi-square gate ({i['gate_chi2']:.1f})")
     if i["unknown_id_detections"]:

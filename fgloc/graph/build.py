@@ -3,6 +3,16 @@
 Both the batch and the fixed-lag smoother consume the same :class:`Problem`: per estimated
 frame its motion factors (attitude prior; velocity-between from the previous frame) and its
 landmark factors (RAE or corners), plus the global priors (O_LA, time offset, landmarks).
+
+Time-offset estimation (issue 4, item 3; batch only): the offset is one more scalar variable
+``T(0)`` entering every velocity-between factor (the integral over [t_{k-1}, t_k] + dt, whose
+derivative is exactly ``v(t_k + dt) - v(t_{k-1} + dt)``) and every attitude prior (the
+autopilot attitude at t_k + dt, whose derivative is the slerp's body rate).  Chosen over an
+outer 1-D search with a profile likelihood because it costs one solve instead of one per
+trial offset, and its sigma comes from the joint marginal, i.e. with the correlations to the
+poses and O_LA accounted for; the offset enters smoothly (piecewise-linear telemetry), so
+Levenberg-Marquardt from flight.yaml's value (or 0) converges for offsets of a few frame
+intervals.
 """
 from __future__ import annotations
 
@@ -40,6 +50,8 @@ class LandmarkFactor:
     landmark_id: int
     sqrt_info: np.ndarray
     dof: int
+    z_rae: np.ndarray | None = None          # RAE factors: the measurement and the landmark
+    p_landmark_L: np.ndarray | None = None
 
 
 @dataclass
@@ -165,7 +177,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     rpy = sample.rpy
     gaps = telemetry_gaps(tel, mot.max_gap)
     interp = TelemetryInterpolator(tel)
-    deltas = np.array([integrate_velocity(tel, float(t[k - 1]), float(t[k]), offset0) for k in range(1, n)]).reshape(-1, 3)
+    deltas = np.array([integrate_velocity(tel, float(t[k - 1]), float(t[k]), offset0)        # eq. 4.13
+                       for k in range(1, n)]).reshape(-1, 3)
     d_ned = np.concatenate([np.zeros((1, 3)), np.cumsum(deltas, axis=0)])
 
     # ---- initial values
@@ -304,7 +317,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                 fac = F.rae_factor(N.robust_model(base, rb.kernel, k_eff), X(k), m.rae[i],
                                    p_landmark_L=lm.position, landmark_key=key, evaluator=ev)
             j_det += 1
-            landmarks[k].append(LandmarkFactor(fac, k, int(m.rows[i]), lid, sqrt_info, dof))
+            rae_data = (None, None) if model == "corners" else (m.rae[i], np.asarray(lm.position, float))
+            landmarks[k].append(LandmarkFactor(fac, k, int(m.rows[i]), lid, sqrt_info, dof, *rae_data))
 
     info = {
         "frames_total": int(len(frames_all)),

@@ -152,22 +152,14 @@ def vision_o_la(A_det, corners_px, yaw_det, corners_own, camera, max_detections:
     return float(wrap_angle(centre + np.median(wrap_angle(a - centre)))), len(a), second
 
 
-def dead_reckoning_ned(telemetry, t, time_offset: float) -> np.ndarray:
-    """(n, 3) NED displacement from the first frame, integrating the telemetry velocity."""
-    from fgloc.align import integrate_velocity
-    d = np.zeros((len(t), 3))
-    for k in range(1, len(t)):
-        d[k] = d[k - 1] + integrate_velocity(telemetry, t[k - 1], t[k], time_offset)
-    return d
-
-
 def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config, vision=None) -> InitialEstimate:
     """Initial O_LA, attitudes and positions.
 
     Parameters
     ----------
     t : (n,) frame times; rpy_ned : (n, 3) autopilot roll, pitch, yaw at the frames;
-    d_ned : (n, 3) dead-reckoned NED displacement (:func:`dead_reckoning_ned`);
+    d_ned : (n, 3) dead-reckoned NED displacement from the first frame (the cumulative
+        telemetry velocity integrals between frames);
     detections : (frame_idx (m,), landmark_id (m,), v_B (m, 3)) over all used detections;
     landmark_pos : dict id -> (3,) corner 0 in L; config : ``InitialisationConfig``;
     vision : optional (corners_px (m, 12, 2), landmark yaw (m,), corners_own (12, 3), camera)
@@ -181,14 +173,12 @@ def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config, vision=None)
     w = np.einsum("mij,mj->mi", A[frame_idx], v_B) + d_enu[frame_idx]
     o_la, observable = estimate_o_la(lm, w, frame_idx, lm_id, np.asarray(t, float),
                                      config.cluster_radius, config.ola_grid_step)
-    o_source, n_vision, n_second = "pairs", 0, 0
+    o_source, n_vision, n_second = ("pairs" if observable else "none"), 0, 0
     if not observable and vision is not None:
         corners_px, yaw_det, corners_own, camera = vision
         o_v, n_vision, n_second = vision_o_la(A[frame_idx], corners_px, yaw_det, corners_own, camera)
         if o_v is not None:
             o_la, o_source = o_v, "vision-yaw"
-    elif not observable:
-        o_source = "none"
     Rz_T = rot_z(o_la).T
     R_L_B = Rz_T @ A
     D = d_enu @ Rz_T.T                                   # dead reckoning in L

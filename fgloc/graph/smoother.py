@@ -10,6 +10,7 @@ down-weighted (whitened residual norm > k at the solution) and rejected detectio
 """
 from __future__ import annotations
 
+import gc
 import time
 from collections import deque
 
@@ -18,6 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 from fgloc.errors import EstimationError
+from fgloc.graph import factors as F
 from fgloc.graph import noise as N
 from fgloc.graph.build import LandmarkFactor, Problem, build_problem
 from fgloc.graph.config import SmootherConfig, load_smoother_config
@@ -71,8 +73,8 @@ def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progr
 
     def damping(lam):
         if lam not in dampers:
-            dampers[lam] = [gtsam.JacobianFactor(k, np.sqrt(lam) * np.eye(d), np.zeros(d), gtsam.noiseModel.Unit.Create(d))
-                            for k, d in dims.items()]
+            dampers[lam] = [gtsam.JacobianFactor(k, np.sqrt(lam) * np.eye(d), np.zeros(d),
+                                                 gtsam.noiseModel.Unit.Create(d)) for k, d in dims.items()]
         return dampers[lam]
 
     def error(v):
@@ -82,7 +84,8 @@ def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progr
     opt = cfg.optimizer
     lam, err = 1e-5, error(values)
     it = 0
-    bar = tqdm(total=opt.max_iterations, desc="levenberg-marquardt", unit="it", disable=not progress or None, leave=False)
+    bar = tqdm(total=opt.max_iterations, desc="levenberg-marquardt", unit="it", disable=not progress or None,
+               leave=False)
     for it in range(1, opt.max_iterations + 1):
         bar.update(1)
         with _Prepared(prob, values):
@@ -192,7 +195,8 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
         pos_cov[k], att_sig[k] = _pose_outputs(R_all[k], marg.marginalCovariance(X(k)))
     o_la = float(values.atVector(OLA)[0])
     o_sig = float(np.sqrt(marg.marginalCovariance(OLA)[0, 0]))
-    info = {"solves": solves, "lm_iterations": iterations, "rejected": len(rejected), "rejected_rows": sorted(int(r) for r in rejected),
+    info = {"solves": solves, "lm_iterations": iterations, "rejected": len(rejected),
+            "rejected_rows": sorted(int(r) for r in rejected),
             "solve_s": t_solve, "covariance_s": time.perf_counter() - t1,
             "final_error": float(graph.error(values))}
     info.update(_landmark_stats(prob, values, rejected, prob.info["robust_k"]))
@@ -220,7 +224,7 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     window: deque[int] = deque()
     rejected: set = set()
     update_s = np.zeros(n)
-
+    frame_s = np.zeros(n)
     fallbacks = [0]
 
     def marginal(key):
@@ -246,6 +250,7 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
         done[k] = True
 
     for k in tqdm(range(n), desc="fixed-lag", unit="frame", disable=not progress or None, leave=False):
+        t_frame = time.perf_counter()
         tk = float(prob.t[k])
         while window and prob.t[window[0]] < tk - lag:   # leaves the window in this update
             record(window.popleft())
@@ -281,19 +286,26 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
                                   f"(t = {tk:.3f} s): {exc}") from None
         update_s[k] = time.perf_counter() - t0
         window.append(k)
+        frame_s[k] = time.perf_counter() - t_frame
     for k in window:
         record(k)
+    assert done.all(), "fixed-lag: a frame was never recorded"
     est = smoother.calculateEstimate()
     o_la = float(est.atVector(OLA)[0])
     o_sig = float(np.sqrt(marginal(OLA)[0, 0]))
-    info = {"rejected": len(rejected), "marginal_fallbacks": fallbacks[0], "rejected_rows": sorted(int(r) for r in rejected), "lag_s": lag,
+    info = {"rejected": len(rejected), "rejected_rows": sorted(int(r) for r in rejected), "lag_s": lag,
+            "marginal_fallbacks": fallbacks[0],
             "update_ms_p50": float(np.percentile(update_s, 50) * 1e3),
             "update_ms_p95": float(np.percentile(update_s, 95) * 1e3),
-            "update_s": update_s.tolist(), "solve_s": float(update_s.sum())}
+            "frame_ms_p95": float(np.percentile(frame_s, 95) * 1e3),
+            "update_s": update_s.tolist(), "frame_s": frame_s.tolist(), "solve_s": float(update_s.sum())}
     merged = gtsam.Values(est)
     for k in range(n):                                    # outputs as recorded when marginalised
-        merged.update(X(k), gtsam.Pose3(gtsam.Rot3(R_all[k]), p_all[k])) if merged.exists(X(k)) else \
-            merged.insert(X(k), gtsam.Pose3(gtsam.Rot3(R_all[k]), p_all[k]))
+        pose = gtsam.Pose3(gtsam.Rot3(R_all[k]), p_all[k])
+        if merged.exists(X(k)):
+            merged.update(X(k), pose)
+        else:
+            merged.insert(X(k), pose)
     info.update(_landmark_stats(prob, merged, rejected, prob.info["robust_k"]))
     if prob.landmark_keys:
         info["landmark_offsets"] = _landmark_offsets(prob, est, marginal)
@@ -305,23 +317,25 @@ def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: Smoother
     covariance inflated by ``gate_prediction_sigma`` of position uncertainty (linearised)."""
     if cfg.robust.gate_iterations == 0:
         return True
-    v = gtsam.Values(values)
-    if not v.exists(OLA):
-        v.insert(OLA, prob.initial.atVector(OLA))
-    for key in prob.landmark_keys.values():
-        if not v.exists(key):
-            v.insert(key, prob.initial.atPoint3(key))
-    e = lf.factor.unwhitenedError(v)
-    # unwhitened Jacobian w.r.t. the position, by forward differences (3 columns)
-    pose = v.atPose3(X(lf.frame_pos))
-    H = np.empty((len(e), 3))
-    h = 1e-6
-    for j in range(3):
-        d = np.zeros(6)
-        d[3 + j] = h
-        vp = gtsam.Values(v)
-        vp.update(X(lf.frame_pos), pose.retract(d))
-        H[:, j] = (lf.factor.unwhitenedError(vp) - e) / h
+    pose = values.atPose3(X(lf.frame_pos))
+    if lf.z_rae is not None and not prob.landmark_keys:          # RAE: analytic Jacobian
+        e, Hp, _ = F.rae_error(pose.rotation().matrix(), pose.translation(), lf.p_landmark_L, lf.z_rae)
+        H = Hp[:, 3:]
+    else:                                                        # generic: forward differences
+        v = gtsam.Values(values)
+        if not v.exists(OLA):
+            v.insert(OLA, prob.initial.atVector(OLA))
+        for key in prob.landmark_keys.values():
+            if not v.exists(key):
+                v.insert(key, prob.initial.atPoint3(key))
+        e = lf.factor.unwhitenedError(v)
+        H = np.empty((len(e), 3))
+        for j in range(3):
+            d = np.zeros(6)
+            d[3 + j] = 1e-6
+            vp = gtsam.Values(v)
+            vp.update(X(lf.frame_pos), pose.retract(d))
+            H[:, j] = (lf.factor.unwhitenedError(vp) - e) / 1e-6
     info = lf.sqrt_info.T @ lf.sqrt_info
     S = np.linalg.inv(info) + cfg.fixed_lag.gate_prediction_sigma ** 2 * H @ H.T
     return float(e @ np.linalg.solve(S, e)) <= prob.gate_chi2[lf.dof]
@@ -349,11 +363,21 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
         raise ValueError(f"smooth: mode must be 'batch' or 'fixed-lag', got {mode!r}")
     cfg = config if config is not None else load_smoother_config()
     t_all = time.perf_counter()
-    prob = build_problem(flight, cfg, mode, progress)
-    if mode == "batch":
-        R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress)
-    else:
-        R, p, pos_cov, att_sig, o_la, o_sig, extra = _fixed_lag(prob, cfg, float(lag or cfg.fixed_lag.lag), progress)
+    # The graph holds tens of thousands of small Python objects (factor closures); the cyclic
+    # garbage collector re-traversing them costs ~40 % of the run.  Reference counting still
+    # frees everything; cycles wait until the collector is switched back on at the end.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        prob = build_problem(flight, cfg, mode, progress)
+        if mode == "batch":
+            R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress)
+        else:
+            R, p, pos_cov, att_sig, o_la, o_sig, extra = _fixed_lag(prob, cfg, float(lag or cfg.fixed_lag.lag),
+                                                                    progress)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
     info = dict(prob.info)
     info.update(extra)
     info["o_la"], info["o_la_sigma"] = o_la, o_sig

@@ -21,6 +21,10 @@ METRICS = ("rmse_x", "rmse_y", "rmse_z", "rmse_3d", "mae_x", "mae_y", "mae_z", "
            "rmse_3d_all", "max_3d", "orientation_deg_mean", "orientation_deg_rmse", "yaw_deg_mae", "pitch_deg_mae",
            "roll_deg_mae", "nees_mean", "nees_mean_all", "o_la_error_deg", "frames", "frames_with_landmarks")
 
+#: Columns that measure time (wall and CPU seconds): the only ones that may differ between two
+#: executions of the same run.
+TIMING_COLUMNS = ("runtime_s", "sim_runtime_s", "cpu_s", "sim_cpu_s")
+
 #: What each metric means, for tables and plot axes: (label, unit, display scale).
 METRIC_INFO: dict[str, tuple[str, str, float]] = {
     "rmse_x": ("X RMSE", "cm", 100.0), "rmse_y": ("Y RMSE", "cm", 100.0), "rmse_z": ("Z RMSE", "cm", 100.0),
@@ -112,20 +116,20 @@ def run_job(job) -> list[dict[str, Any]]:
 
     A row: ``key, estimator, replicate, seed, params`` (the swept values), ``status``
     (``ok`` / ``failed``), ``error`` (the failure's message or None), the :data:`METRICS`,
-    ``runtime_s`` (estimator wall time) and ``sim_runtime_s`` (the flight's simulation wall
-    time, shared by the job's rows).
+    ``runtime_s`` / ``cpu_s`` (estimator wall / CPU seconds) and ``sim_runtime_s`` /
+    ``sim_cpu_s`` (the flight's simulation, shared by the job's rows): :data:`TIMING_COLUMNS`.
     """
     from fgloc.sim import sim_config_from_mapping, simulate
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sim_cfg = sim_config_from_mapping(job.simulation, "sweep job simulation")
     result = simulate(sim_cfg, seed=job.seed)
-    sim_s = time.perf_counter() - t0
+    sim_s, sim_cpu = time.perf_counter() - t0, time.process_time() - c0
     rows = []
     for run in job.runs:
         row: dict[str, Any] = {"key": run.key, "estimator": run.estimator, "replicate": run.replicate,
                                "seed": run.seed, "params": dict(run.cell), "status": "ok", "error": None}
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         try:
             traj = _estimate(result.flight, run)
             figures = score(traj, result.flight.groundtruth, result.truth.o_la)
@@ -135,6 +139,8 @@ def run_job(job) -> list[dict[str, Any]]:
             figures = {m: None for m in METRICS}
         row.update(figures)
         row["runtime_s"] = time.perf_counter() - t1
+        row["cpu_s"] = time.process_time() - c1
         row["sim_runtime_s"] = sim_s
+        row["sim_cpu_s"] = sim_cpu
         rows.append(row)
     return rows

@@ -73,14 +73,17 @@ def _pool(jobs: list[Job], workers: int) -> Iterator[list[dict]]:
     import concurrent.futures as cf
     import multiprocessing as mp
 
-    # spawned children (not forked: the parent may hold GTSAM / TBB thread state); one BLAS
-    # thread per worker, set before the children import numpy
+    # workers forked from a fresh fork server (never from this process, which may hold tqdm /
+    # GTSAM thread state) that has imported the simulator and estimators once, so a worker
+    # starts in milliseconds; one BLAS thread per worker, set before the server imports numpy
     saved = {v: os.environ.get(v) for v in _THREAD_VARS}
     for v in _THREAD_VARS:
         os.environ.setdefault(v, "1")
     try:
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                    initializer=_worker_init) as ex:
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["fgloc.sweep.job", "fgloc.sim", "fgloc.graph", "ukf_baseline",
+                                    "fgloc.evaluation.metrics"])
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as ex:
             futures = [ex.submit(run_job, job) for job in jobs]
             try:
                 for fut in cf.as_completed(futures):
@@ -103,7 +106,7 @@ def _dask(jobs: list[Job], scheduler) -> Iterator[list[dict]]:
         raise FglocError("--scheduler needs dask.distributed: pip install 'fgloc[cluster]'") from None
     own = isinstance(scheduler, str)
     try:
-        client = Client(scheduler, timeout="20s") if own else scheduler
+        client = Client(scheduler, timeout="10s") if own else scheduler
     except (OSError, TimeoutError) as exc:
         raise FglocError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
     try:

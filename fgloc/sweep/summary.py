@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 from fgloc.atomic import write_text
 from fgloc.sweep.aggregate import CellStats, aggregate, crossing, series
-from fgloc.sweep.job import METRIC_INFO, METRICS
+from fgloc.sweep.job import METRIC_INFO, METRICS, TIMING_COLUMNS
 from fgloc.sweep.spec import SweepPlan, parameter
 
 TABLE_METRICS = ("rmse_3d", "mae_x", "mae_y", "mae_z", "orientation_deg_mean", "nees_mean", "runtime_s")
@@ -44,7 +44,7 @@ def results_csv(rows: Sequence[dict], swept: Sequence[str]) -> str:
     runtimes."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    cols = list(METRICS) + ["runtime_s", "sim_runtime_s"]
+    cols = list(METRICS) + list(TIMING_COLUMNS)
     w.writerow(["key", "estimator", *swept, "replicate", "seed", "status", "error", *cols])
     for r in rows:
         w.writerow([r["key"], r["estimator"], *[_num(r["params"].get(n)) for n in swept], r["replicate"], r["seed"],
@@ -69,24 +69,27 @@ def headline_answers(plan: SweepPlan, cells: Sequence[CellStats]) -> list[dict[s
         for gid, (xs, mean, ci) in series(sel, h.parameter, h.metric, failed_as_inf=True).items():
             other = {k: v for k, v in gid[1:] if k not in h.where and v is not None}
             cr = crossing([float(x) for x in xs], mean, ci, h.threshold, h.goal)
-            if cr.status == "crossed":
-                value = prm.display(cr.value)
-            elif cr.status == "all_below":
-                value = f"{prm.display(cr.value)} or more (every tested value meets it)"
-            else:
-                edge = xs[0] if h.goal == "max" else xs[-1]
-                value = f"{'less' if h.goal == 'max' else 'more'} than {prm.display(edge)} (no tested value meets it)"
             cons = prm.display(cr.conservative) if cr.conservative is not None else "n/a"
-            fields = {"estimator": gid[0], "threshold": _fmt_metric(h.metric, h.threshold), "value": value,
+            fields = {"estimator": gid[0], "threshold": _fmt_metric(h.metric, h.threshold),
+                      "value": prm.display(cr.value) if cr.value is not None else "n/a",
                       "conservative": cons, "metric": METRIC_INFO.get(h.metric, (h.metric,))[0],
                       "parameter": prm.label or h.parameter, "goal_word": "at most" if h.goal == "max" else "at least",
                       "cell": ", ".join(f"{k} = {parameter(k).display(v)}" for k, v in other.items()) or "base values"}
-            try:
-                sentence = h.text.format(**fields)
-            except (KeyError, IndexError, ValueError) as exc:
-                from fgloc.errors import ConfigError
-                raise ConfigError(f"sweep.headlines: cannot format text {h.text!r} ({exc}); "
-                                  f"available fields: {', '.join(fields)}") from None
+            tested = f"{prm.display(xs[0])} to {prm.display(xs[-1])}"
+            if cr.status == "crossed":
+                try:
+                    sentence = h.text.format(**fields)
+                except (KeyError, IndexError, ValueError) as exc:
+                    from fgloc.errors import ConfigError
+                    raise ConfigError(f"sweep.headlines: cannot format text {h.text!r} ({exc}); "
+                                      f"available fields: {', '.join(fields)}") from None
+            elif cr.status == "all_below":
+                sentence = (f"{fields['estimator']} ({fields['cell']}): {fields['metric']} stays under "
+                            f"{fields['threshold']} at every tested {fields['parameter']} ({tested})")
+            else:
+                why = "not met at any" if not any(math.isinf(m) for m in mean) else "not met (or runs failed) at any"
+                sentence = (f"{fields['estimator']} ({fields['cell']}): {fields['metric']} under {fields['threshold']} "
+                            f"is {why} tested {fields['parameter']} ({tested})")
             answers.append({"metric": h.metric, "threshold": h.threshold, "parameter": h.parameter, "goal": h.goal,
                             "estimator": gid[0], "where": dict(h.where), "other": other, "status": cr.status,
                             "value": cr.value, "conservative": cr.conservative, "tested": list(cr.tested),

@@ -256,14 +256,43 @@ def _df_time(m):
     return t * 1e-3 if t is not None else float("nan")
 
 
-def _scan_dataflash(path: Path, config: TelemetryConfig):
-    from pymavlink import DFReader
+_SAFE_READER = None
 
+
+def _safe_reader_class():
+    """pymavlink's DataFlash reader, guarded against a corrupt format that would make it loop
+    for ever: a FMT whose Length is below the 3 header bytes moves the read offset backwards
+    (or not at all), and ``DFReader`` would parse the same bytes again and again.  Such a
+    message ends the sequential pass (the indexed reading then resumes at the next message
+    of a wanted type); the damage is counted."""
+    global _SAFE_READER
+    if _SAFE_READER is None:
+        from pymavlink import DFReader
+
+        class SafeDFReader(DFReader.DFReader_binary):
+            stuck = 0
+
+            def _parse_next(self):
+                start = self.offset
+                m = super()._parse_next()
+                if m is not None and self.offset <= start:
+                    self.stuck += 1
+                    self.offset = self.data_len
+                    self.remaining = 0
+                    return None
+                return m
+
+        _SAFE_READER = SafeDFReader
+    return _SAFE_READER
+
+
+def _scan_dataflash(path: Path, config: TelemetryConfig):
     rows = collections.defaultdict(list)
     n = 0
+    stuck = 0
     with _quiet() as captured:
         try:
-            reader = DFReader.DFReader_binary(str(path))
+            reader = _safe_reader_class()(str(path))
         except Exception as exc:
             raise TelemetryError(f"{path}: cannot read as a DataFlash log ({exc})") from None
         names = reader.name_to_id
@@ -305,6 +334,7 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
             indexed = sum(int(reader.counts[i]) * reader.formats[i].len for i in range(256)
                           if reader.counts[i] and i in reader.formats)
             n_total = int(getattr(reader, "_count", n))
+            stuck = reader.stuck
             data_len = int(reader.data_len)
             with contextlib.suppress(Exception):
                 reader.close()
@@ -324,6 +354,9 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
     if unread > 0:
         meta["notes"].append(f"{unread} bytes could not be read as messages (unknown message type or "
                              "damaged data, at the end or after a corrupt header)")
+    if stuck:
+        meta["bad_data"] += stuck
+        meta["notes"].append(f"{stuck} message(s) with a corrupt format (length below 3 bytes) skipped")
     if skipped:
         meta["notes"].append(f"{skipped} corrupt bytes in {chunks} chunk(s) skipped, from offset {offsets.min()}")
     widths = {"ATT": 5, "AHR2": 5, "XKF1": 6, "NKF1": 6, "XKF4": 4, "NKF4": 4, "GPS": 12, "POS": 5, "CAM": 3, "TRIG": 3}
@@ -346,7 +379,7 @@ def _check_units(path, fmts):
                         "not converting with a guessed factor")
 
 
-def _df_streams(raw, config: TelemetryConfig, notes: list):
+def _df_streams(raw, config: TelemetryConfig):
     out = {q: {} for q in ("attitude", "velocity", "heading", "position")}
     clock = {}
     ekf_cores = {}
@@ -527,6 +560,8 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
             notes.append(f"position from {ps.name} covers only {ps.t[0]:.2f}..{ps.t[-1]:.2f} s: "
                          "lat,lon,alt left out")
         else:
+            # the spec's units: radians unless the column name says otherwise (section 1)
+            lla = np.column_stack([np.deg2rad(lla[:, 0]), np.deg2rad(lla[:, 1]), lla[:, 2]])
             used["position"] = ps.name
     used.setdefault("heading", None)
     used.setdefault("position", None)
@@ -595,9 +630,11 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
 
 def _holds(meta) -> str:
     top = sorted(meta["counts"].items(), key=lambda kv: -kv[1])[:8]
-    if not top:
-        return "the log holds no readable messages"
-    return "the log holds " + ", ".join(f"{k} x{v}" for k, v in top) + (", ..." if len(meta["counts"]) > 8 else "")
+    text = ("the log holds " + ", ".join(f"{k} x{v}" for k, v in top) + (", ..." if len(meta["counts"]) > 8 else "")
+            if top else "the log holds no readable messages")
+    if meta.get("bad_bytes"):
+        text += f"; {meta['bad_bytes']} bytes could not be read - a damaged log?"
+    return text
 
 
 def sniff_kind(path) -> str:
@@ -623,7 +660,7 @@ def read_log(path, config=None) -> TelemetryImport:
     TelemetryImport
         ``.telemetry``: :class:`fgloc.flight.Telemetry` (t (n,) s on the autopilot clock,
         strictly increasing; v_ned (n, 3) m/s; rpy (n, 3) rad; heading (n,) rad or None;
-        lla (n, 3) deg, deg, m AMSL or None; source = the file name).  ``.report``: an
+        lla (n, 3) rad, rad, m AMSL or None; source = the file name).  ``.report``: an
         :class:`~fgloc.telemetry.report.ImportReport`; ``.format()`` prints it.
 
     Raises
@@ -649,7 +686,7 @@ def read_log(path, config=None) -> TelemetryImport:
         raise TelemetryError(f"{path}: empty file, expected a MAVLink .tlog or DataFlash .bin log")
     if kind == "dataflash":
         raw, meta = _scan_dataflash(path, config)
-        streams, clock, cores = _df_streams(raw, config, meta["notes"])
+        streams, clock, cores = _df_streams(raw, config)
     else:
         raw, meta = _scan_tlog(path, config)
         if meta["n_messages"] == meta["bad_data"]:

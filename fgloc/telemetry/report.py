@@ -72,13 +72,11 @@ class ImportReport:
         if self.system is not None:
             head += f" (vehicle system {self.system[0]}, component {self.system[1]})"
         lines = [head]
-        for q in ("attitude", "velocity", "heading", "position", "camera"):
+        for q in ("attitude", "velocity", "heading", "position"):
             used = self.used.get(q)
             avail = self.available.get(q, {})
             others = ", ".join(f"{m} {n}" for m, n in avail.items() if m != used)
             txt = f"{used} ({avail.get(used, 0)} samples)" if used else "none"
-            if q == "camera" and self.camera is not None:
-                txt = f"{used} ({len(self.camera.index)} events)"
             lines.append(f"  {q:<9} {txt}" + (f"; also in log: {others}" if others else ""))
         if self.ekf_cores:
             lines.append("  EKF core samples used: " + ", ".join(f"core {c}: {n}" for c, n in self.ekf_cores.items()))
@@ -127,6 +125,9 @@ class ImportReport:
                              f"{c.t[-1]:.3f} s" + (f", median interval {np.median(dt):.3f} s" if len(dt) else ""))
             else:
                 lines.append(f"  camera    {len(c.index)} triggers from {c.source} (Unix times only)")
+        else:
+            others = ", ".join(f"{m} {n}" for m, n in self.available.get("camera", {}).items())
+            lines.append("  camera    no triggers" + (f" in the boot used (log has {others})" if others else ""))
         for note in self.notes:
             lines.append(f"  note      {note}")
         lines.append(f"  read in   {self.elapsed_s:.2f} s")

@@ -10,7 +10,7 @@ in the data).
 Every extractor below turns one message into the spec's units (flight-format section 1):
 seconds on the autopilot clock, m/s NED, radians (roll, pitch, yaw of FRD in NED, yaw in
 [-pi, pi)), heading radians clockwise from north in [0, 2 pi), latitude/longitude in degrees
-and altitude in metres above mean sea level.
+(converted to radians, the spec's unit, when the Telemetry is built) and altitude in metres above mean sea level.
 
 Unit table (what the logs carry -> what fgloc uses)::
 
@@ -43,8 +43,6 @@ timestamp of their own).  DataFlash logs carry no heading separate from ``ATT.Ya
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
-
 import numpy as np
 
 from fgloc.config import config_path, load_section
@@ -81,6 +79,9 @@ class TelemetryConfig:
         this); otherwise they are late (out-of-order) packets, dropped and counted.
     max_speed : float
         m/s. Velocities with a component above this are implausible: dropped and counted.
+    system_id : int or None
+        tlog: the MAVLink system id of the vehicle; None takes the (system, component)
+        that sends the most attitude messages (a GCS or a second vehicle is ignored).
     """
 
     attitude: tuple[str, ...] = ("ATTITUDE", "ATTITUDE_QUATERNION", "ATT", "AHR2")
@@ -113,7 +114,13 @@ class TelemetryConfig:
 
 def load_telemetry_config(path=None) -> TelemetryConfig:
     """The ``telemetry:`` section of ``path`` (default: the bundled ``configs/telemetry.yaml``)."""
-    return load_section(TelemetryConfig, config_path(path or "telemetry"), "telemetry")
+    from fgloc.errors import ConfigError
+    p = config_path(path or "telemetry")
+    try:
+        return load_section(TelemetryConfig, p, "telemetry")
+    except ConfigError as exc:
+        msg = str(exc)
+        raise ConfigError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
 
 
 # ----------------------------------------------------------------- source descriptions

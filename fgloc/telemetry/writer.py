@@ -108,6 +108,7 @@ def write_tlog(telemetry, path, *, velocity=_VELOCITY_MESSAGES, attitude="ATTITU
         if "GLOBAL_POSITION_INT" in velocity:
             if telemetry.lla is not None:
                 lat, lon, alt = np.asarray(telemetry.lla, float)[i]
+                lat, lon = np.rad2deg(lat), np.rad2deg(lon)          # spec: radians in fgloc
                 lat_i, lon_i, alt_i = _int_clip(lat * 1e7, -9e8, 9e8), _int_clip(lon * 1e7, -18e8, 18e8), \
                     _int_clip(alt * 1e3, -2**31, 2**31 - 1)
             else:

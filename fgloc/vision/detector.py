@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from fgloc.errors import VisionError
+from fgloc.errors import ConfigError, VisionError
 from fgloc.vision import artwork
 from fgloc.vision.pnp import project_landmark, solve_pnp
 
@@ -76,6 +76,23 @@ class DetectorConfig:
     border_margin: float = 4.0
     bit_margin: float = 0.3
     fallback_chessboard: bool = True
+
+    def __post_init__(self):
+        checks = {
+            "candidate_max_width": self.candidate_max_width >= 64,
+            "threshold_block": 0.0 < self.threshold_block < 1.0,
+            "min_quad_px": self.min_quad_px >= 2.0,
+            "min_square_px": self.min_square_px > 0.0,
+            "min_contrast": self.min_contrast >= 0.0,
+            "max_homography_rms": self.max_homography_rms > 0.0,
+            "subpix_window": self.subpix_window > 0.0,
+            "subpix_window_min": 1 <= self.subpix_window_min <= self.subpix_window_max,
+            "border_margin": self.border_margin >= 0.0,
+            "bit_margin": 0.0 <= self.bit_margin < 1.0,
+        }
+        bad = [k for k, ok in checks.items() if not ok]
+        if bad:
+            raise ConfigError(f"detector.{bad[0]}: value {getattr(self, bad[0])!r} is out of range")
 
 
 @dataclass(frozen=True)
@@ -229,6 +246,11 @@ def find_quads(small: np.ndarray, config: DetectorConfig) -> list[np.ndarray]:
 def cluster_quads(quads: list[np.ndarray]) -> list[tuple[list[int], np.ndarray]]:
     """Group quads that touch at a vertex (black squares of one board meet diagonally).
 
+    Two vertices of different quads are linked when each is the other's nearest such vertex
+    within the tolerance (a quarter of the smaller quad's side plus the ~3 px gap the
+    erosion opens).  Vertices are bucketed on a grid, so the cost grows with the number of
+    quads, not its square.
+
     Returns a list of ``(quad indices, corner points (m, 2))`` per cluster, the corner
     points being the midpoints of the linked vertex pairs.
     """
@@ -238,9 +260,23 @@ def cluster_quads(quads: list[np.ndarray]) -> list[tuple[list[int], np.ndarray]]
     V = np.concatenate(quads)                               # (4n, 2)
     owner = np.repeat(np.arange(n), 4)
     side = np.array([np.sqrt(max(cv2.contourArea(q.astype(np.float32)), 1.0)) for q in quads])
-    tol = (0.25 * side + 3.0)[owner]          # erosion opens a ~3 px gap at each joint
-    d = np.linalg.norm(V[:, None, :] - V[None, :, :], axis=2)
-    link = (d < np.minimum(tol[:, None], tol[None, :])) & (owner[:, None] != owner[None, :])
+    tol = (0.25 * side + 3.0)[owner]                        # erosion opens a ~3 px gap at each joint
+    cell = float(tol.max())
+    keys = np.floor(V / cell).astype(np.int64)
+    buckets: dict[tuple[int, int], list[int]] = {}
+    for i, (kx, ky) in enumerate(keys.tolist()):
+        buckets.setdefault((kx, ky), []).append(i)
+    nearest = np.full(len(V), -1)
+    for i, (kx, ky) in enumerate(keys.tolist()):
+        cand = [j for dx in (-1, 0, 1) for dy in (-1, 0, 1) for j in buckets.get((kx + dx, ky + dy), ())
+                if owner[j] != owner[i]]
+        if not cand:
+            continue
+        cand = np.asarray(cand)
+        d = np.hypot(*(V[cand] - V[i]).T)
+        ok = d < np.minimum(tol[i], tol[cand])
+        if ok.any():
+            nearest[i] = cand[ok][np.argmin(d[ok])]
     parent = list(range(n))
 
     def find(i):
@@ -249,26 +285,18 @@ def cluster_quads(quads: list[np.ndarray]) -> list[tuple[list[int], np.ndarray]]
             i = parent[i]
         return i
 
-    pairs = []
-    used = np.zeros(len(V), bool)
-    for a, b in zip(*np.nonzero(np.triu(link))):
-        if used[a] or used[b]:
-            continue
-        # a vertex links to its nearest partner only
-        if np.argmin(np.where(link[a], d[a], np.inf)) != b:
-            continue
-        used[a] = used[b] = True
-        pairs.append((a, b))
+    pairs = [(a, b) for a, b in enumerate(nearest.tolist()) if b > a and nearest[b] == a]
+    for a, b in pairs:
         ra, rb = find(owner[a]), find(owner[b])
         if ra != rb:
             parent[ra] = rb
     groups: dict[int, list[int]] = {}
     for i in range(n):
         groups.setdefault(find(i), []).append(i)
+    root_of_pair = [find(owner[a]) for a, _ in pairs]
     out = []
-    for members in groups.values():
-        mset = set(members)
-        pts = np.array([0.5 * (V[a] + V[b]) for a, b in pairs if owner[a] in mset])
+    for r, members in groups.items():
+        pts = np.array([0.5 * (V[a] + V[b]) for (a, b), ra in zip(pairs, root_of_pair) if ra == r])
         out.append((sorted(members), pts.reshape(-1, 2)))
     return out
 
@@ -318,7 +346,7 @@ def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> tuple[np.nda
     Returns
     -------
     corners : ndarray (12, 2) in spec order; black, white : mean grey levels of the squares.
-    Raises ``_Reject('ambiguous' | 'low_contrast')``.
+    Raises ``_Reject('ambiguous')`` when no rotation fits or the colours give no order.
     """
     inner = geom["inner"]
     grid = _grid_points(inner)
@@ -404,6 +432,7 @@ class Detector:
         to_full = lambda p: (p + 0.5) * [sx, sy] - 0.5   # noqa: E731  (pixel-centre convention)
         quads = find_quads(small, cfg)
         n_inner = self.geom["inner"][0] * self.geom["inner"][1]
+        n_black = int(np.count_nonzero(self.geom["squares_black"]))       # 10 black squares
         rejected = dict.fromkeys(REJECT_REASONS, 0)
         boards, unknown = [], []
         for members, pts in cluster_quads(quads):
@@ -412,11 +441,11 @@ class Detector:
             mq = [quads[i] for i in members]
             near_border = _near_border(np.concatenate(mq), small.shape, 2.0)
             try:
-                if len(members) != 10 or len(pts) != n_inner:
+                if len(members) != n_black or len(pts) != n_inner:
                     # second chance for a cluster well inside the image, or one with extra
                     # quads (ground texture touching the board); a short cluster at the
                     # border is a partial board whatever findChessboardCorners would say
-                    retry = len(members) >= 10 or (len(members) >= 5 and not near_border)
+                    retry = len(members) >= n_black or (len(members) >= n_black // 2 and not near_border)
                     cand = (_chessboard_in_roi(small, mq, self.geom["inner"])
                             if cfg.fallback_chessboard and retry else None)
                     if cand is None:

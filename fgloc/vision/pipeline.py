@@ -56,6 +56,14 @@ class PipelineConfig:
     workers: int = 0
     chunksize: int = 2
 
+    def __post_init__(self):
+        from fgloc.errors import ConfigError
+
+        if self.workers < 0:
+            raise ConfigError(f"pipeline.workers: expected 0 (one per core) or more, got {self.workers}")
+        if self.chunksize < 1:
+            raise ConfigError(f"pipeline.chunksize: expected 1 or more, got {self.chunksize}")
+
 
 def load_detector_config(path=None) -> tuple[DetectorConfig, PipelineConfig]:
     """(DetectorConfig, PipelineConfig) from ``path`` (default: the bundled detector.yaml)."""
