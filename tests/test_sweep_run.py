@@ -144,3 +144,18 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert err.count("\n") == 0 and "trajectory.altitude" in err
     assert main(["sweep", "sweep_tiny", "--report-only", "--out", str(tmp_path / "none")]) == 1
     assert "no rows of this sweep" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_interrupting_the_process_pool_then_resuming(tiny_plan, serial_rows, tmp_path):
+    def stop(row):
+        raise KeyboardInterrupt
+
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(tiny_plan, tmp_path, workers=2, progress=False, on_row=stop)
+    assert time.monotonic() - t0 < 60
+    assert len(ResultsLog(tmp_path / RESULTS_NAME).load().keys) == 1
+    res = run_sweep(tiny_plan, tmp_path, workers=2, progress=False, report=False)
+    assert (res.skipped, res.executed) == (1, 7)
+    assert _strip(res.log.ordered(tiny_plan.keys)) == _strip(serial_rows[0])

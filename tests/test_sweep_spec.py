@@ -113,3 +113,15 @@ def test_bundled_configs_load(tmp_path):
     bad.write_text("name: x\n")
     with pytest.raises(ConfigError, match="top-level key 'sweep'"):
         load_sweep(bad)
+
+
+def test_layout_values_and_landmarks_files(tmp_path):
+    from fgloc.flight import write_landmarks
+    from fgloc.sim.config import LayoutConfig
+    from fgloc.sim.layouts import make_layout
+    write_landmarks(make_layout(LayoutConfig(kind="grid", n_landmarks=9, spacing=0.8)), tmp_path / "field.yaml")
+    plan = expand(_cfg(grid={"layout": ["thesis", "sparse", "field.yaml"]}, seeds=1), base_dir=tmp_path)
+    layouts = {(j.simulation["layout"]["kind"], j.simulation["layout"]["path"]) for j in plan.jobs}
+    assert layouts == {("thesis", None), ("sparse", None), ("file", str((tmp_path / "field.yaml").resolve()))}
+    with pytest.raises(ConfigError, match="layout: 'missing.yaml' is neither"):
+        expand(_cfg(grid={"layout": ["missing.yaml"]}, seeds=1), base_dir=tmp_path)

@@ -83,14 +83,17 @@ def _pool(jobs: list[Job], workers: int) -> Iterator[list[dict]]:
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(["fgloc.sweep.job", "fgloc.sim", "fgloc.graph", "ukf_baseline",
                                     "fgloc.evaluation.metrics"])
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as ex:
+        ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+        finished = False
+        try:
             futures = [ex.submit(run_job, job) for job in jobs]
-            try:
-                for fut in cf.as_completed(futures):
-                    yield fut.result()
-            finally:
-                for fut in futures:
-                    fut.cancel()
+            for fut in cf.as_completed(futures):
+                yield fut.result()
+            finished = True
+        finally:
+            # interrupted: drop the queued jobs and return at once (the jobs in flight are lost and
+            # re-run on restart; their keys are not in the log)
+            ex.shutdown(wait=finished, cancel_futures=True)
     finally:
         for v, old in saved.items():
             if old is None:

@@ -14,8 +14,9 @@ variance reduction for sensitivity curves: e.g. the placement errors of replicat
 same unit draws scaled by each sigma).  Without it the seed is ``hash(cell key, r)``.
 
 Runs are grouped into :class:`Job` s, one simulated flight each, on which every estimator of
-that flight runs (simulate once, estimate several times).  Only numpy-free stdlib here, plus
-the strict config builders of the simulator, the UKF and the smoother.
+that flight runs (simulate once, estimate several times).  The keys hash the resolved
+*configs*, not the code: after changing an estimator's code, start a fresh output folder.
+Only numpy and the strict config builders of the simulator, the UKF and the smoother here.
 """
 from __future__ import annotations
 
@@ -393,6 +394,9 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
             if prm.name == "layout" and isinstance(v, str) and v not in ("thesis", "sparse", "grid", "file"):
                 _set_dotted(sim_map, "layout.kind", "file", where)       # a landmarks.yaml
                 path = Path(v) if Path(v).is_absolute() else (base_dir / v).resolve()
+                if not path.is_file():
+                    raise ConfigError(f"{where}.layout: {v!r} is neither thesis, sparse, grid nor an existing "
+                                      f"landmarks.yaml ({path} not found)")
                 _set_dotted(sim_map, "layout.path", str(path), where)
                 continue
             target = {"simulation": sim_map, "smoother": smo_map, "ukf": ukf_map}[prm.target]
