@@ -301,6 +301,32 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
         has_core = {k: ("C" in fmts[k].columns) for k in ("XKF1", "NKF1", "XKF4", "NKF4") if k in fmts}
         has_inst = "GPS" in fmts and "I" in fmts["GPS"].columns
         wanted = [k for k in _DF_WANTED if k in names]
+        tail_counts: collections.Counter = collections.Counter()
+        tail_bytes = tail_skipped = tail_chunks = 0
+
+        def take(m):
+            nonlocal n
+            n += 1
+            ty = m.get_type()
+            t = _df_time(m)
+            g = lambda k, d=np.nan: getattr(m, k, d)  # noqa: E731
+            if ty in ("ATT", "AHR2"):
+                rows[ty].append((n, t, g("Roll"), g("Pitch"), g("Yaw")))
+            elif ty in ("XKF1", "NKF1", "XKF6", "NKF6"):
+                base = ty[:3] + "1"
+                core = g("C", 0) if has_core.get(base) else (1 if ty.endswith("6") else 0)
+                rows[base].append((n, t, core, g("VN"), g("VE"), g("VD")))
+            elif ty in ("XKF4", "NKF4"):
+                rows[ty].append((n, t, g("C", 0), g("PI", 0)))
+            elif ty in ("GPS", "GPS2"):
+                inst = g("I", 0) if has_inst else (1 if ty == "GPS2" else 0)
+                rows["GPS"].append((n, t, inst, g("Status", 0), g("Spd"), g("GCrs"), g("VZ"),
+                                    g("Lat"), g("Lng"), g("Alt"), g("GWk", 0), g("GMS", 0)))
+            elif ty == "POS":
+                rows[ty].append((n, t, g("Lat"), g("Lng"), g("Alt")))
+            elif ty in ("CAM", "TRIG"):
+                rows[ty].append((n, t, g("Img", n)))
+
         try:
             while True:
                 try:
@@ -309,30 +335,39 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
                     break
                 if m is None:
                     break
-                n += 1
-                ty = m.get_type()
-                t = _df_time(m)
-                g = lambda k, d=np.nan: getattr(m, k, d)  # noqa: E731
-                if ty in ("ATT", "AHR2"):
-                    rows[ty].append((n, t, g("Roll"), g("Pitch"), g("Yaw")))
-                elif ty in ("XKF1", "NKF1", "XKF6", "NKF6"):
-                    base = ty[:3] + "1"
-                    core = g("C", 0) if has_core.get(base) else (1 if ty.endswith("6") else 0)
-                    rows[base].append((n, t, core, g("VN"), g("VE"), g("VD")))
-                elif ty in ("XKF4", "NKF4"):
-                    rows[ty].append((n, t, g("C", 0), g("PI", 0)))
-                elif ty in ("GPS", "GPS2"):
-                    inst = g("I", 0) if has_inst else (1 if ty == "GPS2" else 0)
-                    rows["GPS"].append((n, t, inst, g("Status", 0), g("Spd"), g("GCrs"), g("VZ"),
-                                        g("Lat"), g("Lng"), g("Alt"), g("GWk", 0), g("GMS", 0)))
-                elif ty == "POS":
-                    rows[ty].append((n, t, g("Lat"), g("Lng"), g("Alt")))
-                elif ty in ("CAM", "TRIG"):
-                    rows[ty].append((n, t, g("Img", n)))
+                take(m)
+            # pymavlink's indexer stops at the first message header of an unknown type (one
+            # damaged type byte), so the indexed pass above ends there and the rest of the log
+            # would be lost; read on from that point with the sequential parser, which skips
+            # unknown bytes.  Its skipped bytes and chunks are counted here (its own prints
+            # are discarded so the indexer's diagnostics below stay as they were).
+            ends = [reader.offsets[i][int(reader.counts[i]) - 1] + reader.formats[i].len for i in range(256)
+                    if reader.counts[i] and i in reader.formats]
+            reader.offset = max(ends, default=0)
+            reader.remaining = reader.data_len - reader.offset
+            sink = io.StringIO()
+            with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+                while reader.data_len - reader.offset >= 3:
+                    start = reader.offset
+                    try:
+                        m = reader.recv_msg()
+                    except Exception:
+                        break
+                    if m is None:
+                        break
+                    skip = reader.offset - start - m.fmt.len
+                    tail_skipped += max(skip, 0)
+                    tail_chunks += skip > 0
+                    tail_bytes += m.fmt.len
+                    tail_counts[m.get_type()] += 1
+                    if m.get_type() in _DF_WANTED:
+                        take(m)
         finally:
             counts = {name: int(reader.counts[i]) for name, i in names.items() if reader.counts[i]}
-            indexed = sum(int(reader.counts[i]) * reader.formats[i].len for i in range(256)
-                          if reader.counts[i] and i in reader.formats)
+            for name, k in tail_counts.items():
+                counts[name] = counts.get(name, 0) + k
+            indexed = tail_bytes + sum(int(reader.counts[i]) * reader.formats[i].len for i in range(256)
+                                       if reader.counts[i] and i in reader.formats)
             n_total = int(getattr(reader, "_count", n))
             stuck = reader.stuck
             data_len = int(reader.data_len)
@@ -346,7 +381,10 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
     chunks = int(1 + np.count_nonzero(np.diff(np.sort(offsets)) > 1)) if skipped else 0
     if not skipped:           # the reading pass reports the same damage once per chunk
         chunks = text.count("Skipped ")
-    unread = data_len - indexed - skipped
+    unread = data_len - indexed - skipped - tail_skipped
+    skipped += tail_skipped
+    chunks += tail_chunks
+    n_total += sum(tail_counts.values())
     meta = dict(n_messages=n_total, counts=counts, bad_data=chunks, bad_bytes=skipped + max(unread, 0),
                 truncated=unread < 0, system=None, notes=[])
     if unread < 0:
@@ -358,7 +396,8 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
         meta["bad_data"] += stuck
         meta["notes"].append(f"{stuck} message(s) with a corrupt format (length below 3 bytes) skipped")
     if skipped:
-        meta["notes"].append(f"{skipped} corrupt bytes in {chunks} chunk(s) skipped, from offset {offsets.min()}")
+        first = f", from offset {offsets.min()}" if len(offsets) else ""
+        meta["notes"].append(f"{skipped} corrupt bytes in {chunks} chunk(s) skipped{first}")
     widths = {"ATT": 5, "AHR2": 5, "XKF1": 6, "NKF1": 6, "XKF4": 4, "NKF4": 4, "GPS": 12, "POS": 5, "CAM": 3, "TRIG": 3}
     return {k: _rows_to_array(v, widths[k]) for k, v in rows.items()}, meta
 
@@ -538,7 +577,8 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
     rows_gap = int(np.count_nonzero(in_gap))
     idx = idx[~in_gap]
     if len(idx) < 2:
-        raise TelemetryError(f"{path}: fewer than 2 telemetry rows where attitude and velocity overlap")
+        raise TelemetryError(f"{path}: fewer than 2 telemetry rows where attitude and velocity overlap "
+                             f"({_holds(meta)})")
     t = t_att[idx]
     rpy = att.values[idx]
     v_ned = tl.resample_linear(vel.t, vel.values, t)
