@@ -888,8 +888,9 @@ def read_flight(root) -> Flight:
     """Read and cross-check a whole flight folder (spec section 2).
 
     Beyond each file's own checks: telemetry from telemetry.csv, else telemetry.tlog /
-    telemetry.bin; frames.csv is required when images/ exists and every listed image must be
-    there; every detection's frame must be in frames.csv (when present) at the same time
+    telemetry.bin; frames.csv is required when images/ exists, and every listed image must be
+    there unless detections.csv is (the detector skips and counts frames whose image is
+    missing or unreadable, issue 7; the estimators then need only detections.csv); every detection's frame must be in frames.csv (when present) at the same time
     (to 1 ms); corner columns must match the board's inner-corner count.
     """
     root = Path(root)
@@ -920,7 +921,7 @@ def read_flight(root) -> Flight:
         frames, frame_lines = _read_frames(paths["frames"])
     elif images.is_dir():
         raise _err(paths["frames"], f"file not found (required because {images} exists)")
-    if frames is not None and images.is_dir():
+    if frames is not None and images.is_dir() and not paths["detections"].exists():
         for name, line in zip(frames.file, frame_lines):
             if not (images / name).is_file():
                 raise _err(paths["frames"], f"image {_show(name)} not found in {images}", line, "file")

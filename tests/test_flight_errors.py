@@ -165,8 +165,13 @@ def test_frames_required_when_images_exist_and_images_must_exist(folder):
     (folder / "images").mkdir()
     for name in fl.read_frames(folder / "frames.csv").file[1:]:
         (folder / "images" / name).write_bytes(b"")
+    # with detections.csv the estimators need no images: a missing one is the detector's to skip
+    assert fl.read_flight(folder).detections is not None
+    det = (folder / "detections.csv").read_bytes()
+    (folder / "detections.csv").unlink()
     raises(fl.read_flight, folder, match=re.escape(f"{folder / 'frames.csv'}: line 2, column 'file': image "
                                                    f"'cam,0000.png' not found in {folder / 'images'}"))
+    (folder / "detections.csv").write_bytes(det)
     (folder / "frames.csv").unlink()
     (folder / "detections.csv").unlink()
     raises(fl.read_flight, folder, match=r"frames\.csv: file not found \(required because .*images exists\)")
