@@ -245,6 +245,7 @@ def _lla_ok(lla):
 
 
 _BAD_HEADER = re.compile(r"bad header 0x[0-9a-fA-F]+(?: 0x[0-9a-fA-F]+)? at (\d+)")
+_SKIPPED = re.compile(r"Skipped \d+ bad bytes in log at offset (\d+)")
 _DF_WANTED = ("ATT", "AHR2", "XKF1", "NKF1", "XKF6", "NKF6", "XKF4", "NKF4", "GPS", "GPS2", "POS", "CAM", "TRIG")
 
 
@@ -302,7 +303,8 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
         has_inst = "GPS" in fmts and "I" in fmts["GPS"].columns
         wanted = [k for k in _DF_WANTED if k in names]
         tail_counts: collections.Counter = collections.Counter()
-        tail_bytes = tail_skipped = tail_chunks = 0
+        tail_bytes = tail_skipped = 0
+        tail_chunks: set[int] = set()                  # offsets where the read-on skipped bytes
 
         def take(m):
             nonlocal n
@@ -357,7 +359,8 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
                         break
                     skip = reader.offset - start - m.fmt.len
                     tail_skipped += max(skip, 0)
-                    tail_chunks += skip > 0
+                    if skip > 0:
+                        tail_chunks.add(start)
                     tail_bytes += m.fmt.len
                     tail_counts[m.get_type()] += 1
                     if m.get_type() in _DF_WANTED:
@@ -380,10 +383,11 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
     skipped = len(offsets)
     chunks = int(1 + np.count_nonzero(np.diff(np.sort(offsets)) > 1)) if skipped else 0
     if not skipped:           # the reading pass reports the same damage once per chunk
-        chunks = text.count("Skipped ")
+        chunks = len(set(int(o) for o in _SKIPPED.findall(text)) | tail_chunks)
+    else:                     # the read-on starts where the indexer stopped: disjoint chunks
+        chunks += len(tail_chunks)
     unread = data_len - indexed - skipped - tail_skipped
     skipped += tail_skipped
-    chunks += tail_chunks
     n_total += sum(tail_counts.values())
     meta = dict(n_messages=n_total, counts=counts, bad_data=chunks, bad_bytes=skipped + max(unread, 0),
                 truncated=unread < 0, system=None, notes=[])
