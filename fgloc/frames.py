@@ -137,24 +137,28 @@ def body_to_camera(v_b, R_body_camera, t_body_camera=(0.0, 0.0, 0.0)):
 
 
 def matrix_to_quat(R):
-    """Rotation (..., 3, 3) -> unit quaternion (..., 4) in TUM order (qx, qy, qz, qw), qw >= 0."""
+    """Rotation (..., 3, 3) -> unit quaternion (..., 4) in TUM order (qx, qy, qz, qw), qw >= 0.
+
+    Shepperd's method, vectorised: for each matrix the largest of (w, x, y, z) is computed from
+    the diagonal and the others from the off-diagonal sums/differences, which is stable for
+    every rotation.
+    """
     R = np.asarray(R, dtype=float)
     m = R.reshape(-1, 3, 3)
-    q = np.empty((m.shape[0], 4))
-    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
-    for i, (Ri, t) in enumerate(zip(m, tr)):
-        if t > 0:
-            s = 2.0 * np.sqrt(t + 1.0)
-            q[i] = [(Ri[2, 1] - Ri[1, 2]) / s, (Ri[0, 2] - Ri[2, 0]) / s, (Ri[1, 0] - Ri[0, 1]) / s, 0.25 * s]
-        elif Ri[0, 0] > Ri[1, 1] and Ri[0, 0] > Ri[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + Ri[0, 0] - Ri[1, 1] - Ri[2, 2])
-            q[i] = [0.25 * s, (Ri[0, 1] + Ri[1, 0]) / s, (Ri[0, 2] + Ri[2, 0]) / s, (Ri[2, 1] - Ri[1, 2]) / s]
-        elif Ri[1, 1] > Ri[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + Ri[1, 1] - Ri[0, 0] - Ri[2, 2])
-            q[i] = [(Ri[0, 1] + Ri[1, 0]) / s, 0.25 * s, (Ri[1, 2] + Ri[2, 1]) / s, (Ri[0, 2] - Ri[2, 0]) / s]
-        else:
-            s = 2.0 * np.sqrt(1.0 + Ri[2, 2] - Ri[0, 0] - Ri[1, 1])
-            q[i] = [(Ri[0, 2] + Ri[2, 0]) / s, (Ri[1, 2] + Ri[2, 1]) / s, 0.25 * s, (Ri[1, 0] - Ri[0, 1]) / s]
+    m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    # 4 * (w^2, x^2, y^2, z^2), pick the largest per matrix
+    d = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
+    big = np.argmax(d, axis=1)
+    s = 2.0 * np.sqrt(np.clip(d[np.arange(len(m)), big], 1e-300, None))     # 4 * largest component
+    zy, xz, yx = m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]
+    xy, xz_p, yz = m[:, 0, 1] + m[:, 1, 0], m[:, 0, 2] + m[:, 2, 0], m[:, 1, 2] + m[:, 2, 1]
+    cand = np.stack([
+        np.stack([zy / s, xz / s, yx / s, 0.25 * s], -1),           # w largest
+        np.stack([0.25 * s, xy / s, xz_p / s, zy / s], -1),         # x largest
+        np.stack([xy / s, 0.25 * s, yz / s, xz / s], -1),           # y largest
+        np.stack([xz_p / s, yz / s, 0.25 * s, yx / s], -1),         # z largest
+    ], 1)
+    q = cand[np.arange(len(m)), big]
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     q[q[:, 3] < 0] *= -1.0
     return q.reshape(R.shape[:-2] + (4,))
