@@ -51,12 +51,24 @@ smoother:
     first_pose_sigma: 10.0   # m / rad, weak prior on the first pose
     gate_prediction_sigma: 0.05  # m, position uncertainty of a new frame's initial pose for the gate
 
-  optimizer:                 # batch Levenberg-Marquardt
+  optimizer:                 # batch Levenberg-Marquardt (GTSAM's algorithm and parameters either way)
+    # python: GTSAM's LM loop driven from Python over vectorised residuals (fgloc.graph.smoother.
+    #   levenberg_marquardt); gtsam: gtsam.LevenbergMarquardtOptimizer, each CustomFactor called
+    #   from GTSAM's threads.  Same iterations, solution and covariances (to ~1e-14; a test checks).
+    #   Measured (2-core machine shared with other jobs, bench_smoother_speed.py flights): batch
+    #   solve of 301 frames 0.36 s python vs 3.2 s gtsam; 1506 frames 2.1 s vs 60 s (~29x).
+    backend: python
     max_iterations: 100
     relative_error_tol: 1.0e-5   # a relative decrease of the cost below this stops
     absolute_error_tol: 1.0e-6
+    lambda_initial: 1.0e-5     # damping lambda I; x factor on a rejected step, / factor on an accepted one
+    lambda_factor: 10.0
+    lambda_upper_bound: 1.0e+5  # LM gives up when lambda reaches this (GTSAM's default)
 
   initialisation:
     cluster_radius: 0.25     # m, per-detection position hypotheses closer than this agree
     window: 3.0              # s of neighbouring frames voting for the dead-reckoning offset
     ola_grid_step: 0.02      # rad, O_LA grid search step (then golden-section refinement)
+    pair_window: 1.0         # s, detections of different landmarks this close in time vote on O_LA in pairs
+    max_pairs: 20000         # at most this many pairs (a fixed-seed random subset)
+    vision_max_detections: 200  # PnP solves for the vision-yaw O_LA when no pair sees it

@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fgloc.graph import load_smoother_config, smooth          # noqa: E402
-from fgloc.graph.noise import chi2_quantile                   # noqa: E402
+from fgloc.stats import chi2_ppf                              # noqa: E402
 from fgloc.sim import load_sim_config, simulate               # noqa: E402
 
 MODES = ("thesis", "propagated", "corners")
@@ -89,7 +89,7 @@ def main(argv=None) -> int:
         print(f"seed {s} done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
 
     n = args.seeds
-    lo, hi = chi2_quantile(0.025, 3 * n) / n, chi2_quantile(0.975, 3 * n) / n
+    lo, hi = chi2_ppf(0.025, 3 * n) / n, chi2_ppf(0.975, 3 * n) / n
     print(f"\nSmoother accuracy: {n} simulated thesis flights (seeds {args.first_seed}..{args.first_seed + n - 1}), "
           f"corner noise {args.pixel_sigma} px, fixed lag {args.lag:g} s")
     print("RMSE in mm over frames with landmarks in view (all frames in brackets); orientation: RMS angle of "

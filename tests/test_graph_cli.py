@@ -77,3 +77,54 @@ def test_shipped_config_equals_the_defaults(tmp_path):
     bad.write_text("smoother:\n  fixed_lag:\n    lag: -2\n")
     with pytest.raises(ConfigError, match=r"s.yaml: fixed_lag.lag must be > 0"):
         load_smoother_config(bad)
+
+
+@pytest.mark.slow
+def test_smooth_and_ukf_print_what_detection_did(tmp_path, capsys):
+    """A flight with images/ but no detections.csv: the CLI detects first and says so in one
+    line (frames used / skipped, detections, unknown ids), checked against the files."""
+    import shutil
+    from dataclasses import replace
+
+    import yaml
+
+    from fgloc.flight import read_detections
+    from fgloc.sim import load_sim_config, simulate, write_simulation
+    from fgloc.vision.render import RenderConfig, render_flight
+
+    sim = load_sim_config()
+    sim = replace(sim, frame_rate=1.0, duration=14.0, camera=replace(sim.camera, resolution_scale=0.3),
+                  layout=replace(sim.layout, n_landmarks=5))
+    result = simulate(sim, seed=4)
+    root, other = tmp_path / "flight", tmp_path / "other"
+    write_simulation(result, root)
+    (root / "detections.csv").unlink()
+    render_flight(result, root, RenderConfig(), rng=4, progress=False)
+    shutil.copytree(root, other)
+    n = len(result.truth.t)
+
+    assert main(["smooth", str(root), "--no-progress", "--no-plots", "--out", str(tmp_path / "o1")]) == 0
+    lines = [s for s in capsys.readouterr().out.splitlines() if s.startswith("smooth: detection:")]
+    det = read_detections(root / "detections.csv")
+    assert len(lines) == 1 and len(det.frame) > 0
+    assert (f"{n} of {n} frames used (0 from the cache), 0 skipped; {len(det.frame)} detections in "
+            f"{len(set(det.frame.tolist()))} frames; unknown ids: none") in lines[0]
+    assert main(["smooth", str(root), "--no-progress", "--no-plots", "--out", str(tmp_path / "o2")]) == 0
+    assert "detection:" not in capsys.readouterr().out          # current detections.csv: nothing ran
+
+    # the UKF on a copy with one unreadable image and one landmark missing from landmarks.yaml
+    gone = int(np.bincount(det.landmark_id).argmax())
+    lm = yaml.safe_load((other / "landmarks.yaml").read_text())
+    lm["landmarks"] = [d for d in lm["landmarks"] if d["id"] != gone]
+    (other / "landmarks.yaml").write_text(yaml.safe_dump(lm))
+    empty = sorted(set(range(n)) - set(det.frame.tolist()))[0]         # a frame without landmarks
+    frames_csv = (other / "frames.csv").read_text().splitlines()
+    name = next(s.split(",")[-1] for s in frames_csv[1:] if int(s.split(",")[0]) == empty)
+    (other / "images" / name).write_bytes(b"not an image")
+    assert main(["ukf", str(other), "--no-progress", "--no-plots", "--out", str(tmp_path / "o3")]) == 0
+    lines = [s for s in capsys.readouterr().out.splitlines() if s.startswith("ukf: detection:")]
+    n_gone = int(np.sum(det.landmark_id == gone))
+    assert len(lines) == 1
+    assert (f"{n - 1} of {n} frames used (0 from the cache), 1 skipped (1 unreadable); "
+            f"{len(det.frame) - n_gone} detections") in lines[0]
+    assert f"unknown ids: {gone} x{n_gone};" in lines[0]

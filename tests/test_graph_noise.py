@@ -14,6 +14,7 @@ from fgloc.graph import noise as N
 from fgloc.graph.factors import R_L_NED_fast, autopilot_A
 from fgloc.graph.initialise import vision_attitude
 from fgloc.frames import R_L_NED
+from fgloc.stats import chi2_ppf
 from fgloc.vision.pnp import project_landmark, solve_pnp
 from tests.graph_synthetic import camera, thesis_map
 
@@ -21,7 +22,7 @@ from tests.graph_synthetic import camera, thesis_map
 @pytest.mark.parametrize("p,dof,expected", [(0.95, 1, 3.841459), (0.999, 3, 16.266236), (0.9999, 3, 21.107513),
                                             (0.95, 24, 36.415029), (0.5, 2, 1.386294)])
 def test_chi2_quantile_matches_tables(p, dof, expected):
-    assert N.chi2_quantile(p, dof) == pytest.approx(expected, rel=1e-6)
+    assert chi2_ppf(p, dof) == pytest.approx(expected, rel=1e-6)
 
 
 def test_fast_rotation_matches_frames():

@@ -44,6 +44,10 @@ def main(argv: list[str] | None = None) -> int:
     except FglocError as exc:
         print(f"fgloc: error: {exc}", file=sys.stderr)
         return 1
+    except OSError as exc:     # e.g. an --out folder that cannot be created, a full disk
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"fgloc: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("fgloc: interrupted", file=sys.stderr)
         return 130

@@ -52,7 +52,8 @@ def run(args) -> int:
     if args.lag is not None and not args.lag > 0:
         raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")
     from fgloc.vision.pipeline import ensure_detections
-    ensure_detections(args.flight, progress=not args.no_progress)   # images/ -> detections.csv when needed
+    ensure_detections(args.flight, progress=not args.no_progress,    # images/ -> detections.csv when needed
+                      on_report=lambda report: print(f"smooth: {report.one_line()}"))
     flight = read_flight(args.flight)
     traj = smooth(flight, cfg, mode=args.mode, lag=args.lag, progress=not args.no_progress)
     out = args.out if args.out is not None else Path(args.flight) / "out" / traj.estimator

@@ -30,7 +30,8 @@ def run(args) -> int:
 
     config = load_ukf_config(args.config)
     from fgloc.vision.pipeline import ensure_detections
-    ensure_detections(args.flight, progress=not args.no_progress)   # images/ -> detections.csv when needed
+    ensure_detections(args.flight, progress=not args.no_progress,    # images/ -> detections.csv when needed
+                      on_report=lambda report: print(f"ukf: {report.one_line()}"))
     flight = read_flight(args.flight)
     traj = run_ukf(flight, config, progress=not args.no_progress)
     out = args.out if args.out is not None else Path(args.flight) / "out" / "ukf"

@@ -24,6 +24,7 @@ import numpy as np
 
 from fgloc.evaluation.alignment import Alignment, align as _align
 from fgloc.frames import matrix_to_euler_zyx, matrix_to_quat, quat_to_matrix, slerp, wrap_angle
+from fgloc.stats import chi2_cdf, chi2_ppf  # noqa: F401  (re-exported; one implementation in fgloc.stats)
 
 
 # --------------------------------------------------------------------------- statistics
@@ -436,62 +437,6 @@ def share_inside_3sigma(err: np.ndarray, sigma: np.ndarray, k: float = 3.0,
     inside = (np.abs(e) <= k * s) & valid
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.sum(inside, axis=0) / np.sum(valid, axis=0)
-
-
-def _gammainc_lower(a: float, x: float) -> float:
-    """Regularised lower incomplete gamma P(a, x) (series / continued fraction)."""
-    if x <= 0:
-        return 0.0
-    lg = math.lgamma(a)
-    if x < a + 1.0:
-        term = total = 1.0 / a
-        ap = a
-        for _ in range(10000):
-            ap += 1.0
-            term *= x / ap
-            total += term
-            if abs(term) < abs(total) * 1e-15:
-                break
-        return total * math.exp(-x + a * math.log(x) - lg)
-    b = x + 1.0 - a                                          # Lentz continued fraction for Q
-    c, d = 1.0 / 1e-300, 1.0 / b
-    h = d
-    for i in range(1, 10000):
-        an = -i * (i - a)
-        b += 2.0
-        d = an * d + b
-        d = 1e-300 if abs(d) < 1e-300 else d
-        c = b + an / c
-        c = 1e-300 if abs(c) < 1e-300 else c
-        d = 1.0 / d
-        delta = d * c
-        h *= delta
-        if abs(delta - 1.0) < 1e-15:
-            break
-    return 1.0 - math.exp(-x + a * math.log(x) - lg) * h
-
-
-def chi2_cdf(x: float, dof: float) -> float:
-    """Chi-square cumulative distribution function."""
-    return _gammainc_lower(0.5 * dof, 0.5 * x)
-
-
-def chi2_ppf(p: float, dof: float) -> float:
-    """Chi-square quantile (inverse CDF) by bisection, to ~1e-12 relative."""
-    if not 0.0 < p < 1.0:
-        raise ValueError(f"chi2_ppf: p must be in (0, 1), got {p}")
-    lo, hi = 0.0, max(1.0, dof)
-    while chi2_cdf(hi, dof) < p:
-        hi *= 2.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if chi2_cdf(mid, dof) < p:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo <= 1e-12 * max(hi, 1e-300):
-            break
-    return 0.5 * (lo + hi)
 
 
 def chi2_interval(dof: int, n_runs: int = 1, confidence: float = 0.95) -> tuple[float, float]:

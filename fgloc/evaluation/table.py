@@ -22,7 +22,7 @@ COLUMNS = (("x_cm", "X-error", "cm"), ("y_cm", "Y-error", "cm"), ("z_cm", "Z-err
            ("yaw_deg", "Yaw error", "deg"), ("pitch_deg", "Pitch error", "deg"), ("roll_deg", "Roll error", "deg"))
 
 
-def accuracy(trajectory, groundtruth, max_dt: float = 0.05) -> dict[str, Any]:
+def accuracy(trajectory, groundtruth, max_dt: float | None = None) -> dict[str, Any]:
     """Table 6.2 figures of one trajectory against a ground truth.
 
     Parameters
@@ -31,7 +31,8 @@ def accuracy(trajectory, groundtruth, max_dt: float = 0.05) -> dict[str, Any]:
     groundtruth : fgloc.flight.GroundTruth
         Body origin in L (and optionally R_L_B as quaternions); interpolated at the estimate
         times (each within ``max_dt`` seconds of both bracketing reference samples).
-    max_dt : float, seconds
+    max_dt : float, seconds, or None for ``flight_max_dt`` of the bundled
+        ``configs/evaluation.yaml`` (the tolerance the report uses too)
 
     Returns
     -------
@@ -42,6 +43,9 @@ def accuracy(trajectory, groundtruth, max_dt: float = 0.05) -> dict[str, Any]:
     ``share_inside_3sigma_xyz`` (share of those frames whose error is within 3 sigma).
     Plain floats, ready for JSON (NaN becomes ``None``).
     """
+    if max_dt is None:
+        from fgloc.evaluation.settings import load_evaluation_config
+        max_dt = load_evaluation_config().flight_max_dt
     i_ref, i_est = associate(groundtruth.t, trajectory.t, max_dt=max_dt, interpolate=True)
     nan = float("nan")
     out: dict[str, Any] = {k: nan for k, _, _ in COLUMNS}

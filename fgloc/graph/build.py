@@ -34,6 +34,7 @@ from fgloc.graph.initialise import InitialEstimate, autopilot_A, initialise
 from fgloc.graph.keys import OFFSET, OLA, L, X
 from fgloc.graph.vectorised import VectorisedResiduals
 from fgloc.measurements import frame_times, group_by_frame
+from fgloc.stats import chi2_ppf
 from fgloc.models import MeasurementNoise, rae_jacobian
 
 _R_FLU_FRD = np.diag([1.0, -1.0, -1.0])
@@ -280,7 +281,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         bTc = gtsam.Pose3(gtsam.Rot3(R_bc), np.asarray(cam.t_body_camera, float))
         corner_noise = gtsam.noiseModel.Isotropic.Sigma(2 * len(corners_own), pixel_sigma)
     dof = 2 * len(corners_own) if model == "corners" else 3
-    gate_chi2 = {dof: N.chi2_quantile(config.robust.gate_probability, dof)}
+    gate_chi2 = {dof: chi2_ppf(config.robust.gate_probability, dof)}
     rb = config.robust
     k_eff = rb.k * np.sqrt(dof / 3.0)        # the same share of clean residuals below it at any dof
     landmarks: list[list[LandmarkFactor]] = [[] for _ in range(n)]

@@ -130,11 +130,24 @@ class FixedLagConfig:
 
 @dataclass(frozen=True)
 class OptimizerConfig:
-    """Levenberg-Marquardt (batch)."""
+    """Levenberg-Marquardt (batch), GTSAM's algorithm either way.
 
+    backend : ``python`` - the LM loop driven from Python over vectorised residuals
+        (``smoother.levenberg_marquardt``, the faster one) or ``gtsam`` -
+        ``gtsam.LevenbergMarquardtOptimizer`` calling every factor itself; same solution.
+    max_iterations, relative_error_tol, absolute_error_tol : ``gtsam.checkConvergence`` on the
+        cost before and after each iteration.  lambda_initial, lambda_factor,
+        lambda_upper_bound : damping ``lambda I``, multiplied by the factor after a rejected
+        step and divided after an accepted one; at the upper bound LM gives up.
+    """
+
+    backend: Literal["python", "gtsam"] = "python"
     max_iterations: int = 100
     relative_error_tol: float = 1.0e-5
     absolute_error_tol: float = 1.0e-6
+    lambda_initial: float = 1.0e-5
+    lambda_factor: float = 10.0
+    lambda_upper_bound: float = 1.0e5
 
 
 @dataclass(frozen=True)
@@ -144,11 +157,18 @@ class InitialisationConfig:
     cluster_radius : metres; per-detection position hypotheses of one frame closer than this
         agree.  window : seconds of neighbouring frames whose dead-reckoned offsets vote.
     ola_grid_step : radians of the O_LA grid search (refined afterwards).
+    pair_window : seconds; detections of different landmarks this close in time are paired
+        in the O_LA search; max_pairs : at most this many pairs (a fixed-seed random subset).
+    vision_max_detections : at most this many detections (evenly spread) solve PnP for the
+        vision-yaw O_LA when no pair can see it.
     """
 
     cluster_radius: float = 0.25
     window: float = 3.0
     ola_grid_step: float = 0.02
+    pair_window: float = 1.0
+    max_pairs: int = 20000
+    vision_max_detections: int = 200
 
 
 @dataclass(frozen=True)
@@ -179,7 +199,18 @@ class SmootherConfig:
             (self.refinement.placement_sigma > 0, "refinement.placement_sigma must be > 0"),
             (self.fixed_lag.lag > 0, "fixed_lag.lag must be > 0"),
             (self.optimizer.max_iterations > 0, "optimizer.max_iterations must be > 0"),
+            (self.optimizer.relative_error_tol >= 0 and self.optimizer.absolute_error_tol >= 0,
+             "optimizer.relative_error_tol and absolute_error_tol must be >= 0"),
+            (self.optimizer.lambda_initial > 0, "optimizer.lambda_initial must be > 0"),
+            (self.optimizer.lambda_factor > 1, "optimizer.lambda_factor must be > 1"),
+            (self.optimizer.lambda_upper_bound > self.optimizer.lambda_initial,
+             "optimizer.lambda_upper_bound must exceed lambda_initial"),
             (self.initialisation.cluster_radius > 0, "initialisation.cluster_radius must be > 0"),
+            (self.initialisation.window > 0, "initialisation.window must be > 0"),
+            (self.initialisation.ola_grid_step > 0, "initialisation.ola_grid_step must be > 0"),
+            (self.initialisation.pair_window > 0, "initialisation.pair_window must be > 0"),
+            (self.initialisation.max_pairs > 0, "initialisation.max_pairs must be > 0"),
+            (self.initialisation.vision_max_detections > 0, "initialisation.vision_max_detections must be > 0"),
         ]
         for ok, msg in checks:
             if not ok:

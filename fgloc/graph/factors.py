@@ -24,8 +24,16 @@ from fgloc.models import cartesian_to_rae, landmark_in_body, rae_jacobian, rae_r
 _EZ = np.array([0.0, 0.0, 1.0])
 
 
-def _skew(v) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+def skew(v) -> np.ndarray:
+    """Cross-product matrix ``[v]x`` (3, 3) with ``[v]x u = v x u``; for v (..., 3) -> (..., 3, 3)."""
+    v = np.asarray(v, float)
+    if v.ndim == 1:
+        return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
 
 
 def R_L_NED_fast(o_la: float) -> np.ndarray:
@@ -60,7 +68,7 @@ def rae_error(R_L_B, p_L, p_landmark_L, z_rae, jacobians: bool = True):
     if not jacobians:
         return e, None, None
     J = rae_jacobian(v_B)
-    H_pose = np.hstack([J @ _skew(v_B), -J])
+    H_pose = np.hstack([J @ skew(v_B), -J])
     H_lm = J @ np.asarray(R_L_B).T
     return e, H_pose, H_lm
 

@@ -172,11 +172,13 @@ def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config, vision=None)
     lm = np.array([landmark_pos[int(i)] for i in lm_id], float).reshape(-1, 3)
     w = np.einsum("mij,mj->mi", A[frame_idx], v_B) + d_enu[frame_idx]
     o_la, observable = estimate_o_la(lm, w, frame_idx, lm_id, np.asarray(t, float),
-                                     config.cluster_radius, config.ola_grid_step)
+                                     config.cluster_radius, config.ola_grid_step, config.pair_window,
+                                     config.max_pairs)
     o_source, n_vision, n_second = ("pairs" if observable else "none"), 0, 0
     if not observable and vision is not None:
         corners_px, yaw_det, corners_own, camera = vision
-        o_v, n_vision, n_second = vision_o_la(A[frame_idx], corners_px, yaw_det, corners_own, camera)
+        o_v, n_vision, n_second = vision_o_la(A[frame_idx], corners_px, yaw_det, corners_own, camera,
+                                              config.vision_max_detections)
         if o_v is not None:
             o_la, o_source = o_v, "vision-yaw"
     Rz_T = rot_z(o_la).T

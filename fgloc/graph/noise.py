@@ -11,62 +11,8 @@ import math
 import gtsam
 import numpy as np
 
+from fgloc.graph.factors import skew
 from fgloc.models import MeasurementNoise, measurement_noise, rae_jacobian
-
-
-# --------------------------------------------------------------------------- chi-square
-def chi2_cdf(x: float, dof: int) -> float:
-    """Chi-square CDF: the regularised lower incomplete gamma P(dof/2, x/2) (series / continued
-    fraction, Numerical Recipes 6.2), accurate to ~1e-12."""
-    if x <= 0:
-        return 0.0
-    a, z = 0.5 * dof, 0.5 * x
-    gln = math.lgamma(a)
-    if z < a + 1.0:
-        term = total = 1.0 / a
-        n = a
-        for _ in range(1000):
-            n += 1.0
-            term *= z / n
-            total += term
-            if abs(term) < abs(total) * 1e-15:
-                break
-        return total * math.exp(-z + a * math.log(z) - gln)
-    b = z + 1.0 - a
-    c, d = 1.0 / 1e-300, 1.0 / b
-    h = d
-    for i in range(1, 1000):
-        an = -i * (i - a)
-        b += 2.0
-        d = an * d + b
-        d = 1e-300 if abs(d) < 1e-300 else d
-        c = b + an / c
-        c = 1e-300 if abs(c) < 1e-300 else c
-        d = 1.0 / d
-        delta = d * c
-        h *= delta
-        if abs(delta - 1.0) < 1e-15:
-            break
-    return 1.0 - math.exp(-z + a * math.log(z) - gln) * h
-
-
-def chi2_quantile(p: float, dof: int) -> float:
-    """Inverse of :func:`chi2_cdf` by bisection: the value a chi-square(dof) stays below with
-    probability ``p``."""
-    if not 0.0 < p < 1.0:
-        raise ValueError(f"chi2_quantile: p must lie in (0, 1), got {p}")
-    lo, hi = 0.0, max(1.0, dof)
-    while chi2_cdf(hi, dof) < p:
-        hi *= 2.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if chi2_cdf(mid, dof) < p:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-12 * hi:
-            break
-    return 0.5 * (lo + hi)
 
 
 # --------------------------------------------------------------------------- attitude
@@ -159,11 +105,7 @@ def pnp_translation_covariance_batch(p_C, R_C_lm, corners_own, K, dist, pixel_si
     X = (RC + p_C[:, None, :]).reshape(-1, 3)
     Jp = projection_jacobian(X, K, dist).reshape(m, n, 2, 3)
     # dX_i = -[R c_i]x dtheta + dt   (left perturbation R <- Exp(dtheta) R)
-    skew = np.zeros((m, n, 3, 3))
-    skew[..., 0, 1], skew[..., 0, 2] = -RC[..., 2], RC[..., 1]
-    skew[..., 1, 0], skew[..., 1, 2] = RC[..., 2], -RC[..., 0]
-    skew[..., 2, 0], skew[..., 2, 1] = -RC[..., 1], RC[..., 0]
-    J = np.concatenate([-Jp @ skew, Jp], axis=3).reshape(m, 2 * n, 6)
+    J = np.concatenate([-Jp @ skew(RC), Jp], axis=3).reshape(m, 2 * n, 6)
     cov6 = np.linalg.inv(np.swapaxes(J, 1, 2) @ J) * pixel_sigma**2
     return cov6[:, 3:, 3:]
 

@@ -22,7 +22,7 @@ from fgloc.errors import EstimationError
 from fgloc.graph import factors as F
 from fgloc.graph import noise as N
 from fgloc.graph.build import LandmarkFactor, Problem, build_problem
-from fgloc.graph.config import SmootherConfig, load_smoother_config
+from fgloc.graph.config import OptimizerConfig, SmootherConfig, load_smoother_config
 from fgloc.graph.keys import OFFSET, OLA, X
 from fgloc.trajectory import Trajectory
 
@@ -49,26 +49,49 @@ class _Prepared:
         return False
 
 
-def _key_dims(prob: Problem) -> dict[int, int]:
-    dims = {X(k): 6 for k in range(len(prob.t))}
-    dims[OLA] = 1
-    if prob.estimate_offset:
-        dims[OFFSET] = 1
-    for key in prob.landmark_keys.values():
-        dims[key] = 3
-    return dims
+#: ``LevenbergMarquardtParams::minModelFidelity``: GTSAM's default, not exposed to Python (so not
+#: configurable for either backend): a step is accepted when the actual cost decrease is more
+#: than this share of the decrease the linearised model predicts.
+MIN_MODEL_FIDELITY = 1e-3
 
 
-def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False):
-    """Levenberg-Marquardt (damping ``lambda I``, GTSAM's default scheme) driven from Python.
+def lm_params(opt: OptimizerConfig) -> gtsam.LevenbergMarquardtParams:
+    """The ``optimizer:`` settings as ``gtsam.LevenbergMarquardtParams`` - one object for both
+    backends (GTSAM's own optimiser and :func:`levenberg_marquardt`)."""
+    p = gtsam.LevenbergMarquardtParams()
+    p.setMaxIterations(opt.max_iterations)
+    p.setRelativeErrorTol(opt.relative_error_tol)
+    p.setAbsoluteErrorTol(opt.absolute_error_tol)
+    p.setlambdaInitial(opt.lambda_initial)
+    p.setlambdaFactor(opt.lambda_factor)
+    p.setlambdaUpperBound(opt.lambda_upper_bound)
+    return p
 
-    Same algorithm as ``gtsam.LevenbergMarquardtOptimizer`` (initial lambda 1e-5, x10 on a
-    rejected step, /10 on an accepted one; stops on relative / absolute error decrease), but
-    each linearisation and error evaluation goes through the vectorised residuals
-    (:mod:`fgloc.graph.vectorised`) - GTSAM's optimiser calls Python factors from its worker
-    threads, where they contend for the interpreter lock.  Returns (values, iterations).
+
+def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False,
+                        stats: dict | None = None):
+    """GTSAM's Levenberg-Marquardt (``LevenbergMarquardtOptimizer``, default damping
+    ``lambda I``, fixed lambda factor), step for step, driven from Python.
+
+    Each linearisation and error evaluation goes through the vectorised residuals
+    (:mod:`fgloc.graph.vectorised`) - GTSAM's optimiser calls Python factors one by one from
+    its worker threads, where they contend for the interpreter lock (``optimizer.backend:
+    gtsam`` runs it; a test checks both give the same solution).  Per outer iteration: linearise;
+    solve the system damped by ``lambda I`` (one prior per variable); accept the step when the
+    cost decrease exceeds :data:`MIN_MODEL_FIDELITY` of the linear model's (lambda /= factor,
+    floored at the lower bound), else lambda *= factor until the upper bound (give up) or
+    until the cost change is below ``relative_error_tol`` of the cost (stop); then
+    ``gtsam.checkConvergence`` on the cost before and after.  Returns (values, iterations =
+    accepted steps, as ``LevenbergMarquardtOptimizer.iterations()``); ``stats``, when given, is
+    filled with ``trials`` (damped solves), ``rejected`` (trials not accepted) and the final
+    ``lambda`` (as ``LevenbergMarquardtOptimizer.lambda_()``).
     """
-    dims = _key_dims(prob)
+    p = lm_params(cfg.optimizer)
+    lam, factor = p.getlambdaInitial(), p.getlambdaFactor()
+    lower, upper = p.getlambdaLowerBound(), p.getlambdaUpperBound()
+    rel_tol, abs_tol, err_tol = p.getRelativeErrorTol(), p.getAbsoluteErrorTol(), p.getErrorTol()
+    dims = values.dims()
+    ordering = graph.orderingCOLAMD()
     dampers: dict[float, list] = {}
 
     def damping(lam):
@@ -81,35 +104,71 @@ def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progr
         with _Prepared(prob, v):
             return graph.error(v)
 
-    opt = cfg.optimizer
-    lam, err = 1e-5, error(values)
-    it = 0
-    bar = tqdm(total=opt.max_iterations, desc="levenberg-marquardt", unit="it", disable=not progress or None,
+    err = error(values)
+    it = trials = 0
+    if err <= err_tol:
+        return values, it
+    bar = tqdm(total=p.getMaxIterations(), desc="levenberg-marquardt", unit="it", disable=not progress or None,
                leave=False)
-    for it in range(1, opt.max_iterations + 1):
-        bar.update(1)
+    while True:
+        current = err
         with _Prepared(prob, values):
             lin = graph.linearize(values)
-        while True:
+        while True:                                   # LevenbergMarquardtOptimizer::tryLambda
             damped = gtsam.GaussianFactorGraph()
             damped.push_back(lin)
             for f in damping(lam):
                 damped.add(f)
-            new = values.retract(damped.optimize())
-            new_err = error(new)
-            if new_err <= err:
+            accepted = stop = False
+            trials += 1
+            try:
+                delta = damped.optimize(ordering)
+            except RuntimeError:                      # indeterminant system: more damping
+                delta = None
+            if delta is not None:
+                lin_old = lin.error(gtsam.VectorValues.Zero(delta))
+                lin_change = lin_old - lin.error(delta)
+                if lin_change >= 0:
+                    new = values.retract(delta)
+                    new_err = error(new)
+                    change = err - new_err
+                    if lin_change > np.finfo(float).eps * lin_old:
+                        accepted = change / lin_change > MIN_MODEL_FIDELITY
+                    stop = abs(change) < rel_tol * err
+            if accepted:
+                values, err = new, new_err
+                lam = max(lower, lam / factor)
+                it += 1
+                bar.update(1)
                 break
-            lam *= 10.0
-            if lam > 1e10:
-                bar.close()
-                return values, it
-        decrease = err - new_err
-        values, err = new, new_err
-        lam = max(lam / 10.0, 1e-12)
-        if decrease <= opt.absolute_error_tol or decrease <= opt.relative_error_tol * max(err, 1e-300):
+            if stop:
+                break
+            lam *= factor
+            if lam >= upper:                          # cannot decrease the cost: give up
+                break
+        if it >= p.getMaxIterations() or gtsam.checkConvergence(rel_tol, abs_tol, err_tol, current, err) \
+                or not np.isfinite(err):
             break
     bar.close()
+    if stats is not None:
+        stats.update(trials=trials, rejected=trials - it, **{"lambda": lam})
     return values, it
+
+
+def optimise(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False):
+    """Batch solve with the configured ``optimizer.backend``: ``python``
+    (:func:`levenberg_marquardt`, vectorised residuals) or ``gtsam``
+    (``gtsam.LevenbergMarquardtOptimizer``, every factor evaluating itself).  Returns
+    (values, iterations)."""
+    if cfg.optimizer.backend == "python":
+        return levenberg_marquardt(prob, graph, values, cfg, progress)
+    opt = gtsam.LevenbergMarquardtOptimizer(graph, values, lm_params(cfg.optimizer))
+    try:
+        result = opt.optimize()
+    except RuntimeError as exc:
+        raise EstimationError(f"smoother: gtsam.LevenbergMarquardtOptimizer failed "
+                              f"({str(exc).strip().splitlines()[0]})") from None
+    return result, int(opt.iterations())
 
 
 def _pose_outputs(R, cov6):
@@ -163,7 +222,7 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     t0 = time.perf_counter()
     rejected: set = set()
     graph = _graph(prob, rejected)
-    values, iters = levenberg_marquardt(prob, graph, prob.initial, cfg, progress)
+    values, iters = optimise(prob, graph, prob.initial, cfg, progress)
     solves, iterations = 1, [iters]
     for _ in range(cfg.robust.gate_iterations):
         with _Prepared(prob, values):
@@ -173,7 +232,7 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
             break
         rejected |= new
         graph = _graph(prob, rejected)
-        values, iters = levenberg_marquardt(prob, graph, values, cfg, progress)
+        values, iters = optimise(prob, graph, values, cfg, progress)
         solves += 1
         iterations.append(iters)
     t_solve = time.perf_counter() - t0

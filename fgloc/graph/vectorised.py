@@ -14,17 +14,9 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 
-from fgloc.graph.factors import _Rz_T, R_L_NED_fast, dR_L_NED_do
+from fgloc.graph.factors import _Rz_T, R_L_NED_fast, dR_L_NED_do, skew
 from fgloc.graph.keys import OLA
 from fgloc.models import cartesian_to_rae, landmark_in_body, rae_jacobian, rae_residual
-
-
-def _skew_batch(v):
-    S = np.zeros(v.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
-    return S
 
 
 class VectorisedResiduals:
@@ -93,7 +85,7 @@ class VectorisedResiduals:
             v_B = landmark_in_body(p, R, lm)                         # eq. 4.22-4.24
             self.rae_e = rae_residual(cartesian_to_rae(v_B), self.z)  # eq. 4.25-4.27
             J = rae_jacobian(v_B)
-            self.rae_Hp = np.concatenate([J @ _skew_batch(v_B), -J], axis=2)
+            self.rae_Hp = np.concatenate([J @ skew(v_B), -J], axis=2)
             self.rae_Hl = J @ np.swapaxes(R, 1, 2)
         if self.att_pose:
             R = R_all[self.i_att]

@@ -113,6 +113,16 @@ class DetectReport:
                 f"id {k} x{v}" for k, v in sorted(self.unknown_ids.items())))
         return lines
 
+    def one_line(self) -> str:
+        """The report in one line: frames used / skipped (per reason), detections, unknown ids."""
+        skipped = {k: v for k, v in self.skipped.items() if v}
+        why = " (" + ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in skipped.items()) + ")" if skipped else ""
+        unknown = ", ".join(f"{k} x{v}" for k, v in sorted(self.unknown_ids.items())) or "none"
+        return (f"detection: {self.used} of {self.frames} frames used ({self.reused} from the cache), "
+                f"{sum(skipped.values())} skipped{why}; {self.detections} detections in "
+                f"{self.frames_with_landmarks} frames; unknown ids: {unknown}; {self.seconds:.1f} s "
+                f"-> {self.detections_csv}")
+
 
 # --------------------------------------------------------------------------- images
 def read_image(path) -> np.ndarray:
@@ -413,12 +423,15 @@ def detections_are_current(root) -> bool | None:
     return True
 
 
-def ensure_detections(root, progress: bool = True, workers: int | None = None) -> Path | None:
+def ensure_detections(root, progress: bool = True, workers: int | None = None,
+                      on_report=None) -> Path | None:
     """Make sure a flight with images/ has current detections; run detection if needed.
 
     Returns None when the flight has no images/ folder (nothing to do), else the path of
     detections.csv: reused when it is current (or was provided by someone else, see the
     module notes), (re)written by :func:`detect_flight` when absent or stale.
+    ``on_report``: called with the :class:`DetectReport` when detection ran (the CLIs print
+    its :meth:`DetectReport.one_line`).
     """
     root = Path(root)
     paths = _flight_paths(root)
@@ -436,4 +449,6 @@ def ensure_detections(root, progress: bool = True, workers: int | None = None) -
     report = detect_flight(root, progress=progress, workers=workers)
     for line in report.summary_lines():
         log.warning(line) if "skipped" in line else log.info(line)
+    if on_report is not None:
+        on_report(report)
     return report.detections_csv
