@@ -222,6 +222,11 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     t0 = time.perf_counter()
     rejected: set = set()
     graph = _graph(prob, rejected)
+    with _Prepared(prob, prob.initial):
+        cost0 = graph.error(prob.initial)
+    if not np.isfinite(cost0):
+        raise EstimationError(f"smoother: the cost at the initial values is {cost0} - non-finite numbers in "
+                              "the detections or telemetry?")
     values, iters = optimise(prob, graph, prob.initial, cfg, progress)
     solves, iterations = 1, [iters]
     for _ in range(cfg.robust.gate_iterations):
@@ -246,12 +251,12 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     n = len(prob.t)
     pos_cov = np.empty((n, 3, 3))
     att_sig = np.empty((n, 3))
-    R_all = np.empty((n, 3, 3))
-    p_all = np.empty((n, 3))
+    R_L_B = np.empty((n, 3, 3))
+    p_L = np.empty((n, 3))
     for k in tqdm(range(n), desc="covariances", unit="frame", disable=not progress or None, leave=False):
         pose = values.atPose3(X(k))
-        R_all[k], p_all[k] = pose.rotation().matrix(), pose.translation()
-        pos_cov[k], att_sig[k] = _pose_outputs(R_all[k], marg.marginalCovariance(X(k)))
+        R_L_B[k], p_L[k] = pose.rotation().matrix(), pose.translation()
+        pos_cov[k], att_sig[k] = _pose_outputs(R_L_B[k], marg.marginalCovariance(X(k)))
     o_la = float(values.atVector(OLA)[0])
     o_sig = float(np.sqrt(marg.marginalCovariance(OLA)[0, 0]))
     info = {"solves": solves, "lm_iterations": iterations, "rejected": len(rejected),
@@ -264,7 +269,7 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
         info["time_offset_sigma"] = float(np.sqrt(marg.marginalCovariance(OFFSET)[0, 0]))
     if prob.landmark_keys:
         info["landmark_offsets"] = _landmark_offsets(prob, values, marg.marginalCovariance)
-    return R_all, p_all, pos_cov, att_sig, o_la, o_sig, info
+    return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
 
 
 def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
@@ -275,8 +280,8 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     params.setFactorization("QR")
     smoother = gtsam.IncrementalFixedLagSmoother(lag, params)
     n = len(prob.t)
-    R_all = np.empty((n, 3, 3))
-    p_all = np.empty((n, 3))
+    R_L_B = np.empty((n, 3, 3))
+    p_L = np.empty((n, 3))
     pos_cov = np.empty((n, 3, 3))
     att_sig = np.empty((n, 3))
     done = np.zeros(n, bool)
@@ -304,8 +309,8 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
 
     def record(k):
         pose = smoother.calculateEstimatePose3(X(k))
-        R_all[k], p_all[k] = pose.rotation().matrix(), pose.translation()
-        pos_cov[k], att_sig[k] = _pose_outputs(R_all[k], marginal(X(k)))
+        R_L_B[k], p_L[k] = pose.rotation().matrix(), pose.translation()
+        pos_cov[k], att_sig[k] = _pose_outputs(R_L_B[k], marginal(X(k)))
         done[k] = True
 
     for k in tqdm(range(n), desc="fixed-lag", unit="frame", disable=not progress or None, leave=False):
@@ -360,7 +365,7 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
             "update_s": update_s.tolist(), "frame_s": frame_s.tolist(), "solve_s": float(update_s.sum())}
     merged = gtsam.Values(est)
     for k in range(n):                                    # outputs as recorded when marginalised
-        pose = gtsam.Pose3(gtsam.Rot3(R_all[k]), p_all[k])
+        pose = gtsam.Pose3(gtsam.Rot3(R_L_B[k]), p_L[k])
         if merged.exists(X(k)):
             merged.update(X(k), pose)
         else:
@@ -368,7 +373,11 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     info.update(_landmark_stats(prob, merged, rejected, prob.info["robust_k"]))
     if prob.landmark_keys:
         info["landmark_offsets"] = _landmark_offsets(prob, est, marginal)
-    return R_all, p_all, pos_cov, att_sig, o_la, o_sig, info
+    return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
+
+
+#: metres; forward-difference step of the fixed-lag gate's position Jacobian (corner factors)
+_GATE_STEP = 1e-6
 
 
 def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: SmootherConfig) -> bool:
@@ -391,10 +400,10 @@ def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: Smoother
         H = np.empty((len(e), 3))
         for j in range(3):
             d = np.zeros(6)
-            d[3 + j] = 1e-6
+            d[3 + j] = _GATE_STEP
             vp = gtsam.Values(v)
             vp.update(X(lf.frame_pos), pose.retract(d))
-            H[:, j] = (lf.factor.unwhitenedError(vp) - e) / 1e-6
+            H[:, j] = (lf.factor.unwhitenedError(vp) - e) / _GATE_STEP
     info = lf.sqrt_info.T @ lf.sqrt_info
     S = np.linalg.inv(info) + cfg.fixed_lag.gate_prediction_sigma ** 2 * H @ H.T
     return float(e @ np.linalg.solve(S, e)) <= prob.gate_chi2[lf.dof]
@@ -419,8 +428,11 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     camera frame inside the telemetry span; ``info`` holds the counts and timings.
     """
     if mode not in ("batch", "fixed-lag"):
-        raise ValueError(f"smooth: mode must be 'batch' or 'fixed-lag', got {mode!r}")
+        raise EstimationError(f"smooth: mode must be 'batch' or 'fixed-lag', got {mode!r}")
     cfg = config if config is not None else load_smoother_config()
+    lag = float(cfg.fixed_lag.lag if lag is None else lag)
+    if mode == "fixed-lag" and not (np.isfinite(lag) and lag > 0):
+        raise EstimationError(f"smooth: the fixed-lag window must be a positive number of seconds, got {lag}")
     t_all = time.perf_counter()
     # The graph holds tens of thousands of small Python objects (factor closures); the cyclic
     # garbage collector re-traversing them costs ~40 % of the run.  Reference counting still
@@ -432,8 +444,7 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
         if mode == "batch":
             R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress)
         else:
-            R, p, pos_cov, att_sig, o_la, o_sig, extra = _fixed_lag(prob, cfg, float(lag or cfg.fixed_lag.lag),
-                                                                    progress)
+            R, p, pos_cov, att_sig, o_la, o_sig, extra = _fixed_lag(prob, cfg, lag, progress)
     finally:
         if gc_was_enabled:
             gc.enable()
