@@ -55,8 +55,9 @@ smoother:
     # python: GTSAM's LM loop driven from Python over vectorised residuals (fgloc.graph.smoother.
     #   levenberg_marquardt); gtsam: gtsam.LevenbergMarquardtOptimizer, each CustomFactor called
     #   from GTSAM's threads.  Same iterations, solution and covariances (to ~1e-14; a test checks).
-    #   Measured (2-core machine shared with other jobs, bench_smoother_speed.py flights): batch
-    #   solve of 301 frames 0.36 s python vs 3.2 s gtsam; 1506 frames 2.1 s vs 60 s (~29x).
+    #   Measured (bench_smoother_speed.py --compare-backends; 2-core machine shared with other jobs,
+    #   two runs): batch solve of 301 frames 0.36-0.38 s python vs 2.4-3.2 s gtsam (6-9x);
+    #   1506 frames 1.5-2.1 s vs 34-60 s (22-29x: GTSAM's threads contend for the Python lock).
     backend: python
     max_iterations: 100
     relative_error_tol: 1.0e-5   # a relative decrease of the cost below this stops

@@ -7,10 +7,11 @@ A 1500-frame flight (5 min at 5 Hz hovering/drifting over a 4 x 4 grid of sheets
   growth time(1500) / time(300) (target <= 6, linear);
 - fixed-lag (2 s lag) update time per frame: p95 (target <= 10 ms) and flatness: p95 of the
   last 300 frames <= 1.3 x p95 of frames 100-400;
-- the UKF's time on the same flight and the smoother / UKF ratio.
+- the UKF's time on the same flight and the smoother / UKF ratio;
+- with ``--compare-backends``, the batch solve with ``optimizer.backend: gtsam`` as well.
 
 The machine is shared with other jobs: run it when it is idle, and read the figures as upper
-bounds.     /tmp/venv/bin/python evaluation/bench_smoother_speed.py [--repeat 1]
+bounds.     /tmp/venv/bin/python evaluation/bench_smoother_speed.py [--repeat 1] [--compare-backends]
 """
 from __future__ import annotations
 
@@ -48,6 +49,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=1, help="runs per timing; the best is kept")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--compare-backends", action="store_true",
+                    help="also time optimizer.backend: gtsam (gtsam.LevenbergMarquardtOptimizer; ~1 min more)")
     args = ap.parse_args(argv)
     cfg = load_smoother_config()
     long_, short = flight(290.0, args.seed), flight(49.0, args.seed)
@@ -92,6 +95,15 @@ def main(argv=None) -> int:
           "per-frame time adds the gate and the marginal of the frame leaving the window)")
     print(f"  UKF on the {n_long}-frame flight: {t_ukf:.2f} s; batch smoother / UKF = {t_long / t_ukf:.2f}, "
           f"fixed-lag / UKF = {t_fl / t_ukf:.2f}")
+    if args.compare_backends:
+        import dataclasses
+        gcfg = dataclasses.replace(cfg, optimizer=dataclasses.replace(cfg.optimizer, backend="gtsam"))
+        for nf, res, tb in ((n_short, short, tb_short), (n_long, long_, tb_long)):
+            tg, _ = best_time(lambda: smooth(res.flight, gcfg, progress=False), 1)
+            same = float(np.abs(tg.p_L - tb.p_L).max())
+            print(f"  batch solve, {nf} frames: backend python {tb.info['solve_s']:.2f} s, gtsam "
+                  f"{tg.info['solve_s']:.2f} s ({tg.info['solve_s'] / tb.info['solve_s']:.1f}x); "
+                  f"positions differ by {same:.1e} m")
     return 0
 
 

@@ -2,11 +2,10 @@
 planned path, at least three landmarks are *fully* in view of the camera, and which spacing
 of the thesis's staggered pattern keeps three in view at a given altitude.
 
-Visibility is the simulator's rule, :func:`fgloc.sim.sensors.visible_landmarks` (the whole A3
-sheet at least ``min_depth`` in front of the camera and inside the image), applied here to
-every query pose; a cheap horizontal-distance pre-filter (a necessary condition derived from
-the camera's diagonal field of view and the camera axis's tilt) only skips landmarks that
-cannot be in view.  Only numpy here (the figure is :func:`fgloc.sweep.plots.plot_coverage`).
+Visibility is the simulator's rule, :func:`fgloc.sim.sensors.visible_sets` (the whole A3
+sheet at least ``min_depth`` in front of the camera and inside the image, undistorted
+pinhole), applied here to every query pose.  Only numpy here (the figure is
+:func:`fgloc.sweep.plots.plot_coverage`).
 """
 from __future__ import annotations
 
@@ -79,39 +78,16 @@ def level_attitude(yaw: float, roll: float = 0.0, pitch: float = 0.0) -> np.ndar
     return np.asarray(euler_zyx_to_matrix(roll, pitch, yaw), float)
 
 
-def _sheet_candidates(camera: Camera, landmarks: LandmarkMap, p_L: np.ndarray, R_L_B: np.ndarray,
-                      min_depth: float, border_px: float) -> np.ndarray:
-    """(n, m) bool: the first two tests of :func:`fgloc.sim.sensors.sheet_visible` (the four
-    sheet corners at least ``min_depth`` in front of the camera and inside the image,
-    undistorted pinhole) for every pose and landmark at once.  A necessary condition: the
-    simulator's rule itself then decides each candidate."""
-    from fgloc.sim.sensors import in_image
-    from fgloc.sim.layouts import sheet_outline_L
-
-    sheets = np.stack([sheet_outline_L(landmarks, lm.id) for lm in landmarks.landmarks])       # (m, 4, 3)
-    R_bc = np.asarray(camera.R_body_camera, float)
-    t_bc = np.asarray(camera.t_body_camera, float)
-    K = np.asarray(camera.K, float)
-    d = sheets[None, :, :, :] - p_L[:, None, None, :]                                          # (n, m, 4, 3)
-    v_B = np.einsum("nmci,nij->nmcj", d, R_L_B)                                                # R_L_B^T d
-    v_C = np.einsum("nmcj,jk->nmck", v_B - t_bc, R_bc)                                         # R_bc^T (v_B - t)
-    z = v_C[..., 2]
-    ok = np.all(z >= min_depth, axis=2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = v_C[..., :2] / z[..., None] @ K[:2, :2].T + K[:2, 2]
-    inside = in_image(np.nan_to_num(uv.reshape(-1, 2), nan=-1e9), camera.image_size, border_px).reshape(z.shape)
-    return ok & np.all(inside, axis=2)
-
-
 def visible_counts(camera: Camera, landmarks: LandmarkMap, p_L, R_L_B, min_depth: float = 0.1,
                    border_px: float = 0.0) -> np.ndarray:
-    """Landmarks fully in view from each pose (the simulator's rule), (n,) int.
+    """Landmarks fully in view from each pose (the simulator's rule,
+    :func:`fgloc.sim.sensors.visible_sets`), (n,) int.
 
     Parameters
     ----------
     p_L : (n, 3) body origin in L, metres; R_L_B : (n, 3, 3), or (3, 3) for every pose
     """
-    from fgloc.sim.sensors import sheet_visible
+    from fgloc.sim.sensors import visible_sets
 
     p_L = np.atleast_2d(np.asarray(p_L, float))
     R = np.asarray(R_L_B, float)
@@ -119,13 +95,10 @@ def visible_counts(camera: Camera, landmarks: LandmarkMap, p_L, R_L_B, min_depth
     out = np.zeros(len(p_L), int)
     if not landmarks.landmarks or not len(p_L):
         return out
-    ids = [lm.id for lm in landmarks.landmarks]
-    chunk = max(1, 20000 // max(1, len(ids)))
+    chunk = max(1, 20000 // len(landmarks.landmarks))     # bounds the (n, m, 4, 3) work arrays
     for a in range(0, len(p_L), chunk):
-        cand = _sheet_candidates(camera, landmarks, p_L[a:a + chunk], R[a:a + chunk], min_depth, border_px)
-        for i, j in zip(*np.nonzero(cand)):
-            k = a + i
-            out[k] += bool(sheet_visible(camera, landmarks, ids[j], R[k], p_L[k], min_depth, border_px))
+        out[a:a + chunk] = [len(ids) for ids in visible_sets(camera, landmarks, R[a:a + chunk], p_L[a:a + chunk],
+                                                             min_depth, border_px)]
     return out
 
 
@@ -283,9 +256,12 @@ def min_count_along(camera: Camera, landmarks: LandmarkMap, p_L, R_L_B, min_dept
     runs with the same candidate sheets, and the simulator's full rule is applied at the
     middle of each run (its extra test, the distorted inner corners, never rejects a sheet
     the pinhole test accepts under barrel distortion)."""
+    from fgloc.sim.layouts import sheet_outlines_L
+    from fgloc.sim.sensors import sheets_in_pinhole_view
+
     p_L = np.atleast_2d(np.asarray(p_L, float))
     R = np.broadcast_to(np.asarray(R_L_B, float), (len(p_L), 3, 3))
-    cand = _sheet_candidates(camera, landmarks, p_L, R, min_depth, border_px)
+    cand = sheets_in_pinhole_view(camera, sheet_outlines_L(landmarks), R, p_L, min_depth, border_px)
     change = np.r_[True, np.any(cand[1:] != cand[:-1], axis=1)]
     starts = np.flatnonzero(change)
     ends = np.r_[starts[1:], len(p_L)]

@@ -103,3 +103,22 @@ def test_one_landmark_without_corners_reports_o_la_as_unobservable():
     # positions relative to the landmark are still right up to a rotation about it
     np.testing.assert_allclose(np.linalg.norm(tr.p_L[:, :2], axis=1), np.linalg.norm(truth["p_L"][:, :2], axis=1),
                                atol=1e-6)
+
+
+def test_bad_arguments_and_non_finite_inputs_are_estimation_errors():
+    flight, _ = synthetic_flight(n_frames=8)
+    with pytest.raises(EstimationError, match="mode must be 'batch' or 'fixed-lag', got 'smooth'"):
+        smooth(flight, CFG, mode="smooth", progress=False)
+    for lag in (0.0, -1.0, float("nan")):
+        with pytest.raises(EstimationError, match="fixed-lag window must be a positive number of seconds"):
+            smooth(flight, CFG, mode="fixed-lag", lag=lag, progress=False)
+    p_C = flight.detections.p_C.copy()
+    p_C[3, 1] = np.nan
+    bad = dataclasses.replace(flight, detections=dataclasses.replace(flight.detections, p_C=p_C))
+    with pytest.raises(EstimationError, match=r"detections: row 3 .* non-finite p_C"):
+        smooth(bad, CFG, progress=False)
+    v = flight.telemetry.v_ned.copy()
+    v[5, 0] = np.inf
+    bad = dataclasses.replace(flight, telemetry=dataclasses.replace(flight.telemetry, v_ned=v))
+    with pytest.raises(EstimationError, match=r"synthetic telemetry: row 5 .* non-finite t, v_ned or rpy"):
+        smooth(bad, CFG, mode="fixed-lag", progress=False)

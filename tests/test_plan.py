@@ -11,7 +11,7 @@ import pytest
 from fgloc.flight import Landmark, LandmarkMap
 from fgloc.plan import (PlanConfig, level_attitude, load_plan_config, path_coverage, suggest_spacing,
                         thesis_camera, visible_counts)
-from fgloc.sim.sensors import visible_landmarks
+from fgloc.sim.sensors import sheet_visible, visible_landmarks
 
 CFG = PlanConfig(grid_step=0.2)
 
@@ -35,7 +35,9 @@ def test_counts_equal_the_simulators_rule_on_random_poses():
     p = np.column_stack([rng.uniform(-1, 2, n), rng.uniform(-1, 8, n), rng.uniform(1.0, 5.0, n)])
     R = np.stack([level_attitude(rng.uniform(-np.pi, np.pi), *rng.normal(0, 0.15, 2)) for _ in range(n)])
     ours = visible_counts(cam, lm, p, R)
-    ref = np.array([len(visible_landmarks(cam, lm, R[k], p[k])) for k in range(n)])
+    # the reference: the simulator's one-landmark, one-pose form of the rule
+    ref = np.array([sum(sheet_visible(cam, lm, m.id, R[k], p[k]) for m in lm.landmarks) for k in range(n)])
+    np.testing.assert_array_equal(ours, [len(visible_landmarks(cam, lm, R[k], p[k])) for k in range(n)])
     np.testing.assert_array_equal(ours, ref)
     assert ours.max() >= 3                               # the sample is not trivially empty
 

@@ -19,7 +19,7 @@ from fgloc.frames import R_L_B_from_autopilot, body_to_camera
 from fgloc.sim import load_sim_config
 from fgloc.sim.simulate import make_camera
 from fgloc.vision.detector import Detector, DetectorConfig, board_geometry
-from fgloc.vision.render import RenderConfig, render_frame, scale_camera, sheet_in_view
+from fgloc.vision.render import RenderConfig, camera_pose, project_points, render_frame, scale_camera, sheet_in_view
 from fgloc.vision.thesis_detector import detect_thesis
 
 SCALE = 0.4          # 1037 x 778 frames: squares of 20-70 px at 1-3.5 m
@@ -170,6 +170,34 @@ def test_rejections_partial_small_low_contrast_and_unknown_id(camera):
     image, _ = render_frame(camera, layout, R_L_B, p_L, faint, rng)
     res = Detector(camera, all_ids_map()).detect(image)
     assert res.boards == () and res.rejected["low_contrast"] >= 1
+
+
+def test_board_cut_by_the_image_edge_is_never_misread(camera):
+    """All 12 corners well inside the image, the outermost row of squares cut by the bottom
+    edge: the board is read correctly or rejected as partial, never decoded from an
+    off-image (NaN) square level (which once read every ID bit as 0: id 8 -> 0)."""
+    det = Detector(camera, all_ids_map())
+    R_L_B, p_L = np.eye(3), np.array([0.0, 0.0, 3.0])        # image v grows with X_L
+    R_C_L, p_cam = camera_pose(camera, R_L_B, p_L)
+    h = camera.image_size[1]
+    yaw = -np.pi / 2 + 0.45                                    # own y towards the bottom edge
+
+    def layout(x):
+        return LandmarkMap(0.07, (4, 5), 4, (Landmark(8, np.array([x, -0.1, 0.0]), yaw),))
+
+    def lowest(x):                                             # lowest inner corner's v, px
+        return project_points(camera, (layout(x).corners_L(8) - p_cam) @ R_C_L.T)[:, 1].max()
+
+    rng = np.random.default_rng(3)
+    read = 0
+    for target in np.arange(h - 14.5, h - 11.9, 0.25):         # 1-2 px where corners pass, squares don't
+        x = 0.5 + (target - lowest(0.5)) * 0.1 / (lowest(0.6) - lowest(0.5))
+        image, _truth = render_frame(camera, layout(x), R_L_B, p_L, RenderConfig(), rng)
+        res = det.detect(image)
+        assert [b.landmark_id for b in res.boards + res.unknown] in ([], [8]), target
+        assert all(np.isfinite(b.contrast) for b in res.boards)
+        read += len(res.boards)
+    assert read >= 3                                           # readable while the squares are in view
 
 
 def test_image_size_must_match_camera(camera, frames):

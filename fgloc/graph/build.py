@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from fgloc.align import integrate_velocity, telemetry_at, telemetry_gaps
 from fgloc.errors import EstimationError
-from fgloc.frames import euler_zyx_to_matrix, matrix_to_quat, quat_to_matrix, rot_z, slerp
+from fgloc.frames import R_FRD_FLU, euler_zyx_to_matrix, matrix_to_quat, quat_to_matrix, rot_z, slerp
 from fgloc.graph import factors as F
 from fgloc.graph import noise as N
 from fgloc.graph.config import SmootherConfig
@@ -34,10 +34,10 @@ from fgloc.graph.initialise import InitialEstimate, autopilot_A, initialise
 from fgloc.graph.keys import OFFSET, OLA, L, X
 from fgloc.graph.vectorised import VectorisedResiduals
 from fgloc.measurements import frame_times, group_by_frame
-from fgloc.stats import chi2_ppf
 from fgloc.models import MeasurementNoise, rae_jacobian
+from fgloc.stats import chi2_ppf
 
-_R_FLU_FRD = np.diag([1.0, -1.0, -1.0])
+_R_FLU_FRD = R_FRD_FLU.T                 # the same diagonal flip, read the other way
 
 
 @dataclass
@@ -153,6 +153,12 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     t_tel = np.asarray(tel.t, float)
     if len(t_tel) < 2:
         raise EstimationError(f"{tel.source}: need at least 2 telemetry rows, got {len(t_tel)}")
+    for name, arr, where in (("t, v_ned or rpy", np.column_stack([t_tel, tel.v_ned, tel.rpy]), tel.source),
+                             ("p_C", np.asarray(flight.detections.p_C, float), f"{src}: detections")):
+        bad = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
+        if len(bad):
+            raise EstimationError(f"{where}: row {int(bad[0])} (0-based data row) has a non-finite {name} value "
+                                  f"({len(bad)} such rows)")
     inside = (t_all + offset0 >= t_tel[0] - 1e-9) & (t_all + offset0 <= t_tel[-1] + 1e-9)
     frames, t = frames_all[inside], t_all[inside]
     if len(t) == 0:

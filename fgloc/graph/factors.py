@@ -63,8 +63,8 @@ def rae_error(R_L_B, p_L, p_landmark_L, z_rae, jacobians: bool = True):
     perturbation), ``dv_B/dp_lm = R^T``; chained with ``models.rae_jacobian``.
     ``jacobians=False`` returns ``(e, None, None)``.
     """
-    v_B = landmark_in_body(p_L, R_L_B, p_landmark_L)
-    e = rae_residual(cartesian_to_rae(v_B), z_rae)
+    v_B = landmark_in_body(p_L, R_L_B, p_landmark_L)                  # eq. 4.22-4.24
+    e = rae_residual(cartesian_to_rae(v_B), z_rae)                    # eq. 4.25-4.27, angles wrapped
     if not jacobians:
         return e, None, None
     J = rae_jacobian(v_B)
@@ -124,7 +124,7 @@ def velocity_between_error(p_prev_L, R_prev, p_cur_L, R_cur, o_la, delta_ned, ra
     variable.
     """
     Rln = R_L_NED_fast(o_la)
-    e = p_cur_L - p_prev_L - Rln @ delta_ned
+    e = p_cur_L - p_prev_L - Rln @ delta_ned          # eq. 4.13 (R_L_NED of the spec for eq. 4.9-4.10)
     H_prev = np.zeros((3, 6))
     H_prev[:, 3:] = -R_prev
     H_cur = np.zeros((3, 6))
@@ -200,7 +200,7 @@ def attitude_prior_error(R_L_B, o_la, rpy_ned, omega_B=None, A=None):
     """
     M = _Rz_T(o_la) @ (autopilot_A(rpy_ned) if A is None else A)
     R = np.asarray(R_L_B)
-    R_e = M.T @ R
+    R_e = M.T @ R                                     # eq. 4.14 with the spec's R_L_B
     Jinv = np.zeros((3, 3), order="F")
     e = gtsam.Rot3.Logmap(gtsam.Rot3(R_e), Jinv)
     H_pose = np.zeros((3, 6))

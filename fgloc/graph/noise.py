@@ -11,6 +11,7 @@ import math
 import gtsam
 import numpy as np
 
+from fgloc.frames import R_FRD_FLU
 from fgloc.graph.factors import skew
 from fgloc.models import MeasurementNoise, measurement_noise, rae_jacobian
 
@@ -33,7 +34,7 @@ def attitude_prior_covariance(rpy_ned, attitude_sigma) -> np.ndarray:
     (R_FLU_FRD = diag(1, -1, -1)); O_LA (a rotation about Up) does not change it.
     """
     s_yaw, s_pitch, s_roll = (float(s) for s in attitude_sigma)
-    E = np.diag([1.0, -1.0, -1.0]) @ euler_rate_matrix(rpy_ned[0], rpy_ned[1])
+    E = R_FRD_FLU.T @ euler_rate_matrix(rpy_ned[0], rpy_ned[1])        # FRD body rates -> FLU
     return E @ np.diag([s_roll**2, s_pitch**2, s_yaw**2]) @ E.T
 
 

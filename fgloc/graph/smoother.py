@@ -259,10 +259,13 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
         pos_cov[k], att_sig[k] = _pose_outputs(R_L_B[k], marg.marginalCovariance(X(k)))
     o_la = float(values.atVector(OLA)[0])
     o_sig = float(np.sqrt(marg.marginalCovariance(OLA)[0, 0]))
-    info = {"solves": solves, "lm_iterations": iterations, "rejected": len(rejected),
+    with _Prepared(prob, values):
+        final_error = float(graph.error(values))
+    info = {"optimizer_backend": cfg.optimizer.backend, "solves": solves, "lm_iterations": iterations,
+            "rejected": len(rejected),
             "rejected_rows": sorted(int(r) for r in rejected),
             "solve_s": t_solve, "covariance_s": time.perf_counter() - t1,
-            "final_error": float(graph.error(values))}
+            "final_error": final_error}
     info.update(_landmark_stats(prob, values, rejected, prob.info["robust_k"]))
     if prob.estimate_offset:
         info["time_offset"] = float(values.atVector(OFFSET)[0])
@@ -426,6 +429,13 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     -------
     Trajectory with estimator ``"smoother-batch"`` or ``"smoother-fixed-lag"``, one row per
     camera frame inside the telemetry span; ``info`` holds the counts and timings.
+
+    Raises
+    ------
+    EstimationError
+        bad ``mode`` / ``lag``; no landmark ever seen; non-finite telemetry or detections; a
+        telemetry gap over ``motion.max_gap`` (policy ``error``); a singular solution (see
+        :func:`fgloc.graph.build.build_problem` for the documented, counted cases instead).
     """
     if mode not in ("batch", "fixed-lag"):
         raise EstimationError(f"smooth: mode must be 'batch' or 'fixed-lag', got {mode!r}")

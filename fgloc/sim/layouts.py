@@ -28,6 +28,12 @@ def sheet_outline_L(landmarks: LandmarkMap, landmark_id: int) -> np.ndarray:
     return sheet_outline_own(landmarks.square_size) @ rot_z(lm.yaw).T + lm.position
 
 
+def sheet_outlines_L(landmarks: LandmarkMap) -> np.ndarray:
+    """Every landmark's sheet corners in L, shape (m, 4, 3), in ``landmarks.landmarks`` order."""
+    own = sheet_outline_own(landmarks.square_size)
+    return np.stack([own @ rot_z(lm.yaw).T + lm.position for lm in landmarks.landmarks]).reshape(-1, 4, 3)
+
+
 def staggered_positions(n: int, spacing: float = 1.0, lateral_offset: float = 1.0) -> np.ndarray:
     """The thesis pattern (Figure 7.1, spec section 3): id 2k at (0, k*spacing, 0), id 2k+1 at
     (lateral_offset, (k + 0.5)*spacing, 0).  Shape (n, 3), metres."""
@@ -77,5 +83,5 @@ def perturb_layout(nominal: LandmarkMap, xy_sigma: float, yaw_sigma: float, rng=
 
 def layout_extent(landmarks: LandmarkMap) -> tuple[np.ndarray, np.ndarray]:
     """(min, max) over every sheet corner in L, each (3,), metres."""
-    pts = np.concatenate([sheet_outline_L(landmarks, lm.id) for lm in landmarks.landmarks])
+    pts = sheet_outlines_L(landmarks).reshape(-1, 3)
     return pts.min(axis=0), pts.max(axis=0)

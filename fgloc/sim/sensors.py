@@ -15,7 +15,7 @@ import numpy as np
 
 from fgloc.flight import Camera, LandmarkMap, Telemetry
 from fgloc.frames import autopilot_from_R_L_B, body_to_camera, l_to_ned, wrap_angle
-from fgloc.sim.layouts import sheet_outline_L
+from fgloc.sim.layouts import sheet_outline_L, sheet_outlines_L
 from fgloc.vision.pnp import pinhole_project, project_points, solve_pnp
 
 
@@ -41,21 +41,80 @@ def sheet_visible(camera: Camera, landmarks: LandmarkMap, landmark_id: int, R_L_
     ``min_depth`` in front of the camera and project (undistorted pinhole) inside the image.
     The sheet and the image are convex, so four corners inside means the whole sheet inside.
     Also requires the 12 inner corners, distorted, to land in the image (they always do for a
-    monotonic barrel distortion; a strong pincushion could push them out)."""
+    monotonic barrel distortion; a strong pincushion could push them out).
+
+    One landmark, one pose: the reference form of the rule; :func:`visible_sets` applies the
+    same rule to many poses and landmarks at once."""
     sheet_C = points_in_camera(sheet_outline_L(landmarks, landmark_id), R_L_B, p_L, camera)
     if np.any(sheet_C[:, 2] < min_depth):
         return False
     if not np.all(in_image(pinhole_project(sheet_C, camera.K), camera.image_size, border_px)):
         return False
-    corners_C = points_in_camera(landmarks.corners_L(landmark_id), R_L_B, p_L, camera)
+    return inner_corners_in_image(camera, landmarks.corners_L(landmark_id), R_L_B, p_L)
+
+
+def inner_corners_in_image(camera: Camera, corners_L, R_L_B, p_L) -> bool:
+    """True when a board's inner corners (n, 3) in L, projected with the camera's distortion,
+    all land in the image (the last test of :func:`sheet_visible`)."""
+    corners_C = points_in_camera(corners_L, R_L_B, p_L, camera)
     return bool(np.all(in_image(project_points(corners_C, camera.K, camera.dist), camera.image_size)))
 
 
+def sheets_in_pinhole_view(camera: Camera, sheets_L, R_L_B, p_L, min_depth: float = 0.1,
+                           border_px: float = 0.0) -> np.ndarray:
+    """(n, m) bool: the first two tests of :func:`sheet_visible` (the four sheet corners at
+    least ``min_depth`` in front of the camera and inside the image, undistorted pinhole) for
+    every pose and sheet at once.
+
+    Parameters
+    ----------
+    sheets_L : (m, 4, 3) sheet corners in L (:func:`sheet_outlines_L`), metres
+    R_L_B : (n, 3, 3); p_L : (n, 3) body poses in L, metres
+    """
+    sheets = np.asarray(sheets_L, float)
+    p_L = np.asarray(p_L, float)
+    R_bc = np.asarray(camera.R_body_camera, float)
+    t_bc = np.asarray(camera.t_body_camera, float)
+    K = np.asarray(camera.K, float)
+    d = sheets[None, :, :, :] - p_L[:, None, None, :]                                          # (n, m, 4, 3)
+    v_B = np.einsum("nmci,nij->nmcj", d, np.asarray(R_L_B, float))                             # R_L_B^T d
+    v_C = np.einsum("nmcj,jk->nmck", v_B - t_bc, R_bc)                                         # R_bc^T (v_B - t)
+    z = v_C[..., 2]
+    ok = np.all(z >= min_depth, axis=2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = v_C[..., :2] / z[..., None] @ K[:2, :2].T + K[:2, 2]
+    inside = in_image(np.nan_to_num(uv.reshape(-1, 2), nan=-1e9), camera.image_size, border_px).reshape(z.shape)
+    return ok & np.all(inside, axis=2)
+
+
+def visible_sets(camera: Camera, landmarks: LandmarkMap, R_L_B, p_L, min_depth: float = 0.1,
+                 border_px: float = 0.0) -> list[np.ndarray]:
+    """For each of n poses (R_L_B (n, 3, 3), p_L (n, 3)) the ids (k,) of every landmark whose
+    whole sheet is in view (the rule of :func:`sheet_visible`), ascending.  The pinhole tests
+    run vectorised over poses and sheets; the distorted inner corners only for the sheets
+    that pass them."""
+    R_L_B = np.asarray(R_L_B, float).reshape(-1, 3, 3)
+    p_L = np.asarray(p_L, float).reshape(-1, 3)
+    ids = np.array([lm.id for lm in landmarks.landmarks], int)
+    if not len(ids):
+        return [np.zeros(0, int) for _ in range(len(p_L))]
+    cand = sheets_in_pinhole_view(camera, sheet_outlines_L(landmarks), R_L_B, p_L, min_depth, border_px)
+    corners = {}
+    out = []
+    for k in range(len(p_L)):
+        seen = []
+        for j in np.flatnonzero(cand[k]):
+            if j not in corners:
+                corners[j] = landmarks.corners_L(int(ids[j]))
+            if inner_corners_in_image(camera, corners[j], R_L_B[k], p_L[k]):
+                seen.append(int(ids[j]))
+        out.append(np.asarray(sorted(seen), int))
+    return out
+
+
 def visible_landmarks(camera, landmarks, R_L_B, p_L, min_depth=0.1, border_px=0.0) -> np.ndarray:
-    """Ids (k,) of every landmark whose whole sheet is in view, ascending."""
-    ids = [lm.id for lm in landmarks.landmarks
-           if sheet_visible(camera, landmarks, lm.id, R_L_B, p_L, min_depth, border_px)]
-    return np.asarray(sorted(ids), int)
+    """Ids (k,) of every landmark whose whole sheet is in view from one pose, ascending."""
+    return visible_sets(camera, landmarks, R_L_B, p_L, min_depth, border_px)[0]
 
 
 @dataclass(frozen=True)

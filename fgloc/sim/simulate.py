@@ -19,7 +19,7 @@ from fgloc.flight import Camera, Detections, Flight, FlightMeta, Frames, GroundT
 from fgloc.frames import matrix_to_quat
 from fgloc.sim.config import SimConfig
 from fgloc.sim.layouts import make_layout, perturb_layout
-from fgloc.sim.sensors import measure_landmark, simulate_telemetry, telemetry_times, visible_landmarks
+from fgloc.sim.sensors import measure_landmark, simulate_telemetry, telemetry_times, visible_sets
 from fgloc.sim.trajectories import Path as FlightPath
 from fgloc.sim.trajectories import make_path
 
@@ -97,9 +97,10 @@ def simulate(config: SimConfig, seed: int = 0, progress: bool = False) -> SimRes
     t_stamp = t_capture - config.time_offset
     st = path.state(t_capture)
 
+    in_view = visible_sets(camera, true_map, st.R_L_B, st.p_L, det_cfg.min_depth, det_cfg.border_px)
     rows_frame, rows_id, rows_p, rows_uv, rows_uv_true, rows_p_true, visible = [], [], [], [], [], [], []
     for k in tqdm(range(n_frames), desc="simulate", unit="frame", disable=not progress or None, leave=False):
-        ids = visible_landmarks(camera, true_map, st.R_L_B[k], st.p_L[k], det_cfg.min_depth, det_cfg.border_px)
+        ids = in_view[k]
         seen = []
         for lid in ids:
             m = measure_landmark(camera, true_map, int(lid), st.R_L_B[k], st.p_L[k], det_cfg.pixel_sigma,

@@ -63,7 +63,7 @@ def score(trajectory, groundtruth, o_la_true: float) -> dict[str, Any]:
     of ``R_true^T R_est`` (degrees) and the Z-Y-X Euler errors; NEES is the position NEES
     with the estimator's marginal covariance (chi-square with 3 dof when consistent).
     """
-    from fgloc.evaluation.metrics import evaluate_trajectory
+    from fgloc.evaluation.metrics import error_stats, evaluate_trajectory, mean_absolute_error, rmse
     from fgloc.frames import quat_to_matrix, wrap_angle
 
     R_ref = None if groundtruth.q_L_B is None else quat_to_matrix(groundtruth.q_L_B)
@@ -74,38 +74,33 @@ def score(trajectory, groundtruth, o_la_true: float) -> dict[str, Any]:
     out["frames_with_landmarks"] = int(np.sum(np.asarray(trajectory.landmarks_in_view) > 0))
     out["o_la_error_deg"] = _f(abs(math.degrees(float(wrap_angle(trajectory.o_la - o_la_true)))))
     if len(ev.err):
-        out["rmse_3d_all"] = _f(np.sqrt(np.nanmean(np.sum(ev.err ** 2, axis=1))))
+        out["rmse_3d_all"] = _f(error_stats(np.linalg.norm(ev.err, axis=1)).rmse)
         q_all = ev.nees[np.isfinite(ev.nees)]
         out["nees_mean_all"] = _f(q_all.mean()) if len(q_all) else None
     if not vis.any():
         return out
-    e = ev.err[vis]
+    r, mae, bias = rmse(ev.err, vis), mean_absolute_error(ev.err, vis), ev.err[vis].mean(axis=0)
     for i, ax in enumerate("xyz"):
-        out[f"rmse_{ax}"] = _f(np.sqrt(np.mean(e[:, i] ** 2)))
-        out[f"mae_{ax}"] = _f(np.mean(np.abs(e[:, i])))
-        out[f"bias_{ax}"] = _f(np.mean(e[:, i]))
-    d = np.linalg.norm(e, axis=1)
-    out["rmse_3d"] = _f(np.sqrt(np.mean(d ** 2)))
-    out["max_3d"] = _f(d.max())
+        out[f"rmse_{ax}"], out[f"mae_{ax}"], out[f"bias_{ax}"] = _f(r[i]), _f(mae[i]), _f(bias[i])
+    d = error_stats(np.linalg.norm(ev.err[vis], axis=1))
+    out["rmse_3d"], out["max_3d"] = _f(d.rmse), _f(d.max)
     q = ev.nees[vis]
     q = q[np.isfinite(q)]
     out["nees_mean"] = _f(q.mean()) if len(q) else None
     if ev.orientation_err_deg is not None:
-        a = np.asarray(ev.orientation_err_deg)[vis]
-        out["orientation_deg_mean"] = _f(np.mean(a))
-        out["orientation_deg_rmse"] = _f(np.sqrt(np.mean(a ** 2)))
+        a = error_stats(np.asarray(ev.orientation_err_deg)[vis])
+        out["orientation_deg_mean"], out["orientation_deg_rmse"] = _f(a.mean), _f(a.rmse)
     if ev.euler_err_deg is not None:
-        m = np.mean(np.abs(ev.euler_err_deg[vis]), axis=0)          # roll, pitch, yaw
+        m = mean_absolute_error(ev.euler_err_deg, vis)                     # roll, pitch, yaw
         out["roll_deg_mae"], out["pitch_deg_mae"], out["yaw_deg_mae"] = (_f(v) for v in m)
     return out
 
 
 def _estimate(flight, run):
+    from fgloc.config import from_mapping
     if run.estimator == "ukf":
-        from fgloc.config import from_mapping
         from ukf_baseline import UkfConfig, run_ukf
         return run_ukf(flight, from_mapping(UkfConfig, run.estimator_config, "ukf"), progress=False)
-    from fgloc.config import from_mapping
     from fgloc.graph import SmootherConfig, smooth
     mode = "batch" if run.estimator == "smoother-batch" else "fixed-lag"
     return smooth(flight, from_mapping(SmootherConfig, run.estimator_config, "smoother"), mode=mode, progress=False)

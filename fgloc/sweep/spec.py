@@ -345,10 +345,7 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
     for e in cfg.estimators:
         if e not in ESTIMATORS:
             raise ConfigError(f"{where}.estimators: unknown estimator {e!r} (expected {', '.join(ESTIMATORS)})")
-    base_path = config_path(cfg.base if Path(cfg.base).is_absolute() else
-                            (base_dir / cfg.base if (base_dir / cfg.base).is_file() else cfg.base))
-    smoother_path = config_path(cfg.smoother if Path(cfg.smoother).is_absolute() else
-                                (base_dir / cfg.smoother if (base_dir / cfg.smoother).is_file() else cfg.smoother))
+    base_path, smoother_path = _find_config(cfg.base, base_dir), _find_config(cfg.smoother, base_dir)
     base = load_yaml(base_path)
     sim_base = base.get("simulation") or {}
     ukf_base = base.get("ukf") or {}
@@ -381,10 +378,9 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
         for rp in rand_points:
             cells.append({**{k: _plain(v) for k, v in cfg.fixed.items()}, **{k: _plain(v) for k, v in gp.items()}, **rp})
 
-    # resolve (and validate) every distinct cell x estimator once
-    resolved: dict[str, tuple] = {}
-    order: list[tuple[str, str, dict]] = []           # (sim digest, run cell digest, ...)
-    seen_runs: set[str] = set()
+    # resolve (and validate) every distinct cell x estimator once, grouped by simulated flight
+    sims: dict[str, dict] = {}                           # sim digest -> resolved simulation mapping
+    runs_of: dict[str, dict[str, tuple]] = {}            # sim digest -> {run digest: (estimator, cell, config)}
     for values in cells:
         sim_map = copy.deepcopy(sim_base)
         smo_map = copy.deepcopy(smoother_base)
@@ -404,6 +400,8 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
         sim_cfg = sim_config_from_mapping(sim_map, f"{where} (simulation with {_short(values)})", base_path.parent)
         sim_resolved = _plain(dataclasses.asdict(sim_cfg))
         sim_digest = _digest(sim_resolved)
+        sims.setdefault(sim_digest, sim_resolved)
+        group = runs_of.setdefault(sim_digest, {})
         for est in cfg.estimators:
             cell = {n: (values.get(n) if est in parameter(n).applies else None) for n in swept}
             cell["estimator"] = est
@@ -414,31 +412,29 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
                 est_cfg = from_mapping(SmootherConfig, smo_map, f"{where} (smoother with {_short(values)})")
             est_resolved = _plain(dataclasses.asdict(est_cfg))
             run_digest = _digest({"simulation": sim_digest, "estimator": est, "config": est_resolved})
-            if run_digest in seen_runs:             # e.g. the UKF under refinement on and off
-                continue
-            seen_runs.add(run_digest)
-            resolved[run_digest] = (sim_digest, sim_resolved, est, cell, est_resolved)
-            order.append((sim_digest, run_digest, cell))
+            group.setdefault(run_digest, (est, cell, est_resolved))   # e.g. the UKF under refinement on and off: once
 
+    # one job per flight and replicate (every run on a flight shares its seed), replicate-major:
+    # a partial sweep covers every cell
     jobs: list[Job] = []
-    sim_groups: dict[str, list[str]] = {}
-    for sim_digest, run_digest, _ in order:
-        sim_groups.setdefault(sim_digest, []).append(run_digest)
-    for r in range(cfg.seeds):                       # replicate-major: a partial sweep covers every cell
-        for sim_digest, run_digests in sim_groups.items():
-            groups: dict[int, list[RunSpec]] = {}
-            for rd in run_digests:
-                _, sim_resolved, est, cell, est_resolved = resolved[rd]
-                seed = (derive_seed("seed", cfg.seed, r) if cfg.common_random_numbers
-                        else derive_seed("seed", cfg.seed, sim_digest, r))
-                key = _digest({"run": rd, "seed": seed})[:20]
-                groups.setdefault(seed, []).append(RunSpec(key=key, estimator=est, cell=cell, replicate=r,
-                                                           seed=seed, estimator_config=est_resolved))
-            for seed, runs in groups.items():
-                sim_resolved = resolved[run_digests[0]][1]
-                jobs.append(Job(key=_digest({"sim": sim_digest, "seed": seed})[:20], simulation=sim_resolved,
-                                seed=seed, runs=tuple(runs)))
+    for r in range(cfg.seeds):
+        for sim_digest, runs in runs_of.items():
+            seed = (derive_seed("seed", cfg.seed, r) if cfg.common_random_numbers
+                    else derive_seed("seed", cfg.seed, sim_digest, r))
+            specs = tuple(RunSpec(key=_digest({"run": rd, "seed": seed})[:20], estimator=est, cell=cell, replicate=r,
+                                  seed=seed, estimator_config=est_resolved)
+                          for rd, (est, cell, est_resolved) in runs.items())
+            jobs.append(Job(key=_digest({"sim": sim_digest, "seed": seed})[:20], simulation=sims[sim_digest],
+                            seed=seed, runs=specs))
     return SweepPlan(config=cfg, jobs=tuple(jobs), swept=swept, source=str(where))
+
+
+def _find_config(name: str, base_dir: Path) -> Path:
+    """A config named in a sweep file: an absolute path, a file beside the sweep file, or
+    whatever :func:`fgloc.config.config_path` finds (e.g. a bundled config)."""
+    if not Path(name).is_absolute() and (base_dir / name).is_file():
+        return config_path(base_dir / name)
+    return config_path(name)
 
 
 def _short(values: dict) -> str:

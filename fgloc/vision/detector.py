@@ -346,7 +346,8 @@ def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> tuple[np.nda
     Returns
     -------
     corners : ndarray (12, 2) in spec order; black, white : mean grey levels of the squares.
-    Raises ``_Reject('ambiguous')`` when no rotation fits or the colours give no order.
+    Raises ``_Reject('ambiguous')`` when no rotation fits or the colours give no order, and
+    ``_Reject('partial')`` when a board square lies off the image.
     """
     inner = geom["inner"]
     grid = _grid_points(inner)
@@ -381,6 +382,8 @@ def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> tuple[np.nda
         c = _apply_h(H, geom["squares_grid"])
         side = np.min(np.linalg.norm(np.diff(ordered.reshape(inner[1], inner[0], 2), axis=1), axis=2))
         v = _box_mean(gray, c, 0.15 * side)
+        if np.isnan(v).any():
+            raise _Reject("partial")                    # an outer square off the image: board cut
         blk, wht = v[geom["squares_black"]], v[~geom["squares_black"]]
         score = wht.mean() - blk.mean()
         if best is None or score > best[0]:
@@ -493,6 +496,10 @@ class Detector:
         sq = _apply_h(Hg, geom["squares_grid"])
         sq = _distort(sq, self.K, self.dist)
         v = _box_mean(gray, sq, 0.15 * side)
+        if np.isnan(v).any():
+            # an outer square off the image: the board is cut (and a NaN black/white level
+            # would pass every check below and read every ID bit as 0)
+            raise _Reject("partial")
         blk, wht = v[geom["squares_black"]], v[~geom["squares_black"]]
         black, white = float(np.median(blk)), float(np.median(wht))
         contrast = white - black
