@@ -25,14 +25,19 @@ class TelemetrySample:
     gap: np.ndarray
 
 
-def _bracket(t_tel, t, source):
-    t = np.atleast_1d(np.asarray(t, dtype=float))
+def _check_span(t_tel, t, source):
+    """Raise FglocError naming ``source`` when a time of ``t`` (n,) is outside ``t_tel``'s span."""
     lo, hi = t_tel[0], t_tel[-1]
     bad = (t < lo - 1e-9) | (t > hi + 1e-9)
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
         raise FglocError(
             f"{source}: time {t[i]:.3f} s lies outside the telemetry span [{lo:.3f}, {hi:.3f}] s")
+
+
+def _bracket(t_tel, t, source):
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    _check_span(t_tel, t, source)
     j = np.clip(np.searchsorted(t_tel, t, side="right") - 1, 0, len(t_tel) - 2)
     dt = t_tel[j + 1] - t_tel[j]
     s = np.clip((t - t_tel[j]) / dt, 0.0, 1.0)
@@ -50,8 +55,12 @@ def telemetry_at(telemetry, t, time_offset: float = 0.0) -> TelemetrySample:
         raise FglocError(f"{telemetry.source}: need at least 2 telemetry rows, got {len(t_tel)}")
     tq, j, s, dt = _bracket(t_tel, np.asarray(t, float) + time_offset, telemetry.source)
     v = telemetry.v_ned[j] * (1.0 - s)[:, None] + telemetry.v_ned[j + 1] * s[:, None]
-    q = matrix_to_quat(euler_zyx_to_matrix(telemetry.rpy[:, 0], telemetry.rpy[:, 1], telemetry.rpy[:, 2]))
-    qi = slerp(q[j], q[j + 1], s)
+    # only the bracketing rows become quaternions: min(n_telemetry, 2 n_query) conversions
+    # (the conversion is row-wise, so the values are those of converting every row)
+    rows, inv = np.unique(np.concatenate([j, j + 1]), return_inverse=True)
+    rpy = np.asarray(telemetry.rpy, float)[rows]
+    q = matrix_to_quat(euler_zyx_to_matrix(rpy[:, 0], rpy[:, 1], rpy[:, 2]))
+    qi = slerp(q[inv[:len(j)]], q[inv[len(j):]], s)
     roll, pitch, yaw = matrix_to_euler_zyx(quat_to_matrix(qi))
     return TelemetrySample(t=tq - time_offset, v_ned=v, rpy=np.stack([roll, pitch, yaw], -1), gap=dt)
 
@@ -63,10 +72,11 @@ def integrate_velocity(telemetry, t0: float, t1: float, time_offset: float = 0.0
     a, b = t0 + time_offset, t1 + time_offset
     if b < a:
         raise ValueError("integrate_velocity: t1 < t0")
-    _bracket(t_tel, [a, b], telemetry.source)
-    inner = t_tel[(t_tel > a) & (t_tel < b)]
-    knots = np.concatenate([[a], inner, [b]])
-    vk = np.stack([np.interp(knots, t_tel, telemetry.v_ned[:, i]) for i in range(3)], -1)
+    _check_span(t_tel, np.array([a, b]), telemetry.source)
+    lo, hi = np.searchsorted(t_tel, a, side="right"), np.searchsorted(t_tel, b, side="left")
+    knots = np.concatenate([[a], t_tel[lo:hi], [b]])           # a, the rows strictly inside, b
+    w = slice(max(lo - 1, 0), hi + 1)                          # the rows bracketing [a, b]
+    vk = np.stack([np.interp(knots, t_tel[w], telemetry.v_ned[w, i]) for i in range(3)], -1)
     return np.sum(0.5 * (vk[1:] + vk[:-1]) * np.diff(knots)[:, None], axis=0)
 
 
@@ -90,6 +100,22 @@ def flag_gaps(telemetry, t, max_gap: float, time_offset: float = 0.0) -> np.ndar
     if len(t_tel) < 2:
         return ~np.isclose(tq, t_tel[0], rtol=0.0, atol=1e-9) if len(t_tel) else np.ones(len(tq), bool)
     outside = (tq < t_tel[0] - 1e-9) | (tq > t_tel[-1] + 1e-9)
-    j = np.clip(np.searchsorted(t_tel, tq, side="right") - 1, 0, len(t_tel) - 2)
-    on_row = np.isclose(tq, t_tel[j], rtol=0.0, atol=1e-9) | np.isclose(tq, t_tel[j + 1], rtol=0.0, atol=1e-9)
-    return outside | (~on_row & (t_tel[j + 1] - t_tel[j] > max_gap))
+    gap = bracket_gap(t_tel, tq)                       # 0 on a row, never flagged
+    return outside | ((gap > 0) & (gap > max_gap))
+
+
+def bracket_gap(t_src, t_query) -> np.ndarray:
+    """Length (s) of the source interval each query time falls in; 0 on a source sample
+    (to 1e-9 s).
+
+    Parameters
+    ----------
+    t_src : (n,) strictly increasing seconds, n >= 2
+    t_query : (m,) seconds inside [t_src[0], t_src[-1]] (outside, the first / last interval)
+    """
+    t_src = np.asarray(t_src, float)
+    tq = np.asarray(t_query, float)
+    j = np.clip(np.searchsorted(t_src, tq, side="right") - 1, 0, len(t_src) - 2)
+    dt = t_src[j + 1] - t_src[j]
+    on_sample = np.isclose(tq, t_src[j], rtol=0.0, atol=1e-9) | np.isclose(tq, t_src[j + 1], rtol=0.0, atol=1e-9)
+    return np.where(on_sample, 0.0, dt)

@@ -78,7 +78,7 @@ def _convert(value: Any, tp: Any, where: str) -> Any:
             except ConfigError as exc:
                 errors.append(str(exc))
         raise ConfigError(errors[0] if errors else f"{where}: unexpected null")
-    if typing.get_origin(tp) is typing.Literal:
+    if origin is typing.Literal:
         if value not in args:
             raise ConfigError(f"{where}: expected one of {list(args)}, got {value!r}")
         return value
@@ -145,9 +145,6 @@ def load_section(cls: type[T], path: str | Path, section: str | None = None) -> 
     """Load ``cls`` from the YAML file ``path`` (optionally one top-level ``section``)."""
     path = Path(path)
     data = load_yaml(path)
-    if section is not None:
-        if section not in data:
-            return from_mapping(cls, {}, f"{path}: {section}")
-        data = data[section]
-        return from_mapping(cls, data, f"{path}: {section}")
+    if section is not None:                 # an absent section: every default
+        return from_mapping(cls, data.get(section, {}), f"{path}: {section}")
     return from_mapping(cls, data, str(path))

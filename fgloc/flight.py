@@ -1,9 +1,12 @@
 """Read and write the flight folder (flight-format spec, sections 2 and 4), strictly.
 
-Every reader raises :class:`~fgloc.errors.FlightFormatError` -- and no other exception,
-whatever the bytes -- naming the file, the physical line number (1-based: the header is
-line 1 unless comment lines precede it) or YAML key, and what was expected.  Writers write to a temporary file and
-rename (:mod:`fgloc.atomic`), and format floats with ``repr`` so write -> read is bit-equal.
+Every reader raises :class:`~fgloc.errors.FlightFormatError` (a MAVLink log in place of
+telemetry.csv: :class:`~fgloc.errors.TelemetryError`) -- and no other exception, whatever
+the bytes -- naming the file, the physical line number (1-based: the header is line 1
+unless comment lines precede it) or YAML key, and what was expected.  Writers write to a
+temporary file and rename (:mod:`fgloc.atomic`), and format floats with ``repr`` so
+write -> read is bit-equal.  Units are the spec's (section 1): metres, seconds, radians --
+telemetry ``lat,lon`` too (a value beyond +-pi/2 / +-2 pi, i.e. degrees, is refused).
 
 API::
 
@@ -52,7 +55,7 @@ import yaml
 
 from fgloc.atomic import write_text
 from fgloc.errors import FlightFormatError
-from fgloc.frames import euler_zyx_to_matrix
+from fgloc.frames import euler_zyx_to_matrix, rot_z
 from fgloc.trajectory import Trajectory
 
 
@@ -97,7 +100,6 @@ class LandmarkMap:
 
     def corners_L(self, landmark_id: int) -> np.ndarray:
         """(n_corners, 3) inner corners of one landmark in L."""
-        from fgloc.frames import rot_z
         lm = self.by_id()[landmark_id]
         return self.corners_own() @ rot_z(lm.yaw).T + lm.position
 
@@ -110,7 +112,7 @@ class Telemetry:
     v_ned: np.ndarray                    # (n, 3) m/s
     rpy: np.ndarray                      # (n, 3) roll, pitch, yaw (FRD in NED), radians
     heading: np.ndarray | None = None    # (n,) compass, radians from north, clockwise
-    lla: np.ndarray | None = None        # (n, 3) lat, lon, alt
+    lla: np.ndarray | None = None        # (n, 3) lat, lon (radians, spec section 1), alt (metres)
     source: str = "telemetry.csv"
 
 
@@ -187,6 +189,9 @@ DETECTIONS_COLUMNS = ("frame", "t", "landmark_id", "x_c", "y_c", "z_c")
 GROUNDTRUTH_COLUMNS = ("t", "x", "y", "z")
 QUAT_COLUMNS = ("qx", "qy", "qz", "qw")
 LLA_COLUMNS = ("lat", "lon", "alt")
+#: lat, lon are radians (spec section 1: radians unless a column name says otherwise); a value
+#: beyond these bounds is not an angle in radians (most likely degrees) and is refused.
+LATLON_LIMITS = {"lat": math.pi / 2, "lon": 2 * math.pi}
 #: trajectory.csv (spec section 4): the required head, then the columns fgloc adds.
 TRAJECTORY_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "sigma_x", "sigma_y", "sigma_z")
 TRAJECTORY_EXTRA_COLUMNS = ("sigma_roll", "sigma_pitch", "sigma_yaw", "landmarks_in_view")
@@ -415,9 +420,11 @@ class _Yaml:
     def __init__(self, path: Path):
         self.path = path
         text = _read_text(path)
-        try:
-            node = yaml.compose(text, Loader=yaml.SafeLoader)
-            self.data = yaml.safe_load(text)
+        loader = None
+        try:                                    # one parse: the node tree (lines), then its data
+            loader = yaml.SafeLoader(text)      # (its reader already rejects bad characters)
+            node = loader.get_single_node()
+            self.data = None if node is None else loader.construct_document(node)
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             line = mark.line + 1 if mark is not None else None
@@ -427,6 +434,9 @@ class _Yaml:
             raise _err(path, f"not valid YAML ({problem})", line) from None
         except Exception as exc:  # constructor errors (bad dates, huge ints), deep nesting
             raise _err(path, f"not valid YAML ({type(exc).__name__}: {_show(str(exc), 80)})") from None
+        finally:
+            if loader is not None:
+                loader.dispose()
         self.lines: dict[tuple, int] = {}
         self._walk(node, (), set())
 
@@ -640,8 +650,8 @@ def write_landmarks(landmarks: LandmarkMap, path) -> Path:
 def read_telemetry(path) -> Telemetry:
     """Read telemetry.csv (or dispatch a ``.tlog`` / ``.bin`` MAVLink log to
     ``fgloc.telemetry.read_log``).  CSV: header ``t,vn,ve,vd,roll,pitch,yaw``, optional
-    ``heading`` and ``lat,lon,alt`` (all or none), other columns ignored; at least 2 rows,
-    ``t`` strictly increasing."""
+    ``heading`` and ``lat,lon,alt`` (all or none; lat, lon radians, alt metres), other columns
+    ignored; at least 2 rows, ``t`` strictly increasing."""
     path = Path(path)
     if path.suffix.lower() in LOG_SUFFIXES:
         return _read_log(path)
@@ -654,7 +664,24 @@ def read_telemetry(path) -> Telemetry:
     heading = tab.floats("heading") if tab.has("heading") else None
     lla = (np.stack([tab.floats(c) for c in LLA_COLUMNS], axis=1)
            if tab.require_group(LLA_COLUMNS, "position") else None)
+    bad = _latlon_outside(lla)
+    if bad is not None:
+        name, i = bad
+        raise _err(path, f"{name} = {float(lla[i, LLA_COLUMNS.index(name)])!r} is not in radians "
+                   f"(|{name}| <= {LATLON_LIMITS[name]:.6g}); the flight format stores lat, lon in "
+                   "radians, not degrees", tab.lines[i], name)
     return Telemetry(t=t, v_ned=v, rpy=rpy, heading=heading, lla=lla, source=str(path))
+
+
+def _latlon_outside(lla):
+    """(column name, first row) of a lat / lon beyond :data:`LATLON_LIMITS`, or None."""
+    if lla is None:
+        return None
+    for k, (name, limit) in enumerate(LATLON_LIMITS.items()):
+        bad = np.flatnonzero(np.abs(np.asarray(lla, float)[:, k]) > limit)
+        if len(bad):
+            return name, int(bad[0])
+    return None
 
 
 def _read_log(path: Path) -> Telemetry:
@@ -671,6 +698,10 @@ def _read_log(path: Path) -> Telemetry:
 def write_telemetry(telemetry: Telemetry, path) -> Path:
     """Write telemetry.csv atomically (``heading`` and ``lat,lon,alt`` when present)."""
     _finite("telemetry", telemetry.t, telemetry.v_ned, telemetry.rpy, telemetry.heading, telemetry.lla)
+    bad = _latlon_outside(telemetry.lla)
+    if bad is not None:
+        raise ValueError(f"telemetry.lla: {bad[0]} of row {bad[1]} is beyond {LATLON_LIMITS[bad[0]]:.6g}; "
+                         "lat, lon must be radians (spec section 1)")
     header = list(TELEMETRY_COLUMNS)
     cols = [_floats_cells(telemetry.t)]
     cols += [_floats_cells(telemetry.v_ned[:, i]) for i in range(3)]
@@ -890,8 +921,9 @@ def read_flight(root) -> Flight:
     Beyond each file's own checks: telemetry from telemetry.csv, else telemetry.tlog /
     telemetry.bin; frames.csv is required when images/ exists, and every listed image must be
     there unless detections.csv is (the detector skips and counts frames whose image is
-    missing or unreadable, issue 7; the estimators then need only detections.csv); every detection's frame must be in frames.csv (when present) at the same time
-    (to 1 ms); corner columns must match the board's inner-corner count.
+    missing or unreadable, issue 7; the estimators then need only detections.csv); every
+    detection's frame must be in frames.csv (when present) at the same time (to 1 ms);
+    corner columns must match the board's inner-corner count.
     """
     root = Path(root)
     if not root.is_dir():
@@ -1038,6 +1070,11 @@ def _json_safe(value):
     if isinstance(value, Path):
         return str(value)
     return value
+
+
+#: Public name of the JSON converter above (numpy -> Python, NaN/inf -> None, Path -> str), shared
+#: by every JSON the project writes (fgloc.runs, fgloc.evaluation.table / report).
+json_safe = _json_safe
 
 
 def write_estimator_outputs(trajectory: Trajectory, out_dir, summary: dict | None = None) -> Path:

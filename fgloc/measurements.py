@@ -55,8 +55,11 @@ def group_by_frame(detections, camera, known_ids=None) -> tuple[dict[int, FrameM
     rae = cartesian_to_rae(v_B)
     out: dict[int, FrameMeasurements] = {}
     frames = np.asarray(detections.frame, int)
-    for f in np.unique(frames[keep]):
-        rows = np.flatnonzero((frames == f) & keep)
+    kept = np.flatnonzero(keep)
+    order = kept[np.argsort(frames[kept], kind="stable")]       # by frame, rows ascending within
+    starts = np.flatnonzero(np.diff(frames[order])) + 1
+    for rows in np.split(order, starts) if len(order) else ():
+        f = frames[rows[0]]
         out[int(f)] = FrameMeasurements(
             frame=int(f), t=float(detections.t[rows[0]]), landmark_id=ids[rows], v_B=v_B[rows],
             rae=rae[rows],

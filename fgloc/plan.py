@@ -10,7 +10,7 @@ pinhole), applied here to every query pose.  Only numpy here (the figure is
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -366,7 +366,7 @@ def plan_landmarks(landmarks: LandmarkMap, altitude: float, camera: Camera | Non
     cov = coverage_map(landmarks, camera, altitude, cfg, yaw, progress)
     if path is not None:
         pc = path_coverage(landmarks, camera, *path, config=cfg)
-        cov = Coverage(**{**cov.__dict__, "path": pc})
+        cov = replace(cov, path=pc)
     sug = suggest_spacing(camera, altitude, cfg, like=landmarks)
     k = cfg.min_visible
     lines = [f"layout: {len(landmarks.landmarks)} landmarks; camera {camera.image_size[0]}x{camera.image_size[1]} px, "

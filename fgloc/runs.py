@@ -8,13 +8,13 @@ The library calls behind ``fgloc ukf`` and ``fgloc demo``.  The smoother is opti
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 from fgloc.atomic import write_text
 from fgloc.evaluation.table import THESIS_TABLE_6_2, accuracy, format_table
+from fgloc.flight import json_safe, write_estimator_outputs
 
 
 def estimator_summary(trajectory, flight=None, accuracy_figures: dict | None = None) -> dict[str, Any]:
@@ -36,26 +36,9 @@ def estimator_summary(trajectory, flight=None, accuracy_figures: dict | None = N
     return summary
 
 
-def _json_safe(obj):
-    """Plain JSON types (numpy scalars/arrays to Python, NaN/inf to None)."""
-    import numpy as np
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def write_run(flight, trajectory, out_dir: str | Path) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """Write ``trajectory`` (spec section 4) into ``out_dir`` with the Table 6.2 figures in
     summary.json when the flight has ground truth.  Returns (summary, accuracy or None)."""
-    from fgloc.flight import write_estimator_outputs
     acc = accuracy(trajectory, flight.groundtruth) if flight.groundtruth is not None else None
     summary = estimator_summary(trajectory, flight, acc)
     write_estimator_outputs(trajectory, Path(out_dir), summary)
@@ -64,34 +47,35 @@ def write_run(flight, trajectory, out_dir: str | Path) -> tuple[dict[str, Any], 
 
 def write_plots(flight, trajectories, out_dir: str | Path, prefix: str = "") -> list[Path]:
     """The thesis's figures for ``trajectories`` (a list of Trajectory) as PNGs in
-    ``out_dir``: ``xy.png`` (Fig. 6.8: XY with 3-sigma ellipses over the landmarks),
+    ``out_dir``: ``xy.png`` (Fig. 6.8: XY with k-sigma ellipses over the landmarks),
     ``altitude.png`` (Fig. 6.9) and, with ground truth, ``errors_<estimator>.png``
-    (Fig. 6.10/6.11a: per-axis error with 3-sigma bands).  Uses
+    (Fig. 6.10/6.11a: per-axis error with k-sigma bands); k, the ellipse spacing, the dpi and
+    the ground-truth tolerance from ``configs/evaluation.yaml`` (as the report).  Uses
     :mod:`fgloc.evaluation.plots` (matplotlib, Agg)."""
     from fgloc.evaluation import plots
     from fgloc.evaluation.metrics import evaluate_trajectory
+    from fgloc.evaluation.settings import load_evaluation_config
     from fgloc.frames import quat_to_matrix
 
+    cfg = load_evaluation_config()          # k sigma, ellipse spacing, dpi and tolerance of the report
     out_dir = Path(out_dir)
     gt = flight.groundtruth
     written = []
     ref = None if gt is None else (gt.t, gt.p_L)
-    p = out_dir / f"{prefix}xy.png"
-    plots.save_figure(plots.plot_xy(trajectories, ref, landmarks=flight.landmarks), p)
-    written.append(p)
-    p = out_dir / f"{prefix}altitude.png"
-    plots.save_figure(plots.plot_altitude(trajectories, ref), p)
-    written.append(p)
+    figures = [("xy.png", plots.plot_xy(trajectories, ref, flight.landmarks, cfg.ellipse_every, cfg.sigma_k)),
+               ("altitude.png", plots.plot_altitude(trajectories, ref, cfg.sigma_k))]
     if gt is not None:
         R_ref = None if gt.q_L_B is None else quat_to_matrix(gt.q_L_B)
         for tr in trajectories:
             try:
-                ev = evaluate_trajectory(tr, gt.t, gt.p_L, R_ref, max_dt=0.05)
+                ev = evaluate_trajectory(tr, gt.t, gt.p_L, R_ref, max_dt=cfg.flight_max_dt)
             except ValueError:                    # no estimate time near the ground truth
                 continue
-            p = out_dir / f"{prefix}errors_{tr.estimator}.png"
-            plots.save_figure(plots.plot_axis_errors(ev), p)
-            written.append(p)
+            figures.append((f"errors_{tr.estimator}.png", plots.plot_axis_errors(ev, cfg.sigma_k)))
+    for name, fig in figures:
+        p = out_dir / f"{prefix}{name}"
+        plots.save_figure(fig, p, dpi=cfg.figure_dpi)
+        written.append(p)
     return written
 
 
@@ -186,5 +170,5 @@ def run_demo(out_dir: str | Path = "fgloc-demo", seed: int = 0, config: str | Pa
                                                   "frames", "frames_with_landmarks")}
                        for k, v in result.summaries.items()},
     }
-    result.summary_path = write_text(out_dir / "summary.json", json.dumps(_json_safe(demo_summary), indent=2) + "\n")
+    result.summary_path = write_text(out_dir / "summary.json", json.dumps(json_safe(demo_summary), indent=2) + "\n")
     return result

@@ -162,6 +162,9 @@ def test_nees_of_calibrated_gaussian_is_its_dimension():
 def test_nees_hand_case_and_nan():
     q = m.nees(np.array([[1.0, 2.0], [np.nan, 0.0]]), np.array([np.diag([1.0, 4.0]), np.eye(2)]))
     assert q[0] == pytest.approx(2.0) and np.isnan(q[1])
+    # a singular covariance gives NaN for its row only: 1^2/1 + 2^2/4 = 2 beside it
+    q = m.nees(np.array([[1.0, 2.0], [1.0, 0.0]]), np.array([np.diag([1.0, 4.0]), np.zeros((2, 2))]))
+    assert q[0] == pytest.approx(2.0) and np.isnan(q[1])
     assert m.share_inside_3sigma(np.array([[0.5], [4.0], [np.nan]]), np.ones((3, 1))).tolist() == [0.5]
 
 

@@ -175,3 +175,28 @@ def test_report_default_output_is_reused(sim_flight, tmp_path, capsys):
     assert "reusing" in capsys.readouterr().err
     data = json.loads((fl / "out" / "report" / "metrics.json").read_text())
     assert data["estimators"]["ukf"]["row"]["source"] == str(fl / "out" / "ukf")
+
+
+def test_rejection_summary_mean_nis_is_the_normalised_innovation_squared():
+    """The per-landmark mean NIS is y^T S^-1 y of the UKF's updates (chi-square(3) mean 3 when
+    consistent), checked on a 1-D update worked by hand: x = 0, P = 1, z = 2, R = 1 gives
+    y = 2, S = 2, NIS = 2 (not its square)."""
+    from types import SimpleNamespace
+
+    from fgloc.evaluation.report import EstimatorRun, rejection_summary
+    from ukf_baseline import ScaledSigmaPoints, UnscentedKalmanFilter
+
+    ukf = UnscentedKalmanFilter(1, 1, lambda x: x, lambda x: x, ScaledSigmaPoints(1, 1.08, 2.0, 0.0))
+    ukf.x, ukf.P = np.zeros(1), np.eye(1)
+    inn = []
+    for lid, z, gate in ((4, 2.0, None), (4, 0.0, None), (9, 30.0, 9.0)):
+        applied = ukf.update(np.array([z]), R=np.eye(1), gate=gate)
+        inn.append({"frame": 0, "landmark_id": lid, "y": ukf.y.copy(), "S": ukf.S.copy(),
+                    "mahalanobis": ukf.mahalanobis, "applied": applied})
+    # by hand: first update y = 2, S = 2 -> 2; then x = 1, P = 1/2: y = -1, S = 3/2 -> 2/3
+    run = EstimatorRun("ukf", SimpleNamespace(info={}), "run", ukf_run=SimpleNamespace(innovations=inn))
+    per = {p["landmark_id"]: p for p in rejection_summary(run)["ukf_updates"]}
+    assert per[4]["mean_nis"] == pytest.approx((2.0 + 2.0 / 3.0) / 2.0, rel=1e-9)
+    assert per[4]["rejected"] == 0 and per[9]["rejected"] == 1
+    # then x = 2/3, P = 1/3; the gated z = 30: y = 88/3, S = 4/3 -> (88/3)^2 / (4/3), rejected
+    assert per[9]["mean_nis"] == pytest.approx((88.0 / 3.0) ** 2 / (4.0 / 3.0), rel=1e-9)

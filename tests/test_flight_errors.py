@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 import sys
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +62,20 @@ def test_telemetry_bad_cell_names_file_line_and_column(folder, value, expect):
     edit_cell(p, 4, "vn", value)
     msg = raises(fl.read_telemetry, p, match=re.escape(f"{p}: line 4, column 'vn': {expect}"))
     assert "\n" not in msg
+
+
+def test_latlon_in_degrees_is_refused_naming_line_and_column(folder):
+    # spec section 1: radians unless the column name says otherwise; 47.4 (degrees) is no latitude in radians
+    p = folder / "telemetry.csv"
+    edit_cell(p, 5, "lat", "47.4")
+    raises(fl.read_telemetry, p, match=re.escape(f"{p}: line 5, column 'lat': lat = 47.4 is not in radians "
+                                                 "(|lat| <= 1.5708)"))
+    edit_cell(p, 5, "lat", "1.5707963267948966")                  # the pole is fine
+    edit_cell(p, 3, "lon", "-8.5")
+    raises(fl.read_telemetry, p, match=re.escape(f"{p}: line 3, column 'lon': lon = -8.5 is not in radians "
+                                                 "(|lon| <= 6.28319)"))
+    edit_cell(p, 3, "lon", "6.2")
+    assert fl.read_telemetry(p).lla[1, 1] == 6.2                       # line 3 is data row 1
 
 
 def test_missing_column_names_the_header_line(folder):
@@ -305,6 +320,10 @@ def test_writers_refuse_what_readers_reject(tmp_path):
     bad = fl.Telemetry(t=f.telemetry.t, v_ned=np.where(True, np.nan, f.telemetry.v_ned), rpy=f.telemetry.rpy)
     with pytest.raises(ValueError, match="NaN"):
         fl.write_telemetry(bad, tmp_path / "t.csv")
+    assert not (tmp_path / "t.csv").exists()
+    degrees = replace(f.telemetry, lla=f.telemetry.lla + [0.0, 170.0, 0.0])     # lon in degrees
+    with pytest.raises(ValueError, match="lon of row 0 is beyond 6.28319; lat, lon must be radians"):
+        fl.write_telemetry(degrees, tmp_path / "t.csv")
     assert not (tmp_path / "t.csv").exists()
 
 

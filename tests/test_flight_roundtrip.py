@@ -38,8 +38,10 @@ def make_flight(root, rng=0, n_tel=30, n_frames=6, corners=True, quats=True):
                          landmarks=tuple(fl.Landmark(i, np.array([i % 2 * 1.0, i // 2 + 0.5 * (i % 2), 0.0]),
                                                      0.1 * i) for i in range(15)))
     t_tel = np.cumsum(rng.uniform(0.05, 0.3, n_tel))
-    tel = fl.Telemetry(t=t_tel, v_ned=rng.normal(size=(n_tel, 3)), rpy=rng.normal(size=(n_tel, 3)) * 0.2,
-                       heading=rng.uniform(0, 2 * np.pi, n_tel), lla=rng.normal(size=(n_tel, 3)) * 1e3)
+    v, rpy, heading = rng.normal(size=(n_tel, 3)), rng.normal(size=(n_tel, 3)) * 0.2, rng.uniform(0, 2 * np.pi, n_tel)
+    g = rng.normal(size=(n_tel, 3))
+    lla = np.column_stack([np.arctan(g[:, 0]), 2 * np.arctan(g[:, 1]), g[:, 2] * 1e3])   # lat, lon rad; alt m
+    tel = fl.Telemetry(t=t_tel, v_ned=v, rpy=rpy, heading=heading, lla=lla)
     t_fr = np.linspace(t_tel[1], t_tel[-2], n_frames)
     frames = fl.Frames(frame=np.arange(n_frames) * 2 + 7, t=t_fr,
                        file=tuple(f"cam,{i:04d}.png" if i == 0 else f"{i:04d}.png" for i in range(n_frames)))

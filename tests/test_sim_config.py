@@ -84,3 +84,8 @@ def test_file_layout_path_relative_to_config(tmp_path):
     assert [m.id for m in got.landmarks] == [0, 3]
     np.testing.assert_allclose(got.by_id()[3].position, [0.5, 1.0, 0.0])
     assert got.by_id()[3].yaw == pytest.approx(0.2)
+    assert got.placement_sigma is None
+    # a simulated placement error is declared by the map, as for the built-in layouts
+    perturbed = make_layout(cfg.replace(layout__placement_error_sigma=0.003).layout)
+    assert perturbed.placement_sigma == 0.003
+    np.testing.assert_array_equal(perturbed.by_id()[3].position, got.by_id()[3].position)

@@ -159,3 +159,18 @@ def test_interrupting_the_process_pool_then_resuming(tiny_plan, serial_rows, tmp
     res = run_sweep(tiny_plan, tmp_path, workers=2, progress=False, report=False)
     assert (res.skipped, res.executed) == (1, 7)
     assert _strip(res.log.ordered(tiny_plan.keys)) == _strip(serial_rows[0])
+
+
+def test_fixed_lag_runs_are_the_fixed_lag_smoother(tmp_path):
+    """The third estimator of issue 6 goes through a sweep too: its rows are scored, and they
+    are not the batch smoother's (each frame's estimate when it leaves a 1 s window)."""
+    from fgloc.sweep import run_job
+    cfg = from_mapping(SweepConfig, {"name": "lag", "seeds": 1, "estimators": ["smoother-batch", "smoother-fixed-lag"],
+                                     "fixed": {"duration": 14.0, "lag": 1.0}}, "sweep")
+    (job,) = expand(cfg).jobs
+    assert job.runs[1].estimator_config["fixed_lag"]["lag"] == 1.0
+    batch, lag = run_job(job)
+    assert (batch["estimator"], lag["estimator"]) == ("smoother-batch", "smoother-fixed-lag")
+    assert batch["status"] == lag["status"] == "ok"
+    assert 0 < lag["rmse_3d"] < 0.1 and lag["frames"] == batch["frames"]
+    assert lag["rmse_3d"] != batch["rmse_3d"]

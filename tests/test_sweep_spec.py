@@ -37,6 +37,23 @@ def test_smoother_only_knob_does_not_duplicate_ukf_runs():
     assert {r.estimator_config["refinement"]["enabled"] for r in smo} == {False, True}
 
 
+def test_knob_of_one_smoother_does_not_duplicate_the_others_runs():
+    """``lag`` applies to the fixed-lag smoother only: the batch smoother runs once per seed
+    (not once per lag, which would count the same run twice in its cell), with the bundled
+    lag in its config; the fixed-lag runs carry each swept lag."""
+    plan = expand(_cfg(estimators=["smoother-batch", "smoother-fixed-lag"], grid={"lag": [1.0, 3.0]}))
+    batch = [r for r in plan.runs if r.estimator == "smoother-batch"]
+    lag = [r for r in plan.runs if r.estimator == "smoother-fixed-lag"]
+    assert len(batch) == 2 and len(lag) == 2 * 2
+    assert sorted(r.replicate for r in batch) == [0, 1] and all(r.cell["lag"] is None for r in batch)
+    from fgloc.config import config_path, load_yaml
+    bundled = load_yaml(config_path("smoother.yaml"))["smoother"]["fixed_lag"]["lag"]
+    assert bundled not in (1.0, 3.0)
+    assert {r.estimator_config["fixed_lag"]["lag"] for r in batch} == {bundled}
+    assert sorted((r.replicate, r.estimator_config["fixed_lag"]["lag"]) for r in lag) == \
+        [(0, 1.0), (0, 3.0), (1, 1.0), (1, 3.0)]
+
+
 def test_keys_are_stable_and_follow_the_resolved_configs():
     a, b = expand(_cfg()), expand(_cfg())
     assert a.keys == b.keys

@@ -91,6 +91,7 @@ def test_bad_images_are_skipped_and_counted(photos, tmp_path):
     assert {p.name for p, _ in res.skipped} == {"empty.jpg", "text.jpg", "small.jpg", "truncated.jpg", "missing.jpg"}
     reasons = dict((p.name, why) for p, why in res.skipped)
     assert "320x240" in reasons["small.jpg"] and "empty" in reasons["empty.jpg"]
+    assert "truncated JPEG" in reasons["truncated.jpg"] and "not found" in reasons["missing.jpg"]
 
 
 def test_no_usable_image_is_one_clear_error(tmp_path, capsys):

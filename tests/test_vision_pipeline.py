@@ -155,6 +155,27 @@ def test_read_image_reasons(tmp_path):
         read_image(tmp_path / "nope.png")
 
 
+def test_jpeg_with_data_after_its_end_reads_and_any_cut_is_truncated(tmp_path):
+    """Bytes after the EOI marker (a Raspberry Pi camera's appended raw Bayer data, an EXIF
+    thumbnail's own EOI before the image) are fine; a file cut anywhere is 'truncated',
+    for baseline, progressive and restart-marker JPEGs."""
+    rng = np.random.default_rng(0)
+    image = cv2.GaussianBlur(rng.integers(0, 256, (120, 160)).astype(np.uint8), (0, 0), 1.0)
+    for params in ([], [cv2.IMWRITE_JPEG_PROGRESSIVE, 1], [cv2.IMWRITE_JPEG_RST_INTERVAL, 2]):
+        data = cv2.imencode(".jpg", image, params)[1].tobytes()
+        expected = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+        thumb = b"Exif\x00\x00" + cv2.imencode(".jpg", image[::4, ::4])[1].tobytes()
+        exif = data[:2] + b"\xff\xe1" + (len(thumb) + 2).to_bytes(2, "big") + thumb + data[2:]
+        for name, blob in (("raw.jpg", data + rng.integers(0, 256, 50_000).astype(np.uint8).tobytes()),
+                           ("exif.jpg", exif)):
+            (tmp_path / name).write_bytes(blob)
+            np.testing.assert_array_equal(read_image(tmp_path / name), expected)
+        for cut in (0.2, 0.5, 0.9, 0.99):
+            (tmp_path / "cut.jpg").write_bytes(exif[: int(len(exif) * cut)])
+            with pytest.raises(VisionError, match="truncated JPEG"):
+                read_image(tmp_path / "cut.jpg")
+
+
 def test_folder_problems_are_one_clear_error(flight, tmp_path):
     root, _ = flight
     for f in (root / "images").iterdir():
@@ -183,7 +204,7 @@ def test_cli_detect(flight, capsys):
 
 
 @pytest.mark.slow
-def test_end_to_end_rendered_flight_through_detection_and_smoother(tmp_path):
+def test_end_to_end_rendered_flight_through_detection_and_smoother(tmp_path, capsys):
     """Issue 7 item 8: a rendered flight, detected from its images and smoothed, is within
     1.5x the position RMSE of the same flight smoothed from the simulator's own detections."""
     from fgloc.flight import read_flight
@@ -206,6 +227,14 @@ def test_end_to_end_rendered_flight_through_detection_and_smoother(tmp_path):
     assert path.is_file() and detections_are_current(imaged) is True
     mtime = path.stat().st_mtime_ns
     assert ensure_detections(imaged, progress=False) == path and path.stat().st_mtime_ns == mtime
+    # `fgloc ukf` too: one image changed -> that frame detected again, the others reused
+    frames = sorted((imaged / "images").iterdir())
+    st = frames[0].stat()
+    os.utime(frames[0], ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+    capsys.readouterr()
+    assert cli_main(["ukf", str(imaged), "--no-progress", "--no-plots", "--out", str(tmp_path / "ukf")]) == 0
+    assert f"({len(frames) - 1} from the cache)" in capsys.readouterr().out
+    assert detections_are_current(imaged) is True
     cfg = load_smoother_config()
     rmse = {}
     for name, root in (("direct", direct), ("imaged", imaged)):

@@ -69,7 +69,7 @@ class UkfConfig:
             raise ConfigError(f"ukf.{key}: expected {expected}, got {got!r}")
         if not self.alpha > 0:
             bad("alpha", "a number > 0", self.alpha)
-        if self.kappa + STATE_DIM <= 0 or self.alpha**2 * (STATE_DIM + self.kappa) <= 0:
+        if self.kappa + STATE_DIM <= 0:                     # n + lambda = alpha^2 (n + kappa) > 0, eq. 6.37
             bad("kappa", f"n + kappa > 0 (n = {STATE_DIM})", self.kappa)
         if self.min_landmarks_to_start < 2:
             bad("min_landmarks_to_start", "an integer >= 2 (O_LA needs two landmarks)", self.min_landmarks_to_start)

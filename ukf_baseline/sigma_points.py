@@ -13,6 +13,11 @@ from typing import Callable
 import numpy as np
 
 
+def scaling_lambda(n: int, alpha: float, kappa: float) -> float:
+    """``lambda = alpha^2 (n + kappa) - n`` (eq. 6.37; 1.1648 for the thesis's filter)."""
+    return alpha**2 * (n + kappa) - n                      # eq. 6.37
+
+
 def scaled_weights(n: int, alpha: float, beta: float, kappa: float) -> tuple[np.ndarray, np.ndarray]:
     """Mean and covariance weights of the ``2n + 1`` scaled sigma points.
 
@@ -34,7 +39,7 @@ def scaled_weights(n: int, alpha: float, beta: float, kappa: float) -> tuple[np.
         raise ValueError(f"n: expected a positive state dimension, got {n}")
     if alpha <= 0:
         raise ValueError(f"alpha: expected > 0, got {alpha}")
-    lam = alpha**2 * (n + kappa) - n                       # eq. 6.37
+    lam = scaling_lambda(n, alpha, kappa)
     if n + lam <= 0:
         raise ValueError(f"n + lambda must be positive (alpha={alpha}, kappa={kappa}, n={n})")
     Wm = np.full(2 * n + 1, 0.5 / (n + lam))
@@ -76,7 +81,7 @@ class ScaledSigmaPoints:
         self.n = int(n)
         self.alpha, self.beta, self.kappa = float(alpha), float(beta), float(kappa)
         self.Wm, self.Wc = scaled_weights(self.n, self.alpha, self.beta, self.kappa)
-        self.lambda_ = self.alpha**2 * (self.n + self.kappa) - self.n
+        self.lambda_ = scaling_lambda(self.n, self.alpha, self.kappa)
         self.gamma = float(np.sqrt(self.n + self.lambda_))
         self.sqrt = cholesky_sqrt if sqrt_method is None else sqrt_method
 

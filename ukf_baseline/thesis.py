@@ -195,7 +195,7 @@ def run_ukf(flight, config: UkfConfig, *, progress: bool = True) -> Trajectory:
 def run_ukf_detailed(flight, config: UkfConfig, *, progress: bool = True) -> UkfRun:
     """:func:`run_ukf` plus the per-frame states, prior/posterior covariances and innovations
     (for reports, e.g. the covariance before / after an update, thesis Fig. 7.6)."""
-    src = str(getattr(flight, "root", "flight"))
+    src = str(flight.root)
     if flight.detections is None:
         raise EstimationError(f"{src}: no detections.csv (landmark measurements); the UKF needs them — "
                               "detect the landmarks in images/ first")
@@ -212,7 +212,7 @@ def run_ukf_detailed(flight, config: UkfConfig, *, progress: bool = True) -> Ukf
         extra = f" ({len(unknown_rows)} detections of ids {unknown_ids} not in landmarks.yaml)" if unknown_ids else ""
         raise EstimationError(f"{src}: no known landmark is seen in any of the {n} frames{extra}; the UKF cannot start")
 
-    offset = float(getattr(flight.meta, "time_offset", 0.0))
+    offset = float(flight.meta.time_offset)
     tel = telemetry_at(flight.telemetry, t, offset)
 
     # ---- start frame (section 6.3): first frame with enough landmarks and a usable layout

@@ -4,13 +4,15 @@
 Angles are handled by the functions passed in (filterpy's ``x_mean_fn`` / ``residual_x``
 habit), never by special cases here.  :func:`angle_aware_mean` and
 :func:`angle_aware_residual` build such functions for a given set of angle entries.
-Only numpy here.
+Only numpy (and :func:`fgloc.frames.wrap_angle`) here.
 """
 from __future__ import annotations
 
 from typing import Callable, Sequence
 
 import numpy as np
+
+from fgloc.frames import wrap_angle
 
 MeanFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 ResidualFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -19,10 +21,6 @@ ResidualFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 def weighted_mean(sigmas: np.ndarray, Wm: np.ndarray) -> np.ndarray:
     """Plain weighted sum ``sum_i Wm[i] sigmas[i]`` (eq. 6.19), shape (dim,)."""
     return np.asarray(Wm, float) @ np.asarray(sigmas, float)
-
-
-def _wrap(a):
-    return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def angle_aware_mean(angle_indices: Sequence[int]) -> MeanFn:
@@ -40,7 +38,7 @@ def angle_aware_mean(angle_indices: Sequence[int]) -> MeanFn:
         x = Wm @ sigmas
         if idx.size:
             a = sigmas[:, idx]
-            x[idx] = _wrap(np.arctan2(Wm @ np.sin(a), Wm @ np.cos(a)))
+            x[idx] = wrap_angle(np.arctan2(Wm @ np.sin(a), Wm @ np.cos(a)))
         return x
 
     return mean_fn
@@ -54,7 +52,7 @@ def angle_aware_residual(angle_indices: Sequence[int]) -> ResidualFn:
     def residual_fn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         d = np.asarray(a, float) - np.asarray(b, float)
         if idx.size:
-            d[..., idx] = _wrap(d[..., idx])
+            d[..., idx] = wrap_angle(d[..., idx])
         return d
 
     return residual_fn

@@ -26,10 +26,10 @@ def run(args) -> int:
     from fgloc.evaluation.table import format_table
     from fgloc.flight import read_flight
     from fgloc.runs import write_plots, write_run
+    from fgloc.vision.pipeline import ensure_detections
     from ukf_baseline import load_ukf_config, run_ukf
 
     config = load_ukf_config(args.config)
-    from fgloc.vision.pipeline import ensure_detections
     ensure_detections(args.flight, progress=not args.no_progress,    # images/ -> detections.csv when needed
                       on_report=lambda report: print(f"ukf: {report.one_line()}"))
     flight = read_flight(args.flight)

@@ -154,8 +154,7 @@ def interpolate_rotations(R: np.ndarray, i_frac: np.ndarray) -> np.ndarray:
     """Slerp of rotations ``R`` (n, 3, 3) at fractional indices (k,) -> (k, 3, 3)."""
     R = np.asarray(R, dtype=float)
     i0, i1, s = _split_index(i_frac, len(R))
-    q = matrix_to_quat(R)
-    return quat_to_matrix(slerp(q[i0], q[i1], s))
+    return quat_to_matrix(slerp(matrix_to_quat(R[i0]), matrix_to_quat(R[i1]), s))   # only the rows needed
 
 
 # --------------------------------------------------------------------------- basic errors
@@ -414,11 +413,14 @@ def nees(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
         raise ValueError(f"nees: cov must have shape {err.shape + err.shape[-1:]}, got {cov.shape}")
     out = np.full(err.shape[0], np.nan)
     ok = np.all(np.isfinite(err), axis=1) & np.all(np.isfinite(cov), axis=(1, 2))
-    for k in np.flatnonzero(ok):
-        try:
-            out[k] = float(err[k] @ np.linalg.solve(cov[k], err[k]))
-        except np.linalg.LinAlgError:
-            pass
+    try:                                                     # all rows in one batched solve
+        out[ok] = np.einsum("ni,ni->n", err[ok], np.linalg.solve(cov[ok], err[ok][..., None])[..., 0])
+    except np.linalg.LinAlgError:                            # a singular covariance: row by row
+        for k in np.flatnonzero(ok):
+            try:
+                out[k] = float(err[k] @ np.linalg.solve(cov[k], err[k]))
+            except np.linalg.LinAlgError:
+                pass
     return out
 
 
@@ -506,6 +508,15 @@ def evaluate_trajectory(trajectory, t_ref: np.ndarray, p_ref: np.ndarray, R_ref:
     if len(i_est) == 0:
         raise ValueError(f"evaluate_trajectory: no estimate time of {trajectory.estimator!r} lies within "
                          f"{max_dt} s of the reference")
+    return evaluate_associated(trajectory, i_ref, i_est, p_ref, R_ref, interpolate=interpolate, align=align)
+
+
+def evaluate_associated(trajectory, i_ref: np.ndarray, i_est: np.ndarray, p_ref: np.ndarray,
+                        R_ref: np.ndarray | None = None, interpolate: bool = True,
+                        align: str = "none") -> TrajectoryEvaluation:
+    """:func:`evaluate_trajectory` on pairs already found by :func:`associate` (``i_ref``
+    fractional indices when ``interpolate``, else integer; ``i_est`` rows of the trajectory;
+    at least one pair)."""
     if interpolate:
         p_r = interpolate_positions(p_ref, i_ref)
         R_r = None if R_ref is None else interpolate_rotations(R_ref, i_ref)

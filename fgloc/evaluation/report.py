@@ -31,7 +31,6 @@ import base64
 import csv
 import dataclasses
 import html
-import inspect
 import io
 import json
 import math
@@ -43,12 +42,13 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from tqdm import tqdm
 
-from fgloc.atomic import write_text
+from fgloc.atomic import write_bytes, write_text
 from fgloc.errors import FglocError
 from fgloc.evaluation import metrics
 from fgloc.evaluation.residuals import LandmarkResiduals, landmark_residuals
 from fgloc.evaluation.settings import EvaluationConfig
 from fgloc.evaluation.table import THESIS_TABLE_6_2
+from fgloc.flight import json_safe
 from fgloc.frames import quat_to_matrix, wrap_angle
 
 MEASUREMENT_MODELS = ("thesis", "propagated", "corners")
@@ -84,17 +84,6 @@ def estimator_names(models: Sequence[str] = MEASUREMENT_MODELS, smoother_modes: 
     return (["ukf"] if ukf else []) + [f"smoother-{mode}-{model}" for mode in smoother_modes for model in models]
 
 
-def _call(fn: Callable, *args, **kwargs):
-    """Call ``fn`` with only the keyword arguments its signature accepts."""
-    try:
-        params = inspect.signature(fn).parameters
-    except (TypeError, ValueError):
-        return fn(*args, **kwargs)
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        return fn(*args, **kwargs)
-    return fn(*args, **{k: v for k, v in kwargs.items() if k in params})
-
-
 def make_runner(name: str, ukf_config_path: str | Path | None = None,
                 smoother_config_path: str | Path | None = None) -> Callable:
     """``runner(flight, progress) -> (Trajectory, ukf_run or None)`` for an estimator name.
@@ -125,7 +114,7 @@ def make_runner(name: str, ukf_config_path: str | Path | None = None,
     cfg = dataclasses.replace(base, measurement=dataclasses.replace(base.measurement, model=model))
 
     def run_smoother(flight, progress):
-        return _call(smooth, flight, cfg, mode=mode, progress=progress), None
+        return smooth(flight, cfg, mode=mode, progress=progress), None
     return run_smoother
 
 
@@ -222,7 +211,7 @@ def rejection_summary(run: EstimatorRun) -> dict[str, Any]:
         per = []
         for lid in ids:
             mine = [i for i in inn if int(i["landmark_id"]) == lid]
-            nis = np.array([float(i["mahalanobis"]) ** 2 for i in mine if i.get("mahalanobis") is not None])
+            nis = np.array([float(i["mahalanobis"]) for i in mine])       # already y^T S^-1 y (ukf_baseline.ukf)
             per.append({"landmark_id": lid, "updates": len(mine), "rejected": sum(not i["applied"] for i in mine),
                         "mean_nis": float(np.mean(nis)) if nis.size else float("nan")})
         out["ukf_updates"] = per
@@ -285,13 +274,24 @@ def analyse(run: EstimatorRun, flight, cfg: EvaluationConfig) -> EstimatorAnalys
 
 
 # --------------------------------------------------------------------------- Monte Carlo
+@dataclass(frozen=True)
+class MonteCarlo:
+    """What :func:`monte_carlo` found: ``summary`` (plain data, what metrics.json holds) and,
+    for the figure, the first run's frame times ``t`` (n,) with the per-frame ANEES per
+    estimator ``anees`` ({name: (n,)})."""
+
+    summary: dict[str, Any]
+    t: np.ndarray | None
+    anees: dict[str, np.ndarray]
+
+
 MC_METRICS = ("ape_rmse_cm", "x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm", "roll_deg", "pitch_deg",
               "yaw_deg", "nees_mean", "o_la_error_deg")
 
 
 def monte_carlo(sim_config, runs: int, names: Sequence[str], cfg: EvaluationConfig, seed0: int = 1,
                 ukf_config: str | Path | None = None, smoother_config: str | Path | None = None,
-                progress: bool = True) -> dict[str, Any]:
+                progress: bool = True) -> MonteCarlo:
     """Simulate ``runs`` flights (seeds ``seed0 .. seed0 + runs - 1``), run each estimator,
     and summarise: per metric mean and sd over runs; per frame the average position NEES
     (ANEES) with the two-sided chi-square band of the average over the runs."""
@@ -348,9 +348,7 @@ def monte_carlo(sim_config, runs: int, names: Sequence[str], cfg: EvaluationConf
             entry["anees_mean"] = float(np.nanmean(a_n))
             entry["share_frames_in_band"] = float(np.mean((a_n[ok] >= band[0]) & (a_n[ok] <= band[1]))) if ok.any() else float("nan")
         out["estimators"][n] = entry
-    out["_anees"] = anees
-    out["_t"] = t_ref
-    return out
+    return MonteCarlo(out, t_ref, anees)
 
 
 # --------------------------------------------------------------------------- HTML
@@ -431,22 +429,6 @@ def _truth(flight_dir: Path | None) -> dict[str, Any] | None:
     except (OSError, yaml.YAMLError):
         return None
     return data if isinstance(data, dict) else None
-
-
-def _json_safe(obj):
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items() if not str(k).startswith("_")}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, (str, int, float, bool)) or obj is None:
-        return obj
-    return str(obj)
 
 
 CSV_COLUMNS = ("estimator", "source", "runtime_s", "frames", "frames_with_landmarks", "ape_rmse_cm",
@@ -570,17 +552,17 @@ def build_report(flight_dir: str | Path, out_dir: str | Path | None = None, runs
     mc = None
     if runs and runs > 0:
         sim_cfg = _sim_config_for(flight, flight_dir, truth, sim_config)
-        mc = monte_carlo(sim_cfg, runs, [n for n in names if n in est_runs] or names, cfg, ukf_config=ukf_config,
+        mc_run = monte_carlo(sim_cfg, runs, [n for n in names if n in est_runs] or names, cfg, ukf_config=ukf_config,
                          smoother_config=smoother_config, progress=progress)
-        if mc.get("_anees"):
+        mc = mc_run.summary
+        if mc_run.anees:
             add("monte_carlo_nees.png", f"Monte Carlo consistency ({runs} runs)",
                 "Average position NEES over the runs per frame against the chi-square band of the average.",
-                plots.plot_monte_carlo_nees(mc["_t"], mc["_anees"], tuple(mc["nees_band"]), 3, runs))
+                plots.plot_monte_carlo_nees(mc_run.t, mc_run.anees, tuple(mc["nees_band"]), 3, runs))
 
     # ---- write
     out.mkdir(parents=True, exist_ok=True)
     for f in figs:
-        from fgloc.atomic import write_bytes
         write_bytes(out / f.file, f.png)
     rows = [a.row for a in analyses.values()]
     write_text(out / "metrics.csv", _csv(rows, CSV_COLUMNS))
@@ -595,7 +577,7 @@ def build_report(flight_dir: str | Path, out_dir: str | Path | None = None, runs
         "skipped": skipped, "covariance_update_frame": cov_frame, "truth": truth,
         "monte_carlo": mc, "figures": [f.file for f in figs],
     }
-    write_text(out / "metrics.json", json.dumps(_json_safe(metrics_json), indent=2) + "\n")
+    write_text(out / "metrics.json", json.dumps(json_safe(metrics_json), indent=2, default=str) + "\n")
     page = render_html(flight, flight_dir, analyses, skipped, figs, has_gt, mc, cfg, truth)
     html_path = write_text(out / "report.html", page)
     return ReportResult(out, html_path, figs, metrics_json, skipped)

@@ -1,18 +1,17 @@
 """The thesis's accuracy table (Table 6.2): mean absolute X/Y/Z error (cm, over the steps with
 landmarks in view) and yaw/pitch/roll error (degrees), beside the thesis's own figures.
 
-Thin on purpose: association and errors come from :mod:`fgloc.evaluation.metrics`.
-Only numpy here.
+Thin on purpose: association and errors come from :mod:`fgloc.evaluation.metrics`
+(:func:`~fgloc.evaluation.metrics.evaluate_associated`, the figures the report shows too).
+Only numpy (and the project's JSON converter, :func:`fgloc.flight.json_safe`) here.
 """
 from __future__ import annotations
 
 import math
 from typing import Any, Mapping
 
-import numpy as np
-
-from fgloc.evaluation.metrics import (associate, euler_errors_deg, interpolate_positions, interpolate_rotations,
-                                      mean_absolute_error, share_inside_3sigma)
+from fgloc.evaluation.metrics import associate, evaluate_associated, share_inside_3sigma
+from fgloc.flight import json_safe
 from fgloc.frames import quat_to_matrix
 
 #: Thesis Table 6.2 (simulation mean position and orientation errors).
@@ -52,31 +51,19 @@ def accuracy(trajectory, groundtruth, max_dt: float | None = None) -> dict[str, 
     out.update(frames_evaluated=int(len(i_est)), frames_with_landmarks_evaluated=0,
                share_inside_3sigma_xyz=[nan, nan, nan])
     if len(i_est) == 0:
-        return _jsonable(out)
-    vis = np.asarray(trajectory.landmarks_in_view)[i_est] > 0
+        return json_safe(out)
+    R_ref = None if groundtruth.q_L_B is None else quat_to_matrix(groundtruth.q_L_B)
+    ev = evaluate_associated(trajectory, i_ref, i_est, groundtruth.p_L, R_ref)   # the report's figures
+    vis = ev.with_landmarks
     out["frames_with_landmarks_evaluated"] = int(vis.sum())
     if not vis.any():
-        return _jsonable(out)
-    err = np.asarray(trajectory.p_L)[i_est] - interpolate_positions(groundtruth.p_L, i_ref)
-    mae = mean_absolute_error(err, vis)
-    out["x_cm"], out["y_cm"], out["z_cm"] = (100.0 * float(v) for v in mae)
-    out["share_inside_3sigma_xyz"] = [float(v) for v in share_inside_3sigma(err[vis], trajectory.position_sigma[i_est][vis])]
-    if groundtruth.q_L_B is not None:
-        R_ref = interpolate_rotations(quat_to_matrix(groundtruth.q_L_B), i_ref)
-        e = euler_errors_deg(R_ref, np.asarray(trajectory.R_L_B)[i_est])       # roll, pitch, yaw
-        m = np.mean(np.abs(e[vis]), axis=0)
-        out["roll_deg"], out["pitch_deg"], out["yaw_deg"] = (float(v) for v in m)
-    return _jsonable(out)
-
-
-def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
-    def conv(v):
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, list):
-            return [conv(x) for x in v]
-        return v
-    return {k: conv(v) for k, v in d.items()}
+        return json_safe(out)
+    s = ev.summary
+    out["x_cm"], out["y_cm"], out["z_cm"] = (100.0 * v for v in s["mae_xyz_with_landmarks"])
+    out["share_inside_3sigma_xyz"] = [float(v) for v in share_inside_3sigma(ev.err, ev.sigma, mask=vis)]
+    if R_ref is not None:
+        out["roll_deg"], out["pitch_deg"], out["yaw_deg"] = s["mae_rpy_deg_with_landmarks"]
+    return json_safe(out)
 
 
 def format_table(results: Mapping[str, Mapping[str, Any]],

@@ -49,10 +49,16 @@ def grid_positions(n: int, spacing: float = 1.0, columns: int = 3) -> np.ndarray
 
 
 def make_layout(cfg) -> LandmarkMap:
-    """The nominal landmark map for a :class:`fgloc.sim.config.LayoutConfig`."""
+    """The nominal landmark map for a :class:`fgloc.sim.config.LayoutConfig`.  With a
+    placement error (``placement_error_sigma > 0``) the map declares it as its
+    ``placement_sigma``, a landmarks.yaml's own value included (the truth is perturbed by it)."""
+    sigma = cfg.placement_error_sigma if cfg.placement_error_sigma > 0 else None
     if cfg.kind == "file":
+        from dataclasses import replace
+
         from fgloc.flight import read_landmarks
-        return read_landmarks(cfg.path)
+        lm = read_landmarks(cfg.path)
+        return lm if sigma is None else replace(lm, placement_sigma=sigma)
     if cfg.kind == "thesis":
         pos = staggered_positions(cfg.n_landmarks, cfg.spacing, cfg.lateral_offset)
     elif cfg.kind == "sparse":
@@ -62,7 +68,6 @@ def make_layout(cfg) -> LandmarkMap:
     else:  # pragma: no cover - guarded by the config's Literal
         raise ValueError(f"unknown layout kind {cfg.kind!r}")
     lms = tuple(Landmark(id=i, position=p, yaw=0.0) for i, p in enumerate(pos))
-    sigma = cfg.placement_error_sigma if cfg.placement_error_sigma > 0 else None
     return LandmarkMap(square_size=cfg.square_size, squares=tuple(cfg.squares), id_bits=cfg.id_bits,
                        landmarks=lms, placement_sigma=sigma)
 

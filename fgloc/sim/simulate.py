@@ -7,7 +7,7 @@ groundtruth.csv is stamped like frames.csv (camera clock), holding the true pose
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +52,6 @@ class SimTruth:
     p_C_true: np.ndarray
     path: FlightPath
     seed: int = 0
-    telemetry_true: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -139,8 +138,7 @@ def simulate(config: SimConfig, seed: int = 0, progress: bool = False) -> SimRes
         o_la=float(config.o_la), time_offset=float(config.time_offset), landmarks=true_map,
         t=t_stamp, t_capture=t_capture, p_L=st.p_L, R_L_B=st.R_L_B, v_L=st.v_L, visible=tuple(visible),
         corners_px_true=np.asarray(rows_uv_true, float).reshape(m, N_CORNERS, 2),
-        p_C_true=np.asarray(rows_p_true, float).reshape(m, 3), path=path, seed=int(seed),
-        telemetry_true={"t": t_tel, "v_L": st_tel.v_L, "R_L_B": st_tel.R_L_B})
+        p_C_true=np.asarray(rows_p_true, float).reshape(m, 3), path=path, seed=int(seed))
     return SimResult(flight=flight, truth=truth, config=config)
 
 

@@ -102,8 +102,9 @@ class ResultsLog:
         if row["key"] in self.rows:
             self.duplicates += 1
             return
-        append_line(self.path, encode_row(row))
-        self.rows[row["key"]] = json.loads(encode_row(row))
+        line = encode_row(row)
+        append_line(self.path, line)
+        self.rows[row["key"]] = json.loads(line)         # as a reload would read it
 
     def ordered(self, keys: Iterable[str]) -> list[dict[str, Any]]:
         """The logged rows of ``keys``, in that order (keys not logged are skipped)."""

@@ -8,6 +8,7 @@ re-runs (their keys are not in the log).  Rows do not depend on where a job ran.
 from __future__ import annotations
 
 import os
+import signal
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -67,6 +68,13 @@ def _serial(jobs: list[Job]) -> Iterator[list[dict]]:
 def _worker_init() -> None:                           # pragma: no cover - runs in the children
     for var in _THREAD_VARS:
         os.environ.setdefault(var, "1")
+    # Ctrl-C reaches the whole process group: the parent stops the sweep (its finished runs are
+    # logged); a worker ends quietly (SystemExit), without a KeyboardInterrupt traceback of its own
+    signal.signal(signal.SIGINT, _quiet_exit)
+
+
+def _quiet_exit(signum, frame):                       # pragma: no cover - runs in the children
+    raise SystemExit(128 + signum)
 
 
 def _pool(jobs: list[Job], workers: int) -> Iterator[list[dict]]:

@@ -44,8 +44,8 @@ SMOOTHERS = ("smoother-batch", "smoother-fixed-lag")
 class Parameter:
     """A named sweep knob.
 
-    target : ``"simulation"``, ``"smoother"`` or ``"ukf"`` (which config section it sets),
-        or ``"estimator"``.  path : dotted key inside that section.  applies : estimators the
+    target : ``"simulation"``, ``"smoother"`` or ``"ukf"`` (which config section it sets).
+        path : dotted key inside that section.  applies : estimators the
         knob affects (others get ``None`` for it, so their runs are not duplicated).
     unit : SI unit of the value; display_unit, display_scale : how tables and summaries show
         it (``value * display_scale`` in ``display_unit``).
@@ -383,8 +383,7 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
     runs_of: dict[str, dict[str, tuple]] = {}            # sim digest -> {run digest: (estimator, cell, config)}
     for values in cells:
         sim_map = copy.deepcopy(sim_base)
-        smo_map = copy.deepcopy(smoother_base)
-        ukf_map = copy.deepcopy(ukf_base)
+        est_maps = {est: copy.deepcopy(ukf_base if est == "ukf" else smoother_base) for est in cfg.estimators}
         for name, v in values.items():
             prm = parameter(name)
             if prm.name == "layout" and isinstance(v, str) and v not in ("thesis", "sparse", "grid", "file"):
@@ -395,8 +394,14 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
                                       f"landmarks.yaml ({path} not found)")
                 _set_dotted(sim_map, "layout.path", str(path), where)
                 continue
-            target = {"simulation": sim_map, "smoother": smo_map, "ukf": ukf_map}[prm.target]
-            _set_dotted(target, prm.path, v, f"{where}.{name}")
+            if prm.target == "simulation":
+                _set_dotted(sim_map, prm.path, v, f"{where}.{name}")
+                continue
+            # an estimator knob sets only the configs of the estimators it applies to: the others'
+            # runs keep their keys (e.g. the batch smoother is not re-run for every fixed lag)
+            for est, est_map in est_maps.items():
+                if est in prm.applies and (est == "ukf") == (prm.target == "ukf"):
+                    _set_dotted(est_map, prm.path, v, f"{where}.{name}")
         sim_cfg = sim_config_from_mapping(sim_map, f"{where} (simulation with {_short(values)})", base_path.parent)
         sim_resolved = _plain(dataclasses.asdict(sim_cfg))
         sim_digest = _digest(sim_resolved)
@@ -406,13 +411,14 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
             cell = {n: (values.get(n) if est in parameter(n).applies else None) for n in swept}
             cell["estimator"] = est
             if est == "ukf":
-                um = _scaled_ukf_noise(ukf_map, sim_cfg, base_sim_cfg) if cfg.ukf_noise == "scaled" else ukf_map
+                um = est_maps[est]
+                um = _scaled_ukf_noise(um, sim_cfg, base_sim_cfg) if cfg.ukf_noise == "scaled" else um
                 est_cfg = from_mapping(UkfConfig, um, f"{where} (ukf with {_short(values)})")
             else:
-                est_cfg = from_mapping(SmootherConfig, smo_map, f"{where} (smoother with {_short(values)})")
+                est_cfg = from_mapping(SmootherConfig, est_maps[est], f"{where} (smoother with {_short(values)})")
             est_resolved = _plain(dataclasses.asdict(est_cfg))
             run_digest = _digest({"simulation": sim_digest, "estimator": est, "config": est_resolved})
-            group.setdefault(run_digest, (est, cell, est_resolved))   # e.g. the UKF under refinement on and off: once
+            group.setdefault(run_digest, (est, cell, est_resolved))
 
     # one job per flight and replicate (every run on a flight shares its seed), replicate-major:
     # a partial sweep covers every cell

@@ -75,6 +75,15 @@ class _Stream:
         return len(self.t)
 
 
+def _valid_stream(name, a, t, values, valid) -> _Stream:
+    """The samples of raw rows ``a`` (arrival in column 0) whose ``valid`` flag is set and whose
+    time ``t`` (n,) and ``values`` (n, k) are finite (t >= 0); the others are counted in ``n_bad``."""
+    valid = valid & np.isfinite(t) & (t >= 0) & np.all(np.isfinite(values), axis=1)
+    s = _Stream(name, a[:, 0].astype(int), t, values).take(np.flatnonzero(valid))
+    s.n_bad = int(len(valid) - np.count_nonzero(valid))
+    return s
+
+
 # =============================================================================== scanning
 @contextlib.contextmanager
 def _quiet():
@@ -189,13 +198,6 @@ def _tlog_streams(raw, config: TelemetryConfig):
     out = {q: {} for q in ("attitude", "velocity", "heading", "position")}
     clock = {}
 
-    def mk(name, a, t, values, valid):
-        valid = valid & np.isfinite(t) & (t >= 0) & np.all(np.isfinite(values), axis=1)
-        s = _Stream(name, a[:, 0].astype(int), t, values)
-        s = s.take(np.flatnonzero(valid))
-        s.n_bad = int(len(valid) - np.count_nonzero(valid))
-        return s
-
     if "ATTITUDE" in raw:
         a = raw["ATTITUDE"]
         rpy = a[:, 4:7]
@@ -203,36 +205,38 @@ def _tlog_streams(raw, config: TelemetryConfig):
             & (np.abs(rpy[:, 2]) <= 2 * np.pi + _EPS)
         from fgloc.frames import wrap_angle
         rpy = np.column_stack([rpy[:, :2], wrap_angle(rpy[:, 2])])
-        out["attitude"]["ATTITUDE"] = mk("ATTITUDE", a, a[:, 3] * 1e-3, rpy, ok)
+        out["attitude"]["ATTITUDE"] = _valid_stream("ATTITUDE", a, a[:, 3] * 1e-3, rpy, ok)
     if "ATTITUDE_QUATERNION" in raw:
         a = raw["ATTITUDE_QUATERNION"]
         q = a[:, 4:8]
         nq = np.linalg.norm(q, axis=1)
         ok = np.isfinite(nq) & (np.abs(nq - 1.0) < 0.05)
         qs = np.where(ok[:, None], q, [1.0, 0.0, 0.0, 0.0])
-        out["attitude"]["ATTITUDE_QUATERNION"] = mk("ATTITUDE_QUATERNION", a, a[:, 3] * 1e-3,
-                                                    quaternion_attitude(qs), ok)
+        out["attitude"]["ATTITUDE_QUATERNION"] = _valid_stream("ATTITUDE_QUATERNION", a, a[:, 3] * 1e-3,
+                                                               quaternion_attitude(qs), ok)
     if "LOCAL_POSITION_NED" in raw:
         a = raw["LOCAL_POSITION_NED"]
         v = a[:, 4:7]
-        out["velocity"]["LOCAL_POSITION_NED"] = mk("LOCAL_POSITION_NED", a, a[:, 3] * 1e-3, v,
-                                                   np.all(np.abs(v) <= config.max_speed, axis=1))
+        out["velocity"]["LOCAL_POSITION_NED"] = _valid_stream("LOCAL_POSITION_NED", a, a[:, 3] * 1e-3, v,
+                                                              np.all(np.abs(v) <= config.max_speed, axis=1))
     if "GLOBAL_POSITION_INT" in raw:
         a = raw["GLOBAL_POSITION_INT"]
         t = a[:, 3] * 1e-3
         v = a[:, 4:7] * 0.01                                    # cm/s -> m/s
-        out["velocity"]["GLOBAL_POSITION_INT"] = mk("GLOBAL_POSITION_INT", a, t, v,
-                                                    np.all(np.abs(v) <= config.max_speed, axis=1))
+        out["velocity"]["GLOBAL_POSITION_INT"] = _valid_stream("GLOBAL_POSITION_INT", a, t, v,
+                                                               np.all(np.abs(v) <= config.max_speed, axis=1))
         hdg = a[:, 10]
-        out["heading"]["GLOBAL_POSITION_INT"] = mk("GLOBAL_POSITION_INT", a, t,
-                                                   np.deg2rad(hdg * 0.01)[:, None],  # cdeg -> rad
-                                                   (hdg >= 0) & (hdg < 36000))  # 65535 = unknown
+        out["heading"]["GLOBAL_POSITION_INT"] = _valid_stream("GLOBAL_POSITION_INT", a, t,
+                                                              np.deg2rad(hdg * 0.01)[:, None],  # cdeg -> rad
+                                                              (hdg >= 0) & (hdg < 36000))  # 65535 = unknown
         lla = np.column_stack([a[:, 7] * 1e-7, a[:, 8] * 1e-7, a[:, 9] * 1e-3])  # degE7, mm
         fix = ~((a[:, 7] == 0) & (a[:, 8] == 0))
-        out["position"]["GLOBAL_POSITION_INT"] = mk("GLOBAL_POSITION_INT", a, t, lla, fix & _lla_ok(lla))
+        out["position"]["GLOBAL_POSITION_INT"] = _valid_stream("GLOBAL_POSITION_INT", a, t, lla,
+                                                               fix & _lla_ok(lla))
     if "SYSTEM_TIME" in raw:
         a = raw["SYSTEM_TIME"]
-        clock["SYSTEM_TIME"] = mk("SYSTEM_TIME", a, a[:, 3] * 1e-3, (a[:, 4] * 1e-6)[:, None], a[:, 4] > 0)
+        clock["SYSTEM_TIME"] = _valid_stream("SYSTEM_TIME", a, a[:, 3] * 1e-3, (a[:, 4] * 1e-6)[:, None],
+                                             a[:, 4] > 0)
     for name in ("CAMERA_FEEDBACK", "CAMERA_TRIGGER"):
         if name in raw:
             a = raw[name]
@@ -427,12 +431,8 @@ def _df_streams(raw, config: TelemetryConfig):
     clock = {}
     ekf_cores = {}
 
-    def mk(name, a, values, valid, t=None):
-        t = a[:, 1] if t is None else t
-        valid = valid & np.isfinite(t) & (t >= 0) & np.all(np.isfinite(values), axis=1)
-        s = _Stream(name, a[:, 0].astype(int), t, values).take(np.flatnonzero(valid))
-        s.n_bad = int(len(valid) - np.count_nonzero(valid))
-        return s
+    def mk(name, a, values, valid):          # DataFlash rows: [arrival, t, fields...]
+        return _valid_stream(name, a, a[:, 1], values, valid)
 
     for name in ("ATT", "AHR2"):
         if name in raw:
@@ -534,7 +534,7 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
             kept, labels, segs, k = _select_boot(s, config)
             account(s, labels, segs, k)
             if len(kept) >= 2:
-                att, att_segs, att_k = kept, segs, k
+                att, att_labels, att_segs, att_k = kept, labels, segs, k
                 break
     if att is None:
         raise TelemetryError(f"{path}: no attitude in this log: none of "
@@ -544,10 +544,9 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
     a_range = (int(att.arrival[0]), int(att.arrival[-1]))
     # the stretch of the log that belongs to this boot: up to the neighbouring boots' samples
     # (events without a boot-clock time, camera triggers, are assigned by log position)
-    all_att = next(s for s in candidates("attitude") if s.name == att.name)
-    labels_all = tl.split_boots(all_att.t, config.reboot_min_span)
-    before = all_att.arrival[(labels_all >= 0) & (labels_all < att_k)]
-    after = all_att.arrival[labels_all > att_k]
+    all_att = streams["attitude"][att.name]                    # every boot of the chosen source
+    before = all_att.arrival[(att_labels >= 0) & (att_labels < att_k)]
+    after = all_att.arrival[att_labels > att_k]
     boot_bounds = (int(before.max()) if len(before) else -1, int(after.min()) if len(after) else np.inf)
 
     def pick(q, min_n=2):
@@ -591,11 +590,10 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
     heading = lla = None
     hs = pick("heading")
     if hs is not None:
-        h = tl.hold_resample(hs.t, np.unwrap(hs.values[:, 0])[:, None], t, config.max_gap)
-        if h is None:
+        if not tl.covers(hs.t, t, config.max_gap):
             notes.append(f"heading from {hs.name} covers only {hs.t[0]:.2f}..{hs.t[-1]:.2f} s: column left out")
         else:
-            heading = np.mod(h[:, 0], 2 * np.pi)
+            heading = tl.resample_angle(hs.t, hs.values[:, 0], t)      # the short way round
             used["heading"] = hs.name
     ps = pick("position")
     if ps is not None:

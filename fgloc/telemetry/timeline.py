@@ -1,4 +1,5 @@
-"""Autopilot-clock bookkeeping: boots, late packets, one time base.  Only numpy.
+"""Autopilot-clock bookkeeping: boots, late packets, one time base.  Only numpy (and
+:mod:`fgloc.align`, itself numpy only).
 
 Samples arrive in log order with times on the autopilot clock.  Time can step back for two
 reasons, told apart by what follows the step (:func:`split_boots`):
@@ -16,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from fgloc.align import bracket_gap  # noqa: F401  (used as tl.bracket_gap)
 
 #: ``split_boots`` label of a late (out-of-order) sample.
 LATE = -1
@@ -132,22 +135,6 @@ def best_overlap(segs: list[Segment], arrival, a0: int, a1: int) -> int | None:
     return best
 
 
-def bracket_gap(t_src, t_query) -> np.ndarray:
-    """Length (s) of the source interval each query time falls in; 0 on a source sample.
-
-    Parameters
-    ----------
-    t_src : (n,) strictly increasing seconds, n >= 2
-    t_query : (m,) seconds inside [t_src[0], t_src[-1]]
-    """
-    t_src = np.asarray(t_src, float)
-    tq = np.asarray(t_query, float)
-    j = np.clip(np.searchsorted(t_src, tq, side="right") - 1, 0, len(t_src) - 2)
-    dt = t_src[j + 1] - t_src[j]
-    on_sample = np.isclose(tq, t_src[j], rtol=0.0, atol=1e-9) | np.isclose(tq, t_src[j + 1], rtol=0.0, atol=1e-9)
-    return np.where(on_sample, 0.0, dt)
-
-
 def resample_linear(t_src, values, t_query) -> np.ndarray:
     """Linear interpolation of ``values`` (n, k) given at ``t_src`` (n,) to ``t_query`` (m,)."""
     values = np.asarray(values, float)
@@ -160,11 +147,14 @@ def resample_angle(t_src, angle, t_query, period: float = 2.0 * np.pi) -> np.nda
     return np.mod(np.interp(t_query, t_src, a), period)
 
 
+def covers(t_src, t_query, tolerance: float) -> bool:
+    """True when every query time lies inside the source span widened by ``tolerance`` s."""
+    t_src = np.asarray(t_src, float)
+    tq = np.asarray(t_query, float)
+    return bool(len(t_src) and tq.min() >= t_src[0] - tolerance and tq.max() <= t_src[-1] + tolerance)
+
+
 def hold_resample(t_src, values, t_query, tolerance: float):
     """Linear interpolation inside the source span, holding the end values up to ``tolerance``
     seconds beyond it; returns None when a query time lies further outside."""
-    t_src = np.asarray(t_src, float)
-    tq = np.asarray(t_query, float)
-    if len(t_src) == 0 or tq.min() < t_src[0] - tolerance or tq.max() > t_src[-1] + tolerance:
-        return None
-    return resample_linear(t_src, values, tq)
+    return resample_linear(t_src, values, t_query) if covers(t_src, t_query, tolerance) else None

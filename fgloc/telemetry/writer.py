@@ -19,6 +19,7 @@ import numpy as np
 
 from fgloc.atomic import write_bytes
 from fgloc.errors import TelemetryError
+from fgloc.frames import euler_zyx_to_matrix, matrix_to_quat
 
 #: tlog receive times when no Unix offset is given: 2026-01-01T00:00:00Z.
 DEFAULT_EPOCH = 1767225600.0
@@ -39,7 +40,7 @@ def write_tlog(telemetry, path, *, velocity=_VELOCITY_MESSAGES, attitude="ATTITU
     ----------
     telemetry : Telemetry
         t (n,) s, v_ned (n, 3) m/s, rpy (n, 3) rad; heading (n,) rad and lla (n, 3)
-        (deg, deg, m AMSL) when present.
+        (rad, rad, m AMSL, the spec's units) when present.
     path : str or Path
         Output file, written atomically.
     velocity : sequence of str
@@ -80,6 +81,8 @@ def write_tlog(telemetry, path, *, velocity=_VELOCITY_MESSAGES, attitude="ATTITU
     v = np.asarray(telemetry.v_ned, float)
     rpy = np.asarray(telemetry.rpy, float)
     ms = np.round(t * 1e3).astype(np.int64)
+    if attitude == "ATTITUDE_QUATERNION":        # TUM order qx, qy, qz, qw of R_NED_FRD
+        quat = matrix_to_quat(euler_zyx_to_matrix(rpy[:, 0], rpy[:, 1], rpy[:, 2]))
     # positions for LOCAL_POSITION_NED: trapezoidal integral of the velocity from the first row
     p = np.vstack([np.zeros(3), np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t)[:, None], axis=0)])
 
@@ -99,8 +102,7 @@ def write_tlog(telemetry, path, *, velocity=_VELOCITY_MESSAGES, attitude="ATTITU
         if attitude == "ATTITUDE":
             events.append((t[i], 2, mav2.MAVLink_attitude_message(tb, rpy[i, 0], rpy[i, 1], rpy[i, 2], 0.0, 0.0, 0.0)))
         elif attitude == "ATTITUDE_QUATERNION":
-            from fgloc.frames import euler_zyx_to_matrix, matrix_to_quat
-            qx, qy, qz, qw = matrix_to_quat(euler_zyx_to_matrix(*rpy[i]))
+            qx, qy, qz, qw = quat[i]
             events.append((t[i], 2, mav2.MAVLink_attitude_quaternion_message(
                 tb, qw, qx, qy, qz, 0.0, 0.0, 0.0, [0.0, 0.0, 0.0, 0.0])))
         if "LOCAL_POSITION_NED" in velocity:

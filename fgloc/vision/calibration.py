@@ -108,16 +108,14 @@ def find_board(gray: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | None:
 
 
 def _read_gray(path: Path) -> tuple[np.ndarray | None, str]:
+    """(gray image, "") or (None, why) -- the detector pipeline's reader and its reasons
+    (missing, empty, truncated, unreadable), without the file name the caller lists."""
+    from fgloc.vision.pipeline import read_image
+
     try:
-        data = np.fromfile(str(path), dtype=np.uint8)
-    except (OSError, ValueError) as exc:
-        return None, f"cannot read ({exc.__class__.__name__}: {exc})"
-    if data.size == 0:
-        return None, "empty file"
-    img = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
-    if img is None:
-        return None, "not a readable image"
-    return img, ""
+        return read_image(path), ""
+    except VisionError as exc:
+        return None, str(exc).removeprefix(f"{path}: ")
 
 
 def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float = 0.025, progress: bool = True,

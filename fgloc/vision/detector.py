@@ -22,7 +22,7 @@ frame again and again, painting over each board found; the final, failing search
    centres projected through that pose (thesis section 5.3: compared with the board's own
    black and white levels), with the rings and the paper between them checked too.
 
-Boards that are partial (touching the image border, ID row out of view), too small, too low
+Boards that are partial (touching the image border, a square or the ID row out of view), too small, too low
 in contrast or ambiguous (orientation, bits, geometry) are rejected and counted by reason;
 an id that is not in landmarks.yaml is returned separately so the caller can log and count it.
 cv2 and numpy only.
@@ -37,7 +37,7 @@ import numpy as np
 
 from fgloc.errors import ConfigError, VisionError
 from fgloc.vision import artwork
-from fgloc.vision.pnp import project_landmark, solve_pnp
+from fgloc.vision.pnp import project_landmark, project_points, solve_pnp
 
 #: Rejection reasons, in the order they are reported.
 REJECT_REASONS = ("partial", "too_small", "low_contrast", "ambiguous")
@@ -334,7 +334,7 @@ def _max_area_quad(pts: np.ndarray) -> np.ndarray:
     return best
 
 
-def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> tuple[np.ndarray, float, float]:
+def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> np.ndarray:
     """Order unordered inner corners into the spec's order, for any in-plane rotation.
 
     Parameters
@@ -345,7 +345,7 @@ def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> tuple[np.nda
 
     Returns
     -------
-    corners : ndarray (12, 2) in spec order; black, white : mean grey levels of the squares.
+    corners : ndarray (12, 2) in spec order.
     Raises ``_Reject('ambiguous')`` when no rotation fits or the colours give no order, and
     ``_Reject('partial')`` when a board square lies off the image.
     """
@@ -384,14 +384,13 @@ def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> tuple[np.nda
         v = _box_mean(gray, c, 0.15 * side)
         if np.isnan(v).any():
             raise _Reject("partial")                    # an outer square off the image: board cut
-        blk, wht = v[geom["squares_black"]], v[~geom["squares_black"]]
-        score = wht.mean() - blk.mean()
+        score = v[~geom["squares_black"]].mean() - v[geom["squares_black"]].mean()   # white - black
         if best is None or score > best[0]:
-            best = (score, ordered, blk, wht)
-    score, ordered, blk, wht = best
-    if not score > 0:                                   # nan (off the image) or no colour order
+            best = (score, ordered)
+    score, ordered = best
+    if not score > 0:                                   # no colour order
         raise _Reject("ambiguous")
-    return ordered, float(blk.mean()), float(wht.mean())
+    return ordered
 
 
 # --------------------------------------------------------------------------- detector
@@ -471,7 +470,7 @@ class Detector:
         ci, ri = geom["inner"]
         if _near_border(pts, gray.shape, cfg.border_margin):
             raise _Reject("partial")
-        ordered, _, _ = order_corners(pts, gray, geom)
+        ordered = order_corners(pts, gray, geom)
         grid = ordered.reshape(ri, ci, 2)
         side = min(np.linalg.norm(np.diff(grid, axis=0), axis=2).min(),
                    np.linalg.norm(np.diff(grid, axis=1), axis=2).min())
@@ -567,13 +566,12 @@ def _near_border(pts: np.ndarray, shape, margin: float) -> bool:
 
 
 def _distort(pts_und: np.ndarray, K: np.ndarray, dist: np.ndarray) -> np.ndarray:
-    """Undistorted pixel coordinates (n, 2) -> distorted (through the normalised plane)."""
+    """Undistorted pixel coordinates (n, 2) -> distorted: back to rays on the normalised
+    plane z = 1 (``K^-1``), then :func:`fgloc.vision.pnp.project_points`."""
     if not np.any(dist):
         return pts_und
-    xn = (pts_und - K[:2, 2]) / [K[0, 0], K[1, 1]]
-    obj = np.column_stack([xn, np.ones(len(xn))])
-    out, _ = cv2.projectPoints(obj.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, dist)
-    return out.reshape(-1, 2)
+    rays = np.column_stack([pts_und, np.ones(len(pts_und))]) @ np.linalg.inv(K).T
+    return project_points(rays, K, dist)
 
 
 def detect_frame(image: np.ndarray, camera, landmarks, config: DetectorConfig | None = None) -> FrameDetections:

@@ -130,7 +130,8 @@ def read_image(path) -> np.ndarray:
 
     Raises VisionError with ``.reason`` one of 'missing', 'zero_bytes', 'truncated',
     'unreadable' (the message names the file).  PNGs must end with their IEND chunk and
-    JPEGs with the EOI marker, so a truncated file is never half-decoded.
+    JPEGs must reach their EOI marker (:func:`_jpeg_complete`), so a truncated file is never
+    half-decoded.
     """
     import cv2
 
@@ -147,12 +148,50 @@ def read_image(path) -> np.ndarray:
         if b"IEND" not in data[-12:]:
             raise _skip("truncated", f"{path}: truncated PNG (no IEND chunk at the end)")
     elif data[:2] == b"\xff\xd8":
-        if data.rstrip(b"\x00")[-2:] != b"\xff\xd9":
+        if not _jpeg_complete(data):
             raise _skip("truncated", f"{path}: truncated JPEG (no end-of-image marker)")
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
     if img is None or img.size == 0:
         raise _skip("unreadable", f"{path}: not a readable image (png or jpg expected)")
     return img
+
+
+def _jpeg_complete(data: bytes) -> bool:
+    """Whether a JPEG's marker stream reaches the main image's end-of-image marker.
+
+    Walks the segments from SOI (their lengths skip APPn payloads such as an EXIF
+    thumbnail) and each scan's entropy-coded data (where 0xFF is followed by 0x00, a
+    restart marker or more 0xFF fill); bytes after the EOI (e.g. the raw Bayer data a
+    Raspberry Pi camera appends) are allowed.
+    """
+    n, pos = len(data), 2
+    while pos + 2 <= n:
+        if data[pos] != 0xFF:
+            return False
+        marker = data[pos + 1]
+        if marker == 0xFF:                                # fill byte before a marker
+            pos += 1
+        elif marker == 0xD9:                              # EOI
+            return True
+        elif marker == 0x01 or 0xD0 <= marker <= 0xD7:    # TEM, RSTn: no length
+            pos += 2
+        else:
+            if pos + 4 > n:
+                return False
+            pos += 2 + int.from_bytes(data[pos + 2:pos + 4], "big")
+            if marker == 0xDA:                            # SOS: skip the entropy-coded data
+                while True:
+                    pos = data.find(b"\xff", pos)
+                    if pos < 0 or pos + 1 >= n:
+                        return False
+                    nxt = data[pos + 1]
+                    if nxt == 0x00 or 0xD0 <= nxt <= 0xD7:
+                        pos += 2
+                    elif nxt == 0xFF:
+                        pos += 1
+                    else:
+                        break
+    return False
 
 
 def _skip(reason: str, message: str) -> VisionError:

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-_PNP_FLAGS = {"iterative": cv2.SOLVEPNP_ITERATIVE, "ippe": cv2.SOLVEPNP_IPPE}
+_METHODS = ("iterative", "ippe")
+_LM_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-12)   # solvePnPRefineLM
 
 
 def pinhole_project(p_C, K) -> np.ndarray:
@@ -71,8 +72,8 @@ def solve_pnp(corners_px, object_points, K, dist, method: str = "iterative") -> 
     -------
     PnPResult, or None when OpenCV finds no solution or the landmark lies behind the camera.
     """
-    if method not in _PNP_FLAGS:
-        raise ValueError(f"solve_pnp: method must be one of {sorted(_PNP_FLAGS)}, got {method!r}")
+    if method not in _METHODS:
+        raise ValueError(f"solve_pnp: method must be one of {sorted(_METHODS)}, got {method!r}")
     img = np.ascontiguousarray(np.asarray(corners_px, float).reshape(-1, 1, 2))
     obj = np.ascontiguousarray(np.asarray(object_points, float).reshape(-1, 1, 3))
     K = np.asarray(K, float)
@@ -81,8 +82,12 @@ def solve_pnp(corners_px, object_points, K, dist, method: str = "iterative") -> 
     if not ok:
         return None
     if method == "iterative":
-        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec,
-                                          criteria=(cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-12))
+        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec, criteria=_LM_CRITERIA)
+    return _result(rvec, tvec, obj, img, K, dist)
+
+
+def _result(rvec, tvec, obj, img, K, dist) -> PnPResult | None:
+    """PnPResult of one OpenCV pose with its reprojection RMS; None behind the camera."""
     R, _ = cv2.Rodrigues(rvec)
     t = tvec.ravel()
     if t[2] <= 0 or not np.all(np.isfinite(t)):
@@ -111,13 +116,8 @@ def solve_pnp_candidates(corners_px, object_points, K, dist) -> list[PnPResult]:
         return []
     out = []
     for rvec, tvec in zip(rvecs[:n], tvecs[:n]):
-        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec,
-                                          criteria=(cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-12))
-        R, _ = cv2.Rodrigues(rvec)
-        t = tvec.ravel()
-        if t[2] <= 0 or not np.all(np.isfinite(t)):
-            continue
-        proj = project_landmark(R, t, obj.reshape(-1, 3), K, dist)
-        rms = float(np.sqrt(np.mean(np.sum((proj - img.reshape(-1, 2)) ** 2, axis=1))))
-        out.append(PnPResult(R_C_O=R, t_C=t, rms_px=rms))
+        rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec, criteria=_LM_CRITERIA)
+        res = _result(rvec, tvec, obj, img, K, dist)
+        if res is not None:
+            out.append(res)
     return sorted(out, key=lambda r: r.rms_px)

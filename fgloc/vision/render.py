@@ -44,7 +44,7 @@ from fgloc.config import config_path, load_section
 from fgloc.errors import ConfigError, VisionError
 from fgloc.flight import Camera, LandmarkMap
 from fgloc.frames import rot_z
-from fgloc.vision import artwork
+from fgloc.vision import artwork, pnp
 
 N_CORNERS = 12
 
@@ -239,9 +239,7 @@ def _ray_bounds_cached(size, K_key, dist_key):
 def project_points(camera: Camera, X_C: np.ndarray) -> np.ndarray:
     """(n, 3) points in the camera frame C -> (n, 2) distorted pixels (``cv2.projectPoints``
     via :func:`fgloc.vision.pnp.project_points`)."""
-    from fgloc.vision.pnp import project_points as _project
-
-    return _project(np.asarray(X_C, float).reshape(-1, 3), camera.K, camera.dist)
+    return pnp.project_points(np.asarray(X_C, float).reshape(-1, 3), camera.K, camera.dist)
 
 
 # --------------------------------------------------------------------------- textures
