@@ -380,11 +380,6 @@ def _read_csv(path: Path, required) -> _Table:
     return _Table(path, header_line, columns, rows, lines)
 
 
-def _fmt(x) -> str:
-    """A float as the shortest string that reads back bit-equal (``repr``)."""
-    return repr(float(x))
-
-
 def _csv_text(header, columns) -> str:
     """CSV text from a header and per-column lists of already formatted cells."""
     lines = [",".join(header)]
@@ -393,6 +388,7 @@ def _csv_text(header, columns) -> str:
 
 
 def _floats_cells(a) -> list[str]:
+    """``repr`` of each float: the shortest text that reads back bit-equal."""
     return [repr(v) for v in np.asarray(a, dtype=float).tolist()]
 
 
