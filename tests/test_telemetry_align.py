@@ -73,3 +73,24 @@ def test_flag_gaps_agrees_with_telemetry_at_gap():
     tq = rng.uniform(t_tel[0], t_tel[-1], 200)
     s = telemetry_at(tel, tq)
     np.testing.assert_array_equal(flag_gaps(tel, tq, 0.8), s.gap > 0.8)
+
+
+def test_windowed_paths_equal_converting_and_integrating_every_row():
+    """telemetry_at converts only the bracketing rows and integrate_velocity reads only the
+    rows around [t0, t1]: both give exactly what the whole-table formulas give."""
+    from fgloc.frames import matrix_to_euler_zyx, matrix_to_quat, quat_to_matrix, slerp
+    rng = np.random.default_rng(7)
+    t_tel = np.cumsum(rng.uniform(0.05, 0.4, 50))
+    tel = _tel(t_tel, rng.normal(size=(50, 3)), rng.uniform(-1, 1, (50, 3)) * [0.5, 0.5, 3.0])
+    q_all = matrix_to_quat(euler_zyx_to_matrix(tel.rpy[:, 0], tel.rpy[:, 1], tel.rpy[:, 2]))
+    for tq in (rng.uniform(t_tel[0], t_tel[-1], 300), rng.uniform(t_tel[0], t_tel[-1], 3), t_tel[[0, 7, -1]]):
+        j = np.clip(np.searchsorted(t_tel, tq, side="right") - 1, 0, len(t_tel) - 2)
+        s = (tq - t_tel[j]) / (t_tel[j + 1] - t_tel[j])
+        ref = np.stack(matrix_to_euler_zyx(quat_to_matrix(slerp(q_all[j], q_all[j + 1], s))), -1)
+        np.testing.assert_array_equal(telemetry_at(tel, tq).rpy, ref)
+    mid = 0.5 * (t_tel[4] + t_tel[5])
+    for a, b in [(t_tel[0], t_tel[-1]), (t_tel[3], t_tel[3]), (t_tel[3] + 0.01, t_tel[9]), (mid, mid), (mid, t_tel[-1])]:
+        knots = np.concatenate([[a], t_tel[(t_tel > a) & (t_tel < b)], [b]])
+        vk = np.stack([np.interp(knots, t_tel, tel.v_ned[:, i]) for i in range(3)], -1)
+        ref = np.sum(0.5 * (vk[1:] + vk[:-1]) * np.diff(knots)[:, None], axis=0)
+        np.testing.assert_array_equal(integrate_velocity(tel, a, b), ref)

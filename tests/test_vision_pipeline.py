@@ -1,6 +1,7 @@
 """images/ -> detections.csv: pool, cache, bad input, CLI, wiring (issue 7, items 7 and 8)."""
 from __future__ import annotations
 
+import json
 import logging
 import os
 import shutil
@@ -103,6 +104,25 @@ def test_ensure_detections_runs_once_then_reuses(flight):
     assert ensure_detections(root, progress=False, workers=1) == path
     assert path.stat().st_mtime_ns == mtime, "unchanged images: detections.csv reused as it is"
     check_against_truth(read_detections(path), truth)
+
+
+def test_detections_made_with_other_settings_stay_current_and_are_redone_with_them(flight):
+    root, _ = flight
+    custom = replace(DetectorConfig(), subpix_window=0.25)
+    detect_flight(root, config=custom, workers=1, progress=False)
+    path = root / "detections.csv"
+    mtime = path.stat().st_mtime_ns
+    assert detections_are_current(root) is True, "judged against the settings that made them"
+    assert ensure_detections(root, progress=False, workers=1) == path
+    assert path.stat().st_mtime_ns == mtime
+    img = root / "images" / "frame_000004.png"
+    st = img.stat()
+    os.utime(img, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+    ensure_detections(root, progress=False, workers=1)      # stale: redone, with the same settings
+    assert detections_are_current(root) is True
+    cache = json.loads((root / CACHE_NAME).read_text())
+    assert cache["detector_config"]["subpix_window"] == 0.25
+    assert sum(1 for e in cache["images"].values() if e) == 6
 
 
 def test_ensure_detections_keeps_detections_it_did_not_write(flight, tmp_path):

@@ -424,9 +424,24 @@ def detect_flight(root, config: DetectorConfig | None = None, workers: int | Non
         e["key"] = keys[i]
         entries[frames.file[i]] = e
     write_text(cache_path, json.dumps({"version": CACHE_VERSION, "setup": setup,
+                                       "detector_config": dataclasses.asdict(config),
                                        "detections_sha256": _sha256(out), "images": entries}))
     return DetectReport(out, n, used, reused, skipped, len(rows), rejected, unknown,
                         time.perf_counter() - t0, n_workers if len(todo) else 0, with_lm, tuple(warnings))
+
+
+def _recorded_config(cache: dict) -> DetectorConfig:
+    """The detector settings that wrote a cached detections.csv (``fgloc detect --config``
+    may have used other settings than the bundled ones); the bundled ones if unrecorded."""
+    from fgloc.config import from_mapping
+
+    recorded = cache.get("detector_config")
+    if isinstance(recorded, dict):
+        try:
+            return from_mapping(DetectorConfig, recorded, "detector cache")
+        except FglocError:
+            pass
+    return load_detector_config()[0]
 
 
 def detections_are_current(root) -> bool | None:
@@ -444,7 +459,7 @@ def detections_are_current(root) -> bool | None:
     if not det.exists() or not cache or cache.get("detections_sha256") != _sha256(det):
         return None
     try:
-        if cache.get("setup") != _setup_key(paths, load_detector_config()[0]):
+        if cache.get("setup") != _setup_key(paths, _recorded_config(cache)):
             return False
         frames = read_frames(paths["frames"])
     except (OSError, FglocError):
@@ -485,7 +500,10 @@ def ensure_detections(root, progress: bool = True, workers: int | None = None,
         if state:
             return det
         log.warning("%s: images or settings changed since detection; detecting again", det)
-    report = detect_flight(root, progress=progress, workers=workers)
+    # detect again with the settings that made the existing detections, not the defaults
+    cache = _load_cache(det.parent / CACHE_NAME)
+    config = _recorded_config(cache) if cache else None
+    report = detect_flight(root, config=config, progress=progress, workers=workers)
     for line in report.summary_lines():
         log.warning(line) if "skipped" in line else log.info(line)
     if on_report is not None:
