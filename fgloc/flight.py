@@ -928,8 +928,8 @@ def read_flight(root) -> Flight:
     meta_path = root / "flight.yaml"
     meta = read_flight_meta(meta_path) if meta_path.exists() else FlightMeta()
     paths = flight_paths(root, meta)
-    for key in ("frames", "detections", "groundtruth", "images"):
-        if key in meta.files and not paths[key].exists():
+    for key in meta.files:                   # an override naming a missing file is an error
+        if not paths[key].exists():
             raise _err(paths[key], f"not found (named by flight.yaml files.{key})")
     camera = read_camera(paths["camera"])
     landmarks = read_landmarks(paths["landmarks"])

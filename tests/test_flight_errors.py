@@ -205,6 +205,9 @@ def test_file_override_must_exist(folder):
     (folder / "flight.yaml").write_text("files: {detections: pnp.csv}\n")
     raises(fl.read_flight, folder, match=re.escape(f"{folder / 'pnp.csv'}: not found (named by flight.yaml "
                                                    "files.detections)"))
+    (folder / "flight.yaml").write_text("files: {telemetry: log.tlog}\n")
+    raises(fl.read_flight, folder, match=re.escape(f"{folder / 'log.tlog'}: not found (named by flight.yaml "
+                                                   "files.telemetry)"))
 
 
 def test_estimator_output_readers(tmp_path):

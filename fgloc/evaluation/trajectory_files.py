@@ -99,7 +99,22 @@ def _quat(path: Path, q: np.ndarray, numbers: list[int]) -> np.ndarray:
 def detect_format(path: str | Path) -> str:
     """One of ``FORMATS`` from the file's first non-blank line."""
     path = Path(path)
-    first = _first_line(path)
+    return _detect(path, _read_lines(path))
+
+
+def _read_lines(path: Path) -> list[str]:
+    try:
+        return path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        raise FlightFormatError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FlightFormatError(f"{path}: cannot read ({exc})") from None
+
+
+def _detect(path: Path, lines: list[str]) -> str:
+    first = next((line.strip() for line in lines if line.strip()), None)
+    if first is None:
+        raise FlightFormatError(f"{path}: file is empty")
     low = first.lstrip("#").strip().lower().replace(" ", "")
     if low.startswith("t,x,y,z,roll,pitch,yaw"):
         return "trajectory"
@@ -116,31 +131,13 @@ def detect_format(path: str | Path) -> str:
     return "tum"
 
 
-def _first_line(path: Path) -> str:
-    try:
-        with path.open("r", encoding="utf-8") as fh:
-            for line in fh:
-                if line.strip():
-                    return line.strip()
-    except FileNotFoundError:
-        raise FlightFormatError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FlightFormatError(f"{path}: cannot read ({exc})") from None
-    raise FlightFormatError(f"{path}: file is empty")
-
-
 def read_poses(path: str | Path, format: str | None = None) -> PoseSeries:
     """Read a pose file (format detected unless given); see the module docstring."""
     path = Path(path)
-    fmt = format or detect_format(path)
-    if fmt not in FORMATS:
-        raise ValueError(f"read_poses: format must be one of {FORMATS}, got {fmt!r}")
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except FileNotFoundError:
-        raise FlightFormatError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FlightFormatError(f"{path}: cannot read ({exc})") from None
+    if format and format not in FORMATS:
+        raise ValueError(f"read_poses: format must be one of {FORMATS}, got {format!r}")
+    lines = _read_lines(path)                                # read once: detection and parsing
+    fmt = format or _detect(path, lines)
 
     if fmt == "tum":
         v, nos, _ = _rows(path, lines, 0, None, 8, "TUM (t x y z qx qy qz qw)")
