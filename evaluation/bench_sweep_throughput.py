@@ -1,7 +1,7 @@
 """Sweep throughput with 1 and 2 local workers (issue 6 benchmark: 2 workers >= 1.8x 1).
 
-Runs the same plan (default: configs/sweep_tiny.yaml with --seeds 20, i.e. 40 simulated
-flights, 80 estimator runs) into fresh temporary folders, once in-process (1 worker) and once
+Runs the same plan (default: configs/sweep_tiny.yaml with --seeds 60, i.e. 120 simulated
+flights, 240 estimator runs) into fresh temporary folders, once in-process (1 worker) and once
 on a 2-process pool, and prints for each
 
 - the overall rate, runs / wall time, pool start-up included (what a short sweep sees), and
@@ -14,7 +14,7 @@ on a 2-process pool, and prints for each
 The machine may be shared with other work: the load average is printed before and after;
 read the figures with it in mind.
 
-    python evaluation/bench_sweep_throughput.py [--config sweep_tiny] [--seeds 20]
+    python evaluation/bench_sweep_throughput.py [--config sweep_tiny] [--seeds 60]
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ from fgloc.sweep.job import TIMING_COLUMNS
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="sweep_tiny")
-    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--seeds", type=int, default=60)
     args = ap.parse_args()
     plan = load_sweep(args.config, seeds=args.seeds)
     n = len(plan.keys)
