@@ -55,8 +55,11 @@ def _f(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def score(trajectory, groundtruth, o_la_true: float) -> dict[str, Any]:
+def score(trajectory, groundtruth, o_la_true: float, max_dt: float | None = None) -> dict[str, Any]:
     """The row's figures for ``trajectory`` against the simulator's ground truth.
+
+    ``max_dt``: time-association tolerance, seconds (default ``flight_max_dt`` of
+    ``configs/evaluation.yaml``, as the report and Table 6.2 use).
 
     Position errors are in L (metres) over the frames with landmarks in view (the thesis's
     rule, Tables 6.2 / 7.1) unless the name says ``_all``; orientation errors are the angle
@@ -66,8 +69,11 @@ def score(trajectory, groundtruth, o_la_true: float) -> dict[str, Any]:
     from fgloc.evaluation.metrics import error_stats, evaluate_trajectory, mean_absolute_error, rmse
     from fgloc.frames import quat_to_matrix, wrap_angle
 
+    if max_dt is None:
+        from fgloc.evaluation.settings import load_evaluation_config
+        max_dt = load_evaluation_config().flight_max_dt
     R_ref = None if groundtruth.q_L_B is None else quat_to_matrix(groundtruth.q_L_B)
-    ev = evaluate_trajectory(trajectory, groundtruth.t, groundtruth.p_L, R_ref, max_dt=0.05)
+    ev = evaluate_trajectory(trajectory, groundtruth.t, groundtruth.p_L, R_ref, max_dt=max_dt)
     vis = ev.with_landmarks
     out: dict[str, Any] = {m: None for m in METRICS}
     out["frames"] = int(len(trajectory))
