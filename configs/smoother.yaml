@@ -73,3 +73,4 @@ smoother:
     pair_window: 1.0         # s, detections of different landmarks this close in time vote on O_LA in pairs
     max_pairs: 20000         # at most this many pairs (a fixed-seed random subset)
     vision_max_detections: 200  # PnP solves for the vision-yaw O_LA when no pair sees it
+    fallback_neighbours: 5   # count; a frame with no detection within window uses the nearest one and this many each side

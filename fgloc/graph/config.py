@@ -161,6 +161,8 @@ class InitialisationConfig:
         in the O_LA search; max_pairs : at most this many pairs (a fixed-seed random subset).
     vision_max_detections : at most this many detections (evenly spread) solve PnP for the
         vision-yaw O_LA when no pair can see it.
+    fallback_neighbours : a frame with no detection within ``window`` takes its consensus from
+        the detections nearest in time: this many on each side of the nearest one (count).
     """
 
     cluster_radius: float = 0.25
@@ -169,6 +171,7 @@ class InitialisationConfig:
     pair_window: float = 1.0
     max_pairs: int = 20000
     vision_max_detections: int = 200
+    fallback_neighbours: int = 5
 
 
 @dataclass(frozen=True)
@@ -211,6 +214,7 @@ class SmootherConfig:
             (self.initialisation.pair_window > 0, "initialisation.pair_window must be > 0"),
             (self.initialisation.max_pairs > 0, "initialisation.max_pairs must be > 0"),
             (self.initialisation.vision_max_detections > 0, "initialisation.vision_max_detections must be > 0"),
+            (self.initialisation.fallback_neighbours >= 0, "initialisation.fallback_neighbours must be >= 0"),
         ]
         for ok, msg in checks:
             if not ok:

@@ -199,7 +199,8 @@ def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config, vision=None)
         if b <= a:                                        # no detection nearby: nearest ones
             j = int(np.clip(np.searchsorted(t_sorted, t[k]), 0, len(t_sorted) - 1))
             j0 = j - 1 if j > 0 and abs(t_sorted[j - 1] - t[k]) < abs(t_sorted[j] - t[k]) else j
-            a, b = max(0, j0 - 5), min(len(t_sorted), j0 + 6)
+            nb = config.fallback_neighbours
+            a, b = max(0, j0 - nb), min(len(t_sorted), j0 + nb + 1)
         consensus = D[k] + np.median(off_sorted[a:b], axis=0)
         mine = np.flatnonzero(frame_idx == k)
         close = mine[np.linalg.norm(hyp[mine] - consensus, axis=1) < config.cluster_radius]

@@ -61,6 +61,37 @@ class DetectorConfig:
     bit_margin : an ID bit (and each ring / paper check) must differ from the black-white
         midpoint by at least this fraction of half the contrast ("ambiguous" otherwise).
     fallback_chessboard : give incomplete clusters a second try with findChessboardCorners.
+    erode_px : side of the square erosion kernel that splits black squares touching at
+        corners, pixels of the reduced image.
+    max_quad_area : largest candidate quad area, fraction of the reduced image area.
+    quad_approx_eps : polygon-approximation tolerances tried in turn (first giving 4
+        vertices wins), fractions of the contour perimeter.
+    quad_area_ratio : (min, max) of the quad's area over its contour's area (shape check).
+    quad_max_side_ratio : longest over shortest quad side, at most (shape check).
+    link_tolerance : quad vertices of a board link within this fraction of the smaller
+        quad's side ...
+    link_gap_px : ... plus this gap the erosion opens at each joint, pixels of the reduced image.
+    min_cluster_quads : clusters of fewer quads are ground texture, not boards (ignored).
+    cluster_border_margin : a cluster this close to the reduced image's edge is at the border
+        (an incomplete one is "partial"), pixels of the reduced image.
+    fallback_min_fraction : an incomplete cluster inside the image gets the
+        findChessboardCorners retry when it has at least this fraction of the black squares.
+    fallback_roi_pad : the retry's region is the cluster's box padded by this fraction of
+        the box's longer side on every side.
+    order_match_tolerance : an ordering hypothesis must land every corner within this
+        fraction of half the median corner-to-corner distance ("ambiguous" otherwise).
+    colour_box : half-side of the box averaging each square's grey level (ordering and
+        contrast), fraction of the square side.
+    subpix_max_iter : cornerSubPix iterations at most ...
+    subpix_epsilon : ... or until a corner moves less than this, pixels.
+    max_subpix_shift : cornerSubPix may move a corner at most this fraction of the square
+        side ("ambiguous" otherwise).
+    id_centre_box : half-side of the box averaging the grey at each ID circle's centre and
+        the paper between circles, fraction of the circle's inner (white) radius.
+    ring_points : points sampled around each ID circle's ring.
+    ring_box : half-side of the box averaging each ring point, fraction of the ring width.
+    min_ring_px : the rings are checked only when the ring width in the image is at least
+        this, pixels.
     """
 
     candidate_max_width: int = 1296
@@ -76,6 +107,26 @@ class DetectorConfig:
     border_margin: float = 4.0
     bit_margin: float = 0.3
     fallback_chessboard: bool = True
+    erode_px: int = 3
+    max_quad_area: float = 0.25
+    quad_approx_eps: tuple[float, ...] = (0.03, 0.05, 0.08)
+    quad_area_ratio: tuple[float, float] = (0.8, 1.25)
+    quad_max_side_ratio: float = 4.0
+    link_tolerance: float = 0.25
+    link_gap_px: float = 3.0
+    min_cluster_quads: int = 3
+    cluster_border_margin: float = 2.0
+    fallback_min_fraction: float = 0.5
+    fallback_roi_pad: float = 0.6
+    order_match_tolerance: float = 0.3
+    colour_box: float = 0.15
+    subpix_max_iter: int = 50
+    subpix_epsilon: float = 1e-3
+    max_subpix_shift: float = 0.5
+    id_centre_box: float = 0.35
+    ring_points: int = 8
+    ring_box: float = 0.25
+    min_ring_px: float = 3.0
 
     def __post_init__(self):
         checks = {
@@ -89,6 +140,27 @@ class DetectorConfig:
             "subpix_window_min": 1 <= self.subpix_window_min <= self.subpix_window_max,
             "border_margin": self.border_margin >= 0.0,
             "bit_margin": 0.0 <= self.bit_margin < 1.0,
+            "erode_px": self.erode_px >= 1,
+            "max_quad_area": 0.0 < self.max_quad_area <= 1.0,
+            "quad_approx_eps": len(self.quad_approx_eps) >= 1 and all(e > 0.0 for e in self.quad_approx_eps),
+            "quad_area_ratio": (len(self.quad_area_ratio) == 2
+                                and 0.0 < self.quad_area_ratio[0] <= 1.0 <= self.quad_area_ratio[1]),
+            "quad_max_side_ratio": self.quad_max_side_ratio >= 1.0,
+            "link_tolerance": self.link_tolerance > 0.0,
+            "link_gap_px": self.link_gap_px >= 0.0,
+            "min_cluster_quads": self.min_cluster_quads >= 1,
+            "cluster_border_margin": self.cluster_border_margin >= 0.0,
+            "fallback_min_fraction": 0.0 <= self.fallback_min_fraction <= 1.0,
+            "fallback_roi_pad": self.fallback_roi_pad >= 0.0,
+            "order_match_tolerance": self.order_match_tolerance > 0.0,
+            "colour_box": self.colour_box > 0.0,
+            "subpix_max_iter": self.subpix_max_iter >= 1,
+            "subpix_epsilon": self.subpix_epsilon > 0.0,
+            "max_subpix_shift": self.max_subpix_shift > 0.0,
+            "id_centre_box": self.id_centre_box > 0.0,
+            "ring_points": self.ring_points >= 3,
+            "ring_box": self.ring_box > 0.0,
+            "min_ring_px": self.min_ring_px >= 0.0,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -208,10 +280,10 @@ def find_quads(small: np.ndarray, config: DetectorConfig) -> list[np.ndarray]:
     block = max(3, int(config.threshold_block * w) | 1)
     dark = cv2.adaptiveThreshold(small, 255, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV,
                                  block, config.threshold_offset)
-    dark = cv2.erode(dark, np.ones((3, 3), np.uint8))   # split squares touching at corners
+    dark = cv2.erode(dark, np.ones((config.erode_px, config.erode_px), np.uint8))   # split squares touching at corners
     contours, _ = cv2.findContours(dark, cv2.RETR_LIST, cv2.CHAIN_APPROX_SIMPLE)
     min_area = config.min_quad_px ** 2
-    max_area = 0.25 * h * w
+    max_area = config.max_quad_area * h * w
     quads = []
     for cnt in contours:
         if len(cnt) < 4:
@@ -224,7 +296,7 @@ def find_quads(small: np.ndarray, config: DetectorConfig) -> list[np.ndarray]:
             continue
         peri = cv2.arcLength(cnt, True)
         approx = None
-        for eps in (0.03, 0.05, 0.08):
+        for eps in config.quad_approx_eps:
             a = cv2.approxPolyDP(cnt, eps * peri, True)
             if len(a) == 4:
                 approx = a
@@ -234,33 +306,36 @@ def find_quads(small: np.ndarray, config: DetectorConfig) -> list[np.ndarray]:
         if approx is None or not cv2.isContourConvex(approx):
             continue
         q = approx.reshape(4, 2).astype(float)
-        if cv2.contourArea(approx) < 0.8 * area or cv2.contourArea(approx) > 1.25 * area:
+        lo_ratio, hi_ratio = config.quad_area_ratio
+        if cv2.contourArea(approx) < lo_ratio * area or cv2.contourArea(approx) > hi_ratio * area:
             continue
         sides = np.linalg.norm(q - q[[3, 0, 1, 2]], axis=1)
-        if sides.min() < config.min_quad_px or sides.max() > 4.0 * sides.min():
+        if sides.min() < config.min_quad_px or sides.max() > config.quad_max_side_ratio * sides.min():
             continue
         quads.append(q)
     return quads
 
 
-def cluster_quads(quads: list[np.ndarray]) -> list[tuple[list[int], np.ndarray]]:
+def cluster_quads(quads: list[np.ndarray],
+                  config: DetectorConfig | None = None) -> list[tuple[list[int], np.ndarray]]:
     """Group quads that touch at a vertex (black squares of one board meet diagonally).
 
     Two vertices of different quads are linked when each is the other's nearest such vertex
-    within the tolerance (a quarter of the smaller quad's side plus the ~3 px gap the
-    erosion opens).  Vertices are bucketed on a grid, so the cost grows with the number of
-    quads, not its square.
+    within the tolerance (``link_tolerance`` of the smaller quad's side plus the
+    ``link_gap_px`` gap the erosion opens; ``config`` None: the defaults).  Vertices are
+    bucketed on a grid, so the cost grows with the number of quads, not its square.
 
     Returns a list of ``(quad indices, corner points (m, 2))`` per cluster, the corner
     points being the midpoints of the linked vertex pairs.
     """
+    config = config or DetectorConfig()
     n = len(quads)
     if n == 0:
         return []
     V = np.concatenate(quads)                               # (4n, 2)
     owner = np.repeat(np.arange(n), 4)
     side = np.array([np.sqrt(max(cv2.contourArea(q.astype(np.float32)), 1.0)) for q in quads])
-    tol = (0.25 * side + 3.0)[owner]                        # erosion opens a ~3 px gap at each joint
+    tol = (config.link_tolerance * side + config.link_gap_px)[owner]   # + the gap the erosion opens
     cell = float(tol.max())
     keys = np.floor(V / cell).astype(np.int64)
     buckets: dict[tuple[int, int], list[int]] = {}
@@ -301,11 +376,12 @@ def cluster_quads(quads: list[np.ndarray]) -> list[tuple[list[int], np.ndarray]]
     return out
 
 
-def _chessboard_in_roi(small: np.ndarray, quads: list[np.ndarray], inner) -> np.ndarray | None:
-    """Second chance for an incomplete cluster: findChessboardCorners on its region only."""
+def _chessboard_in_roi(small: np.ndarray, quads: list[np.ndarray], inner, pad_fraction: float) -> np.ndarray | None:
+    """Second chance for an incomplete cluster: findChessboardCorners on its region only
+    (the quads' box padded by ``pad_fraction`` of its longer side)."""
     pts = np.concatenate(quads)
     lo, hi = pts.min(0), pts.max(0)
-    pad = 0.6 * (hi - lo).max()
+    pad = pad_fraction * (hi - lo).max()
     h, w = small.shape
     x0, y0 = (max(int(v), 0) for v in lo - pad)
     x1, y1 = int(min(hi[0] + pad, w)), int(min(hi[1] + pad, h))
@@ -334,7 +410,8 @@ def _max_area_quad(pts: np.ndarray) -> np.ndarray:
     return best
 
 
-def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> np.ndarray:
+def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict,
+                  config: DetectorConfig | None = None) -> np.ndarray:
     """Order unordered inner corners into the spec's order, for any in-plane rotation.
 
     Parameters
@@ -342,6 +419,7 @@ def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> np.ndarray:
     pts : ndarray (12, 2), the board's inner corners, any order, full-resolution pixels.
     gray : ndarray (H, W) uint8, the full-resolution frame (for the square colours).
     geom : dict from :func:`board_geometry`.
+    config : DetectorConfig (``order_match_tolerance``, ``colour_box``); None: the defaults.
 
     Returns
     -------
@@ -349,6 +427,7 @@ def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> np.ndarray:
     Raises ``_Reject('ambiguous')`` when no rotation fits or the colours give no order, and
     ``_Reject('partial')`` when a board square lies off the image.
     """
+    config = config or DetectorConfig()
     inner = geom["inner"]
     grid = _grid_points(inner)
     n = len(grid)
@@ -366,7 +445,7 @@ def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> np.ndarray:
             pred = _apply_h(H, grid)
             d = np.linalg.norm(pred[:, None] - pts[None], axis=2)
             match = d.argmin(axis=1)
-            if len(set(match.tolist())) != n or d[np.arange(n), match].max() > 0.3 * spacing:
+            if len(set(match.tolist())) != n or d[np.arange(n), match].max() > config.order_match_tolerance * spacing:
                 continue
             # handedness: own x to the image right, own y up the image for a face-up print
             # seen from the front (image y down) -> negative cross product, never mirrored
@@ -381,7 +460,7 @@ def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict) -> np.ndarray:
     for H, ordered in hyps:
         c = _apply_h(H, geom["squares_grid"])
         side = np.min(np.linalg.norm(np.diff(ordered.reshape(inner[1], inner[0], 2), axis=1), axis=2))
-        v = _box_mean(gray, c, 0.15 * side)
+        v = _box_mean(gray, c, config.colour_box * side)
         if np.isnan(v).any():
             raise _Reject("partial")                    # an outer square off the image: board cut
         score = v[~geom["squares_black"]].mean() - v[geom["squares_black"]].mean()   # white - black
@@ -437,18 +516,19 @@ class Detector:
         n_black = int(np.count_nonzero(self.geom["squares_black"]))       # 10 black squares
         rejected = dict.fromkeys(REJECT_REASONS, 0)
         boards, unknown = [], []
-        for members, pts in cluster_quads(quads):
-            if len(members) < 3:
+        for members, pts in cluster_quads(quads, cfg):
+            if len(members) < cfg.min_cluster_quads:
                 continue                                    # ground texture, not a board
             mq = [quads[i] for i in members]
-            near_border = _near_border(np.concatenate(mq), small.shape, 2.0)
+            near_border = _near_border(np.concatenate(mq), small.shape, cfg.cluster_border_margin)
             try:
                 if len(members) != n_black or len(pts) != n_inner:
                     # second chance for a cluster well inside the image, or one with extra
                     # quads (ground texture touching the board); a short cluster at the
                     # border is a partial board whatever findChessboardCorners would say
-                    retry = len(members) >= n_black or (len(members) >= n_black // 2 and not near_border)
-                    cand = (_chessboard_in_roi(small, mq, self.geom["inner"])
+                    retry = len(members) >= n_black or (len(members) >= cfg.fallback_min_fraction * n_black
+                                                        and not near_border)
+                    cand = (_chessboard_in_roi(small, mq, self.geom["inner"], cfg.fallback_roi_pad)
                             if cfg.fallback_chessboard and retry else None)
                     if cand is None:
                         raise _Reject("partial" if near_border else "ambiguous")
@@ -470,7 +550,7 @@ class Detector:
         ci, ri = geom["inner"]
         if _near_border(pts, gray.shape, cfg.border_margin):
             raise _Reject("partial")
-        ordered = order_corners(pts, gray, geom)
+        ordered = order_corners(pts, gray, geom, cfg)
         grid = ordered.reshape(ri, ci, 2)
         side = min(np.linalg.norm(np.diff(grid, axis=0), axis=2).min(),
                    np.linalg.norm(np.diff(grid, axis=1), axis=2).min())
@@ -479,10 +559,10 @@ class Detector:
         win = int(np.clip(round(cfg.subpix_window * side), cfg.subpix_window_min, cfg.subpix_window_max))
         if _near_border(ordered, gray.shape, win + cfg.border_margin):
             raise _Reject("partial")
-        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-3)
+        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, cfg.subpix_max_iter, cfg.subpix_epsilon)
         refined = cv2.cornerSubPix(gray, ordered.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), crit)
         corners = refined.reshape(-1, 2).astype(float)
-        if np.linalg.norm(corners - ordered, axis=1).max() > 0.5 * side:
+        if np.linalg.norm(corners - ordered, axis=1).max() > cfg.max_subpix_shift * side:
             raise _Reject("ambiguous")
         # plane check in undistorted pixels: 12 corners of one flat board
         und = cv2.undistortPoints(corners.reshape(-1, 1, 2), self.K, self.dist, P=self.K).reshape(-1, 2)
@@ -494,7 +574,7 @@ class Detector:
         # board colours from the refined geometry
         sq = _apply_h(Hg, geom["squares_grid"])
         sq = _distort(sq, self.K, self.dist)
-        v = _box_mean(gray, sq, 0.15 * side)
+        v = _box_mean(gray, sq, cfg.colour_box * side)
         if np.isnan(v).any():
             # an outer square off the image: the board is cut (and a NaN black/white level
             # would pass every check below and read every ID bit as 0)
@@ -528,20 +608,20 @@ class Detector:
             raise _Reject("partial")
         mid, half = 0.5 * (black + white), 0.5 * (white - black)
         need = cfg.bit_margin * half
-        rad = max(1.0, 0.35 * side * geom["r_inner"] / geom["square"])
+        rad = max(1.0, cfg.id_centre_box * side * geom["r_inner"] / geom["square"])
         c_val = _box_mean(gray, centres, rad)
         paper = _box_mean(gray, self._project(R_C_M, p_C, geom["paper"]), rad)
-        # ring of each circle: 8 points at the ring's mid radius
+        # ring of each circle: ring_points points at the ring's mid radius
         r_ring = 0.5 * (geom["r_outer"] + geom["r_inner"])
-        ang = np.arange(8) * np.pi / 4
+        ang = np.arange(cfg.ring_points) * (2.0 * np.pi) / cfg.ring_points
         ring_pts = (geom["circles"][:, None, :] + r_ring * np.stack([np.cos(ang), np.sin(ang), 0 * ang], -1)[None])
         ring = self._project(R_C_M, p_C, ring_pts.reshape(-1, 3))
-        ring_rad = max(1.0, 0.25 * side * (geom["r_outer"] - geom["r_inner"]) / geom["square"])
+        ring_rad = max(1.0, cfg.ring_box * side * (geom["r_outer"] - geom["r_inner"]) / geom["square"])
         ring_val = _box_mean(gray, ring, ring_rad).reshape(len(centres), -1)
         if np.any(np.abs(c_val - mid) < need) or np.any(paper - mid < need):
             raise _Reject("ambiguous")
         ring_px = side * (geom["r_outer"] - geom["r_inner"]) / geom["square"]
-        if ring_px >= 3.0 and np.any(np.median(ring_val, axis=1) - mid > -need):
+        if ring_px >= cfg.min_ring_px and np.any(np.median(ring_val, axis=1) - mid > -need):
             raise _Reject("ambiguous")                  # no circle there (resolved rings only)
         bits = (c_val < mid).astype(int)
         return artwork.id_from_bits(bits)
