@@ -2,7 +2,8 @@
 accuracy table; and the demo: simulate the thesis flight, run every estimator available,
 print Table 6.2.
 
-The library calls behind ``fgloc ukf`` and ``fgloc demo``.  The smoother is optional here:
+The library calls behind ``fgloc ukf``, ``fgloc smooth`` (:func:`run_on_flight`) and
+``fgloc demo`` (:func:`run_demo`).  The smoother is optional here:
 :func:`available_estimators` finds ``fgloc.graph.smooth`` when it is importable.
 """
 from __future__ import annotations
@@ -100,6 +101,40 @@ def available_estimators() -> dict[str, Callable]:
 
     found["smoother-batch"] = _smooth
     return found
+
+
+@dataclass(frozen=True)
+class FlightRun:
+    """What :func:`run_on_flight` did: the flight read, the trajectory, where it was written,
+    its summary.json content and the Table 6.2 figures (None without ground truth)."""
+
+    flight: Any
+    trajectory: Any
+    out_dir: Path
+    summary: dict[str, Any]
+    accuracy: dict[str, Any] | None
+
+
+def run_on_flight(flight_dir: str | Path, estimate: Callable, out_dir: str | Path | None = None,
+                  progress: bool = True, plots: bool = True, on_detect: Callable | None = None) -> FlightRun:
+    """One estimator on one flight folder, as ``fgloc ukf`` and ``fgloc smooth`` run it.
+
+    Detection first when the flight has images but no current detections.csv
+    (:func:`fgloc.vision.pipeline.ensure_detections`; ``on_detect`` gets its report), then
+    ``estimate(flight) -> Trajectory``, the spec's outputs in ``out_dir`` (default
+    ``FLIGHT/out/<estimator>/``) and, with ``plots``, the figures of :func:`write_plots`.
+    """
+    from fgloc.flight import read_flight
+    from fgloc.vision.pipeline import ensure_detections
+
+    ensure_detections(flight_dir, progress=progress, on_report=on_detect)
+    flight = read_flight(flight_dir)
+    traj = estimate(flight)
+    out = Path(out_dir) if out_dir is not None else Path(flight_dir) / "out" / traj.estimator
+    summary, acc = write_run(flight, traj, out)
+    if plots:
+        write_plots(flight, [traj], out)
+    return FlightRun(flight, traj, out, summary, acc)
 
 
 @dataclass

@@ -38,9 +38,8 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from fgloc.errors import FglocError
     from fgloc.evaluation.table import format_table
-    from fgloc.flight import read_flight
     from fgloc.graph import load_smoother_config, smooth
-    from fgloc.runs import write_plots, write_run
+    from fgloc.runs import run_on_flight
 
     cfg = load_smoother_config(args.config)
     if args.measurement:
@@ -51,13 +50,12 @@ def run(args) -> int:
         cfg = dataclasses.replace(cfg, refinement=dataclasses.replace(cfg.refinement, enabled=True))
     if args.lag is not None and not args.lag > 0:
         raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")
-    from fgloc.vision.pipeline import ensure_detections
-    ensure_detections(args.flight, progress=not args.no_progress,    # images/ -> detections.csv when needed
-                      on_report=lambda report: print(f"smooth: {report.one_line()}"))
-    flight = read_flight(args.flight)
-    traj = smooth(flight, cfg, mode=args.mode, lag=args.lag, progress=not args.no_progress)
-    out = args.out if args.out is not None else Path(args.flight) / "out" / traj.estimator
-    summary, acc = write_run(flight, traj, out)
+    done = run_on_flight(args.flight,
+                         lambda flight: smooth(flight, cfg, mode=args.mode, lag=args.lag,
+                                               progress=not args.no_progress),
+                         out_dir=args.out, progress=not args.no_progress, plots=not args.no_plots,
+                         on_detect=lambda report: print(f"smooth: {report.one_line()}"))
+    traj, acc, out = done.trajectory, done.accuracy, done.out_dir
     i = traj.info
     name = traj.estimator
     print(f"{name}: {len(traj)} frames ({i['frames_with_landmarks']} with landmarks), "
@@ -86,7 +84,5 @@ def run(args) -> int:
         print(format_table({name: acc}))
     if "update_ms_p95" in i:
         print(f"{name}: lag {i['lag_s']:g} s, update p50 {i['update_ms_p50']:.2f} ms, p95 {i['update_ms_p95']:.2f} ms")
-    if not args.no_plots:
-        write_plots(flight, [traj], out)
     print(f"{name}: {i['total_s']:.2f} s; wrote {out}/")
     return 0

@@ -24,28 +24,21 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from fgloc.evaluation.table import format_table
-    from fgloc.flight import read_flight
-    from fgloc.runs import write_plots, write_run
-    from fgloc.vision.pipeline import ensure_detections
+    from fgloc.runs import run_on_flight
     from ukf_baseline import load_ukf_config, run_ukf
 
     config = load_ukf_config(args.config)
-    ensure_detections(args.flight, progress=not args.no_progress,    # images/ -> detections.csv when needed
-                      on_report=lambda report: print(f"ukf: {report.one_line()}"))
-    flight = read_flight(args.flight)
-    traj = run_ukf(flight, config, progress=not args.no_progress)
-    out = args.out if args.out is not None else Path(args.flight) / "out" / "ukf"
-    summary, acc = write_run(flight, traj, out)
-    info = traj.info
+    done = run_on_flight(args.flight, lambda flight: run_ukf(flight, config, progress=not args.no_progress),
+                         out_dir=args.out, progress=not args.no_progress, plots=not args.no_plots,
+                         on_detect=lambda report: print(f"ukf: {report.one_line()}"))
+    traj, summary, info = done.trajectory, done.summary, done.trajectory.info
     print(f"ukf: {summary['frames']} frames ({summary['frames_with_landmarks']} with landmarks), "
           f"started at frame {info['start_frame']} (t = {info['start_time']:.2f} s), "
           f"{info['updates']} landmark updates, O_LA = {traj.o_la:.5f} +- {traj.o_la_sigma:.5f} rad")
     if info["unknown_landmark_rows"]:
         print(f"ukf: skipped {info['unknown_landmark_rows']} detections of ids {info['unknown_landmark_ids']} "
               f"absent from landmarks.yaml")
-    if acc is not None:
-        print(format_table({"ukf": acc}))
-    if not args.no_plots:
-        write_plots(flight, [traj], out)
-    print(f"ukf: wrote {out}/")
+    if done.accuracy is not None:
+        print(format_table({"ukf": done.accuracy}))
+    print(f"ukf: wrote {done.out_dir}/")
     return 0
