@@ -46,7 +46,7 @@ import io
 import json
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -69,6 +69,14 @@ class Camera:
     R_body_camera: np.ndarray            # (3, 3)
     t_body_camera: np.ndarray            # (3,), metres
     pixel_sigma: float | None = None     # corner noise, pixels (1 sigma)
+    distortion_model: str = "plumb_bob"  # plumb_bob (k1, k2, p1, p2[, k3..]) or equidistant (k1..k4)
+    readout_time: float = 0.0            # s from row 0 to the last row (0: global shutter)
+    exposure_time: float | None = None   # s, for motion blur; None when not known
+
+    def row_time(self, v) -> np.ndarray:
+        """Seconds after the frame stamp at which pixel row ``v`` (pixels from the top) was
+        exposed (spec section 1, rolling shutter): ``readout_time * v / image_height``."""
+        return self.readout_time * np.asarray(v, float) / float(self.image_size[1])
 
 
 @dataclass(frozen=True)
@@ -114,6 +122,7 @@ class Telemetry:
     heading: np.ndarray | None = None    # (n,) compass, radians from north, clockwise
     lla: np.ndarray | None = None        # (n, 3) lat, lon (radians, spec section 1), alt (metres)
     source: str = "telemetry.csv"
+    rates_frd: np.ndarray | None = None  # (n, 3) p, q, r: body rates about FRD x, y, z, rad/s
 
 
 @dataclass(frozen=True)
@@ -154,6 +163,7 @@ class FlightMeta:
     files: dict[str, str] = field(default_factory=dict)   # overrides of file names
     time_offset: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
+    time_origin_unix: float | None = None   # Unix time (UTC s) of camera-clock t = 0, when known
 
 
 @dataclass(frozen=True)
@@ -189,6 +199,7 @@ DETECTIONS_COLUMNS = ("frame", "t", "landmark_id", "x_c", "y_c", "z_c")
 GROUNDTRUTH_COLUMNS = ("t", "x", "y", "z")
 QUAT_COLUMNS = ("qx", "qy", "qz", "qw")
 LLA_COLUMNS = ("lat", "lon", "alt")
+RATE_COLUMNS = ("p", "q", "r")     # spec v2: FRD body rates, rad/s
 #: lat, lon are radians (spec section 1: radians unless a column name says otherwise); a value
 #: beyond these bounds is not an angle in radians (most likely degrees) and is refused.
 LATLON_LIMITS = {"lat": math.pi / 2, "lon": 2 * math.pi}
@@ -543,7 +554,10 @@ def _ymat(a) -> str:
 
 
 # --------------------------------------------------------------------------- camera.yaml
-CAMERA_KEYS = ("image_size", "K", "dist", "R_body_camera", "t_body_camera", "pixel_sigma")
+CAMERA_KEYS = ("image_size", "K", "dist", "R_body_camera", "t_body_camera", "pixel_sigma",
+               "distortion_model", "readout_time", "exposure_time")
+#: camera.yaml ``distortion_model`` (spec v2) -> the distortion vector lengths it accepts.
+DISTORTION_MODELS = {"plumb_bob": DIST_LENGTHS, "equidistant": (4,)}
 
 
 def read_camera(path) -> Camera:
@@ -562,8 +576,11 @@ def read_camera(path) -> Camera:
     K = y.matrix(d["K"], ("K",), 3, 3)
     if not (K[0, 0] > 0 and K[1, 1] > 0 and K[1, 0] == 0 and K[2, 0] == 0 and K[2, 1] == 0 and K[2, 2] == 1):
         raise y.error(("K",), "expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
-    dist = y.vector(d["dist"], ("dist",), DIST_LENGTHS)
-    if len(dist) == 4:
+    model = y.string(d.get("distortion_model"), ("distortion_model",)) or "plumb_bob"
+    if model not in DISTORTION_MODELS:
+        raise y.error(("distortion_model",), f"expected one of {', '.join(DISTORTION_MODELS)}, got {_show(model)}")
+    dist = y.vector(d["dist"], ("dist",), DISTORTION_MODELS[model])
+    if model == "plumb_bob" and len(dist) == 4:
         dist = np.append(dist, 0.0)
     R = y.matrix(d["R_body_camera"], ("R_body_camera",), 3, 3)
     ortho = float(np.max(np.abs(R.T @ R - np.eye(3))))
@@ -573,13 +590,24 @@ def read_camera(path) -> Camera:
     t = y.vector(d["t_body_camera"], ("t_body_camera",), 3) if "t_body_camera" in d else np.zeros(3)
     sigma = d.get("pixel_sigma")
     sigma = None if sigma is None else y.number(sigma, ("pixel_sigma",), positive=True)
-    return Camera(image_size=size, K=K, dist=dist, R_body_camera=R, t_body_camera=t, pixel_sigma=sigma)
+    readout = 0.0 if d.get("readout_time") is None else y.number(d["readout_time"], ("readout_time",))
+    if readout < 0:
+        raise y.error(("readout_time",), f"expected seconds >= 0 (0: global shutter), got {readout!r}")
+    exposure = None if d.get("exposure_time") is None else y.number(d["exposure_time"], ("exposure_time",))
+    if exposure is not None and exposure < 0:
+        raise y.error(("exposure_time",), f"expected seconds >= 0, got {exposure!r}")
+    return Camera(image_size=size, K=K, dist=dist, R_body_camera=R, t_body_camera=t, pixel_sigma=sigma,
+                  distortion_model=model, readout_time=readout, exposure_time=exposure)
 
 
 def write_camera(camera: Camera, path) -> Path:
     """Write camera.yaml atomically (floats exact: ``repr``)."""
-    if len(np.ravel(camera.dist)) not in DIST_LENGTHS:
-        raise ValueError(f"Camera.dist: expected {DIST_LENGTHS} coefficients, got {len(np.ravel(camera.dist))}")
+    if camera.distortion_model not in DISTORTION_MODELS:
+        raise ValueError(f"Camera.distortion_model: expected one of {tuple(DISTORTION_MODELS)}, "
+                         f"got {camera.distortion_model!r}")
+    lengths = DISTORTION_MODELS[camera.distortion_model]
+    if len(np.ravel(camera.dist)) not in lengths:
+        raise ValueError(f"Camera.dist: expected {lengths} coefficients, got {len(np.ravel(camera.dist))}")
     w, h = camera.image_size
     text = (f"image_size: [{int(w)}, {int(h)}]          # width, height in pixels\n"
             f"K: {_ymat(camera.K)}\n"
@@ -588,6 +616,12 @@ def write_camera(camera: Camera, path) -> Path:
             f"t_body_camera: {_yvec(camera.t_body_camera)}\n")
     if camera.pixel_sigma is not None:
         text += f"pixel_sigma: {_yfloat(camera.pixel_sigma)}\n"
+    if camera.distortion_model != "plumb_bob":
+        text += f"distortion_model: {camera.distortion_model}\n"
+    if camera.readout_time:
+        text += f"readout_time: {_yfloat(camera.readout_time)}\n"
+    if camera.exposure_time is not None:
+        text += f"exposure_time: {_yfloat(camera.exposure_time)}\n"
     return write_text(path, text)
 
 
@@ -660,13 +694,15 @@ def read_telemetry(path) -> Telemetry:
     heading = tab.floats("heading") if tab.has("heading") else None
     lla = (np.stack([tab.floats(c) for c in LLA_COLUMNS], axis=1)
            if tab.require_group(LLA_COLUMNS, "position") else None)
+    rates = (np.stack([tab.floats(c) for c in RATE_COLUMNS], axis=1)
+             if tab.require_group(RATE_COLUMNS, "body rate") else None)
     bad = _latlon_outside(lla)
     if bad is not None:
         name, i = bad
         raise _err(path, f"{name} = {float(lla[i, LLA_COLUMNS.index(name)])!r} is not in radians "
                    f"(|{name}| <= {LATLON_LIMITS[name]:.6g}); the flight format stores lat, lon in "
                    "radians, not degrees", tab.lines[i], name)
-    return Telemetry(t=t, v_ned=v, rpy=rpy, heading=heading, lla=lla, source=str(path))
+    return Telemetry(t=t, v_ned=v, rpy=rpy, heading=heading, lla=lla, source=str(path), rates_frd=rates)
 
 
 def _latlon_outside(lla):
@@ -708,6 +744,10 @@ def write_telemetry(telemetry: Telemetry, path) -> Path:
     if telemetry.lla is not None:
         header += list(LLA_COLUMNS)
         cols += [_floats_cells(telemetry.lla[:, i]) for i in range(3)]
+    if telemetry.rates_frd is not None:
+        _finite("telemetry rates", telemetry.rates_frd)
+        header += list(RATE_COLUMNS)
+        cols += [_floats_cells(telemetry.rates_frd[:, i]) for i in range(3)]
     return write_text(path, _csv_text(header, cols))
 
 
@@ -784,17 +824,13 @@ def _read_detections(path: Path) -> tuple[Detections, list[int]]:
     if n_c:
         corners = np.stack([np.stack([tab.floats(f"u{k}"), tab.floats(f"v{k}")], axis=1)
                             for k in range(n_c)], axis=1)
-    t_of, line_of, pair = {}, {}, {}
+    t_of, line_of = {}, {}      # an id may appear twice in one frame (spec v2): not an error here
     for i, (f, ti, k) in enumerate(zip(frame.tolist(), t.tolist(), lid.tolist())):
         if f in t_of and abs(ti - t_of[f]) > FRAME_TIME_TOL:
             raise _err(path, f"frame {f} has t = {ti!r} here but t = {t_of[f]!r} on line {line_of[f]}",
                        tab.lines[i], "t")
         t_of.setdefault(f, ti)
         line_of.setdefault(f, tab.lines[i])
-        if (f, k) in pair:
-            raise _err(path, f"landmark {k} listed twice in frame {f} (also line {pair[(f, k)]})",
-                       tab.lines[i], "landmark_id")
-        pair[(f, k)] = tab.lines[i]
     return Detections(frame=frame, t=t, landmark_id=lid, p_C=p_C, corners_px=corners), tab.lines
 
 
@@ -857,7 +893,7 @@ def write_groundtruth(gt: GroundTruth, path) -> Path:
 
 
 # --------------------------------------------------------------------------- flight.yaml
-META_KEYS = ("name", "notes", "files", "time_offset")
+META_KEYS = ("name", "notes", "files", "time_offset", "time_origin_unix")
 
 
 def read_flight_meta(path) -> FlightMeta:
@@ -874,8 +910,11 @@ def read_flight_meta(path) -> FlightMeta:
         for k, v in fm.items():
             files[k] = y.string(v, ("files", k), allow_none=False)
     offset = y.number(d["time_offset"], ("time_offset",)) if d.get("time_offset") is not None else 0.0
+    origin = (y.number(d["time_origin_unix"], ("time_origin_unix",))
+              if d.get("time_origin_unix") is not None else None)
     extra = {k: v for k, v in d.items() if k not in META_KEYS}
-    return FlightMeta(name=name, notes=notes, files=files, time_offset=offset, extra=extra)
+    return FlightMeta(name=name, notes=notes, files=files, time_offset=offset, extra=extra,
+                      time_origin_unix=origin)
 
 
 def write_flight_meta(meta: FlightMeta, path) -> Path:
@@ -892,13 +931,16 @@ def write_flight_meta(meta: FlightMeta, path) -> Path:
         d["files"] = dict(meta.files)
     d["time_offset"] = float(meta.time_offset)
     _finite("flight.yaml time_offset", [meta.time_offset])
+    if meta.time_origin_unix is not None:
+        _finite("flight.yaml time_origin_unix", [meta.time_origin_unix])
+        d["time_origin_unix"] = float(meta.time_origin_unix)
     d.update({k: v for k, v in meta.extra.items() if k not in META_KEYS})
     return write_text(path, yaml.safe_dump(d, sort_keys=False, allow_unicode=True, default_flow_style=None))
 
 
 def _meta_is_default(meta: FlightMeta) -> bool:
     return (meta.name is None and meta.notes is None and not meta.files and meta.time_offset == 0.0
-            and not meta.extra)
+            and not meta.extra and meta.time_origin_unix is None)
 
 
 # --------------------------------------------------------------------------- the folder
@@ -970,9 +1012,23 @@ def read_flight(root) -> Flight:
                 if abs(ti - t_of[f]) > FRAME_TIME_TOL:
                     raise _err(paths["detections"], f"t = {ti!r} but {paths['frames'].name} has frame {f} at "
                                f"t = {t_of[f]!r}", line, "t")
+    _check_readout(camera, paths["camera"], frames, detections)
     groundtruth = read_groundtruth(paths["groundtruth"]) if paths["groundtruth"].exists() else None
     return Flight(root=root, camera=camera, landmarks=landmarks, telemetry=telemetry, frames=frames,
                   detections=detections, groundtruth=groundtruth, meta=meta)
+
+
+def _check_readout(camera: Camera, path: Path, frames: Frames | None, detections: Detections | None) -> None:
+    """A rolling-shutter readout cannot last longer than the shortest frame interval."""
+    if not camera.readout_time:
+        return
+    t = frames.t if frames is not None else (np.unique(detections.t) if detections is not None else None)
+    if t is None or len(t) < 2:
+        return
+    interval = float(np.min(np.diff(t)))
+    if camera.readout_time > interval:
+        raise _err(path, f"readout_time = {camera.readout_time!r} s is longer than the shortest frame interval "
+                   f"({interval:.6g} s)", key="readout_time")
 
 
 def write_flight(flight: Flight, root) -> Path:
@@ -985,9 +1041,7 @@ def write_flight(flight: Flight, root) -> Path:
     root.mkdir(parents=True, exist_ok=True)
     meta = flight.meta
     if meta.files.get("telemetry", "").lower().endswith(LOG_SUFFIXES):
-        meta = FlightMeta(name=meta.name, notes=meta.notes,
-                          files={k: v for k, v in meta.files.items() if k != "telemetry"},
-                          time_offset=meta.time_offset, extra=meta.extra)
+        meta = replace(meta, files={k: v for k, v in meta.files.items() if k != "telemetry"})
     paths = flight_paths(root, meta)
     if not _meta_is_default(meta):
         write_flight_meta(meta, root / "flight.yaml")
@@ -1008,15 +1062,17 @@ def describe_flight(flight: Flight) -> list[str]:
     out = [f"flight {flight.meta.name or flight.root.name}: {flight.root}"]
     c = flight.camera
     out.append(f"  camera       {c.image_size[0]}x{c.image_size[1]} px, fx {c.K[0, 0]:.1f} fy {c.K[1, 1]:.1f}, "
-               f"{len(c.dist)} distortion coefficients"
-               + ("" if c.pixel_sigma is None else f", pixel sigma {c.pixel_sigma:g} px"))
+               f"{len(c.dist)} {c.distortion_model} distortion coefficients"
+               + ("" if c.pixel_sigma is None else f", pixel sigma {c.pixel_sigma:g} px")
+               + (f", rolling shutter {c.readout_time * 1000:g} ms" if c.readout_time else ""))
     lm = flight.landmarks
     ids = sorted(lm.by_id())
     out.append(f"  landmarks    {len(ids)} (ids {ids[0]}..{ids[-1]}), {lm.squares[0]}x{lm.squares[1]} squares of "
                f"{lm.square_size * 1000:g} mm, {len(lm.corners_own())} inner corners")
     tel = flight.telemetry
     span = tel.t[-1] - tel.t[0]
-    extra = [n for n, v in (("heading", tel.heading), ("lat/lon/alt", tel.lla)) if v is not None]
+    extra = [n for n, v in (("heading", tel.heading), ("lat/lon/alt", tel.lla), ("body rates", tel.rates_frd))
+             if v is not None]
     out.append(f"  telemetry    {len(tel.t)} rows over {span:.2f} s ({(len(tel.t) - 1) / span:.2f} Hz) from "
                f"{Path(tel.source).name}" + (f", with {', '.join(extra)}" if extra else ""))
     if flight.frames is not None:

@@ -130,8 +130,8 @@ def test_detections_checks(folder):
     p = folder / "detections.csv"
     text = p.read_text()
     edit_cell(p, 3, "landmark_id", "3")              # line 2 is landmark 3 of the same frame
-    raises(fl.read_detections, p, match=r"line 3, column 'landmark_id': landmark 3 listed twice in frame 7 "
-                                        r"\(also line 2\)")
+    det = fl.read_detections(p)                      # spec v2: an id may appear twice in one frame
+    assert np.sum((det.frame == 7) & (det.landmark_id == 3)) == 2
     p.write_text(text)
     edit_cell(p, 5, "z_c", "-0.5")
     raises(fl.read_detections, p, match=r"line 5, column 'z_c': expected z_c > 0")
