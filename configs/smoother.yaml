@@ -1,4 +1,4 @@
-# The factor-graph smoother (fgloc.graph; issue 3).  Every key is read strictly by
+# The factor-graph smoother (fgloc.graph).  Every key is read strictly by
 # fgloc/graph/config.py (unknown keys are rejected); the dataclass defaults equal this file.
 smoother:
   measurement:
@@ -35,13 +35,31 @@ smoother:
                              # smoother steady while one landmark alone leaves O_LA unobservable)
     unobserved_prior_sigma: 3.0  # rad, when the initialisation could not see O_LA
 
-  time_offset:
-    estimate: false          # batch only: estimate a constant camera - telemetry offset
-    prior_sigma: 0.2         # s, around flight.yaml's time_offset
-    max_abs: 0.5             # s
+  calibration:               # the constants of a real flight, estimated from the flight itself
+    enabled: true            # false (fgloc smooth --no-calibration): declared offset, nominal mounting,
+                             # global shutter, the map as given
+    time_offset:             # camera - telemetry clock offset (spec section 1), variable T(0)
+      estimate: true
+      search_range: 2.0      # s either side of flight.yaml's time_offset: coarse search, vision attitude
+                             # against telemetry attitude (thesis section 3: GPS latency up to 0.1 s;
+                             # an undeclared camera clock can be off by far more)
+      search_step: 0.005     # s
+      prior_sigma: 0.05      # s, around the coarse estimate
+    velocity_latency:        # GPS velocity late relative to the attitude, variable D(0)
+      estimate: true
+      prior_sigma: 0.1       # s
+    misalignment:            # camera misalignment M(0) (spec section 5): mounting error + attitude bias
+      estimate: true
+      prior_sigma: 0.035     # rad per axis (2 deg)
+    rolling_shutter:         # camera.yaml readout_time: each point at its row's time (spec section 1)
+      model: true
+      estimate_readout: false
+      readout_prior_sigma: 0.01  # s, around camera.yaml's readout_time when estimated
+      rae_row: centroid      # centroid | corner0: the row whose time an RAE point takes
+    observability: 0.5       # posterior / prior sigma above this: not observed, stays at its prior (warned)
 
   refinement:
-    enabled: false           # landmarks as variables with priors (placement_sigma)
+    enabled: auto            # auto: whenever calibration is on and landmarks.yaml has placement_sigma
     placement_sigma: 0.005   # m, when landmarks.yaml has none
 
   fixed_lag:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fgloc.errors import FglocError
-from fgloc.frames import euler_zyx_to_matrix, matrix_to_euler_zyx, matrix_to_quat, quat_to_matrix, slerp
+from fgloc.frames import euler_zyx_to_matrix, matrix_to_euler_zyx, matrix_to_quat, quat_to_matrix, slerp, so3_log
 
 
 @dataclass(frozen=True)
@@ -119,3 +119,62 @@ def bracket_gap(t_src, t_query) -> np.ndarray:
     dt = t_src[j + 1] - t_src[j]
     on_sample = np.isclose(tq, t_src[j], rtol=0.0, atol=1e-9) | np.isclose(tq, t_src[j + 1], rtol=0.0, atol=1e-9)
     return np.where(on_sample, 0.0, dt)
+
+
+class TelemetryTrack:
+    """Telemetry as functions of telemetry time, vectorised over query times.
+
+    Velocity is the piecewise-linear interpolant of the samples (so its integral is exact,
+    :meth:`displacement`); attitude is the slerp of R_NED_FRD between samples; the body rate
+    is the telemetry's own ``p, q, r`` (interpolated linearly) when it has them, else the
+    constant rate of each slerp interval.  Times outside the span are clamped to it (callers
+    check the span where it matters).
+    """
+
+    def __init__(self, telemetry):
+        self.source = telemetry.source
+        self.t = np.asarray(telemetry.t, float)
+        if len(self.t) < 2:
+            raise FglocError(f"{telemetry.source}: need at least 2 telemetry rows, got {len(self.t)}")
+        self.v = np.asarray(telemetry.v_ned, float)
+        rpy = np.asarray(telemetry.rpy, float)
+        self.q = matrix_to_quat(euler_zyx_to_matrix(rpy[:, 0], rpy[:, 1], rpy[:, 2]))
+        h = np.diff(self.t)
+        self._F = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * h[:, None] * (self.v[1:] + self.v[:-1]), 0)])
+        R = quat_to_matrix(self.q)
+        rel = np.einsum("nji,njk->nik", R[:-1], R[1:])                   # R_j^T R_{j+1}
+        self._omega_frd_interval = so3_log(rel) / h[:, None]
+        self.rates_frd = None if telemetry.rates_frd is None else np.asarray(telemetry.rates_frd, float)
+
+    def _bracket(self, tq):
+        tq = np.clip(np.atleast_1d(np.asarray(tq, float)), self.t[0], self.t[-1])
+        j = np.clip(np.searchsorted(self.t, tq, side="right") - 1, 0, len(self.t) - 2)
+        s = (tq - self.t[j]) / (self.t[j + 1] - self.t[j])
+        return tq, j, s
+
+    def velocity(self, tq) -> np.ndarray:
+        """NED velocity (n, 3) at telemetry times ``tq`` (n,)."""
+        _, j, s = self._bracket(tq)
+        return self.v[j] * (1.0 - s)[:, None] + self.v[j + 1] * s[:, None]
+
+    def antiderivative(self, tq) -> np.ndarray:
+        """Integral (n, 3) of the NED velocity from the first sample to ``tq``, metres."""
+        tq, j, s = self._bracket(tq)
+        d = (tq - self.t[j])[:, None]
+        h = (self.t[j + 1] - self.t[j])[:, None]
+        return self._F[j] + self.v[j] * d + 0.5 * (self.v[j + 1] - self.v[j]) / h * d * d
+
+    def displacement(self, a, b) -> tuple[np.ndarray, np.ndarray]:
+        """(integral of v_NED over [a_i, b_i] (n, 3), its derivative by a common shift of both
+        ends, ``v(b) - v(a)`` (n, 3)) — eq. 4.13 over irregular intervals."""
+        return self.antiderivative(b) - self.antiderivative(a), self.velocity(b) - self.velocity(a)
+
+    def attitude(self, tq) -> tuple[np.ndarray, np.ndarray]:
+        """(R_NED_FRD (n, 3, 3), FRD body rate (n, 3) rad/s) at telemetry times ``tq``."""
+        _, j, s = self._bracket(tq)
+        R = quat_to_matrix(slerp(self.q[j], self.q[j + 1], s))
+        if self.rates_frd is not None:
+            w = self.rates_frd[j] * (1.0 - s)[:, None] + self.rates_frd[j + 1] * s[:, None]
+        else:
+            w = self._omega_frd_interval[j]
+        return R, w

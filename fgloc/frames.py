@@ -191,3 +191,64 @@ def slerp(q0, q1, s):
     w1 = np.where(small, s, np.sin(s * theta) / np.where(small, 1.0, sin_t))
     q = w0 * q0 + w1 * q1
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+# --------------------------------------------------------------------------- SO(3) exp / log
+def skew(v):
+    """Cross-product matrices ``[v]x`` (..., 3, 3) of vectors (..., 3): ``[v]x u = v x u``."""
+    v = np.asarray(v, float)
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
+
+
+def so3_exp(w):
+    """Rotation matrices (..., 3, 3) ``Exp(w)`` of rotation vectors (..., 3) (Rodrigues)."""
+    w = np.asarray(w, float)
+    th2 = np.sum(w * w, axis=-1)[..., None, None]
+    th = np.sqrt(th2)
+    small = th2 < 1e-12
+    a = np.where(small, 1.0 - th2 / 6.0, np.sin(th) / np.where(small, 1.0, th))
+    b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(th)) / np.where(small, 1.0, th2))
+    W = skew(w)
+    return np.eye(3) + a * W + b * (W @ W)
+
+
+def so3_log(R):
+    """Rotation vectors (..., 3) ``Log(R)`` of rotations (..., 3, 3), angles in [0, pi].
+
+    Near pi the axis comes from the symmetric part (the antisymmetric one vanishes there)."""
+    R = np.asarray(R, float)
+    tr = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2]
+    c = np.clip(0.5 * (tr - 1.0), -1.0, 1.0)
+    th = np.arccos(c)
+    v = 0.5 * np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1)
+    s = np.sin(th)
+    small = th < 1e-6
+    scale = np.where(small, 1.0 + th * th / 6.0, th / np.where(small, 1.0, s))
+    w = v * scale[..., None]
+    near_pi = th > np.pi - 1e-3
+    if np.any(near_pi):
+        Rp = R[near_pi]
+        B = 0.5 * (Rp + np.swapaxes(Rp, -1, -2)) - c[near_pi][:, None, None] * np.eye(3)
+        col = np.argmax(np.stack([B[:, 0, 0], B[:, 1, 1], B[:, 2, 2]], -1), axis=-1)
+        axis = B[np.arange(len(Rp)), :, col]
+        axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+        sign = np.where(np.sum(axis * v[near_pi], -1) < 0, -1.0, 1.0)
+        w[near_pi] = axis * (sign * th[near_pi])[:, None]
+    return w
+
+
+def so3_right_jacobian_inv(w):
+    """``Jr^-1(w)`` (..., 3, 3): ``Log(Exp(w) Exp(d)) = w + Jr^-1(w) d`` to first order."""
+    w = np.asarray(w, float)
+    th2 = np.sum(w * w, axis=-1)[..., None, None]
+    th = np.sqrt(th2)
+    small = th2 < 1e-10
+    safe = np.where(small, 1.0, th)
+    c = np.where(small, 1.0 / 12.0 + th2 / 720.0,
+                 1.0 / np.where(small, 1.0, th2) - (1.0 + np.cos(th)) / (2.0 * safe * np.sin(safe)))
+    W = skew(w)
+    return np.eye(3) + 0.5 * W + c * (W @ W)

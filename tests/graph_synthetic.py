@@ -25,10 +25,12 @@ def camera() -> Camera:
 
 
 def synthetic_flight(n_frames=20, rpy=(0.02, -0.03, 1.0), o_la=0.4, v_L=(0.05, 0.3, 0.0), p0=(0.5, 1.0, 2.0),
-                     frame_rate=5.0, tel_rate=10.0, hide=(), tel_span=None, drop_tel=None, lmap=None):
+                     frame_rate=5.0, tel_rate=10.0, hide=(), tel_span=None, drop_tel=None, lmap=None,
+                     with_corners=False):
     """(Flight, truth dict).  ``hide``: frame indices whose detections are dropped;
     ``tel_span``: (t0, t1) telemetry span (default: the frames +- 0.5 s); ``drop_tel``:
-    (t0, t1) telemetry rows removed (a gap)."""
+    (t0, t1) telemetry rows removed (a gap); ``with_corners``: the 12 inner corners' pixels
+    too (pinhole, noise-free)."""
     lmap = lmap or thesis_map()
     cam = camera()
     t = 10.0 + np.arange(n_frames) / frame_rate
@@ -43,10 +45,12 @@ def synthetic_flight(n_frames=20, rpy=(0.02, -0.03, 1.0), o_la=0.4, v_L=(0.05, 0
             p_C = body_to_camera(R.T @ (lm.position - p[k]), cam.R_body_camera, cam.t_body_camera)
             uv = cam.K[:2, :2] @ (p_C[:2] / p_C[2]) + cam.K[:2, 2]
             if p_C[2] > 0 and 0 < uv[0] < 2592 and 0 < uv[1] < 1944:
-                rows.append((k, t[k], lm.id, p_C))
+                X_C = body_to_camera((lmap.corners_L(lm.id) - p[k]) @ R, cam.R_body_camera, cam.t_body_camera)
+                rows.append((k, t[k], lm.id, p_C, X_C[:, :2] / X_C[:, 2:] @ cam.K[:2, :2].T + cam.K[:2, 2]))
     det = Detections(frame=np.array([r[0] for r in rows], int), t=np.array([r[1] for r in rows]),
                      landmark_id=np.array([r[2] for r in rows], int),
-                     p_C=np.array([r[3] for r in rows]).reshape(-1, 3))
+                     p_C=np.array([r[3] for r in rows]).reshape(-1, 3),
+                     corners_px=np.array([r[4] for r in rows]).reshape(-1, 12, 2) if with_corners else None)
     t0, t1 = tel_span or (t[0] - 0.5, t[-1] + 0.5)
     t_tel = np.arange(t0 - 0.037, t1 + 0.1, 1.0 / tel_rate)
     if drop_tel is not None:

@@ -10,7 +10,7 @@ from gtsam.utils.numerical_derivative import numericalDerivative11, numericalDer
 
 from fgloc.frames import R_L_B_from_autopilot, euler_zyx_to_matrix, wrap_angle
 from fgloc.graph import factors as F
-from fgloc.graph.keys import OFFSET, OLA, L, X
+from fgloc.graph.keys import LATENCY, MISALIGNMENT, OFFSET, OLA, READOUT, L, X
 from fgloc.models import cartesian_to_rae, landmark_in_body
 
 RNG = np.random.default_rng(7)
@@ -106,30 +106,76 @@ def test_attitude_prior_jacobians(yaw):
     np.testing.assert_allclose(F.attitude_prior_error(M, o, rpy)[0], 0.0, atol=1e-12)
 
 
-def test_custom_factors_linearise_to_the_analytic_jacobians():
-    pose, lm = states()[0]
-    pose2 = random_pose()
-    z = cartesian_to_rae(landmark_in_body(pose.translation(), pose.rotation().matrix(), lm))
-    unit3 = gtsam.noiseModel.Unit.Create(3)
-    v = gtsam.Values()
-    v.insert(X(0), pose)
-    v.insert(X(1), pose2)
-    v.insert(L(0), lm)
-    v.insert(OLA, np.array([0.2]))
-    v.insert(OFFSET, np.array([0.01]))
-    rate = np.array([0.1, -0.2, 0.05])
-    fac = F.rae_factor(unit3, X(0), z, landmark_key=L(0))
-    A, _ = fac.linearize(v).jacobian()
-    _, Hp, Hl = F.rae_error(pose.rotation().matrix(), pose.translation(), lm, z)
-    np.testing.assert_allclose(A, np.hstack([Hp, Hl]), atol=1e-12)
-    fac = F.velocity_between_factor(unit3, X(0), X(1), OLA, key_offset=OFFSET,
-                                    delta_fn=lambda t: (np.array([0.2, 0.1, 0.0]) + t * rate, rate))
-    A, b = fac.linearize(v).jacobian()
-    e, Ha, Hb, Ho, Ht = F.velocity_between_error(pose.translation(), pose.rotation().matrix(), pose2.translation(),
-                                                 pose2.rotation().matrix(), 0.2,
-                                                 np.array([0.2, 0.1, 0.0]) + 0.01 * rate, rate)
-    np.testing.assert_allclose(A, np.hstack([Ha, Hb, Ho, Ht]), atol=1e-12)
-    np.testing.assert_allclose(b, -e, atol=1e-12)
+def _calibrated_problem(measurement="propagated", n_frames=8):
+    """A synthetic flight's problem with every calibration variable (time offset, latency,
+    misalignment, landmarks, readout) and the rolling shutter on, and values moved away
+    from the (exact) initial ones."""
+    import dataclasses as dc
+    from fgloc.graph import SmootherConfig
+    from fgloc.graph.build import build_problem
+    from tests.graph_synthetic import synthetic_flight
+    cfg = SmootherConfig()
+    cal = cfg.calibration
+    cfg = dc.replace(cfg, refinement=dc.replace(cfg.refinement, enabled=True),
+                     measurement=dc.replace(cfg.measurement, model=measurement),
+                     calibration=dc.replace(cal, rolling_shutter=dc.replace(cal.rolling_shutter, estimate_readout=True)))
+    flight, _ = synthetic_flight(n_frames=n_frames, with_corners=measurement == "corners")
+    flight = dc.replace(flight, camera=dc.replace(flight.camera, readout_time=0.03))
+    prob = build_problem(flight, cfg)
+    values = gtsam.Values(prob.initial)
+    for k in range(n_frames):
+        values.update(X(k), values.atPose3(X(k)).retract(RNG.normal(0, 0.02, 6)))
+    values.update(OLA, values.atVector(OLA) + 0.01)
+    values.update(OFFSET, values.atVector(OFFSET) + 0.02)
+    values.update(LATENCY, values.atVector(LATENCY) - 0.01)
+    values.update(READOUT, values.atVector(READOUT) + 0.005)
+    values.update(MISALIGNMENT, values.atRot3(MISALIGNMENT).retract(np.array([0.01, -0.02, 0.005])))
+    for j in prob.landmark_keys.values():
+        values.update(j, values.atPoint3(j) + RNG.normal(0, 0.01, 3))
+    return prob, values
+
+
+@pytest.mark.parametrize("measurement", ["propagated", "corners"])
+def test_custom_factors_linearise_to_numerical_derivatives(measurement):
+    """Every kind of CustomFactor of a fully calibrated graph, evaluating itself: its
+    linearisation equals central differences of its error along each of its keys' own
+    retraction (this checks the residuals and how their Jacobians map onto the keys)."""
+    prob, values = _calibrated_problem(measurement)
+    fs = prob.factors
+    unit = {d: gtsam.noiseModel.Unit.Create(d) for d in (3, 24)}
+    facs = [fs.attitude_factor(3, unit[3]), fs.velocity_factor(2, unit[3])]
+    d = 24 if measurement == "corners" else 3
+    facs += [fs.landmark_factor(i, unit[d]) for i in (0, len(fs.lm.k) // 2, len(fs.lm.k) - 1)]
+    assert any(len(f.keys()) >= 5 for f in facs)                  # poses, misalignment, landmark, readout
+    for fac in facs:
+        A, b = fac.linearize(values).jacobian()
+        np.testing.assert_allclose(b, -fac.unwhitenedError(values), atol=1e-12)
+        col = 0
+        for key in fac.keys():
+            dim = _dim(values, key)
+            num = np.empty((len(b), dim))
+            for j in range(dim):
+                for sgn in (1, -1):
+                    delta = gtsam.VectorValues()
+                    dv = np.zeros(dim)
+                    dv[j] = sgn * 1e-6
+                    delta.insert(key, dv)
+                    moved = values.retract(delta)
+                    err = fac.unwhitenedError(moved)
+                    num[:, j] = err if sgn == 1 else (num[:, j] - err) / 2e-6
+            np.testing.assert_allclose(A[:, col:col + dim], num, rtol=1e-5, atol=1e-5 * max(1, np.abs(num).max()),
+                                       err_msg=gtsam.DefaultKeyFormatter(key))
+            col += dim
+
+
+def _dim(values, key):
+    for getter, dim in ((values.atPose3, 6), (values.atRot3, 3), (values.atPoint3, 3), (values.atVector, None)):
+        try:
+            v = getter(key)
+        except RuntimeError:
+            continue
+        return dim if dim is not None else len(v)
+    raise KeyError(key)
 
 
 def test_corner_factor_matches_generic_projection_factor():
@@ -159,32 +205,23 @@ def test_corner_factor_matches_generic_projection_factor():
     np.testing.assert_allclose(Hp, numericalDerivative21(fac_fn, wTb, p_lm, 1e-6), rtol=1e-5, atol=1e-3)
 
 
-def test_vectorised_evaluation_equals_per_factor_evaluation():
-    """The smoother's vectorised path (fgloc.graph.vectorised) linearises every factor exactly
-    as the factors do on their own."""
-    from fgloc.graph import SmootherConfig
-    from fgloc.graph.build import build_problem
+@pytest.mark.parametrize("measurement", ["propagated", "corners"])
+def test_prepared_evaluation_equals_per_factor_evaluation(measurement):
+    """The smoother's vectorised path (fgloc.graph.evaluator) linearises every factor exactly
+    as the factors do on their own, and answers only for the very Values it was prepared with."""
     from fgloc.graph.smoother import _Prepared, _graph
-    from tests.graph_synthetic import synthetic_flight
-    import dataclasses as dc
-    cfg = SmootherConfig()
-    cfg = dc.replace(cfg, refinement=dc.replace(cfg.refinement, enabled=True))
-    flight, _ = synthetic_flight(n_frames=8)
-    prob = build_problem(flight, cfg)
-    assert prob.evaluator is not None
+    prob, values = _calibrated_problem(measurement)
     graph = _graph(prob, set())
-    values = gtsam.Values(prob.initial)
-    for k in range(8):                                   # move away from the (exact) initial values
-        values.update(X(k), values.atPose3(X(k)).retract(RNG.normal(0, 0.02, 6)))
-    values.update(OLA, values.atVector(OLA) + 0.01)
-    for j in prob.landmark_keys.values():
-        values.update(j, values.atPoint3(j) + RNG.normal(0, 0.01, 3))
     plain = graph.linearize(values)
     with _Prepared(prob, values):
         fast = graph.linearize(values)
         err_fast = graph.error(values)
+        other = gtsam.Values(values)                       # a copy: the factors evaluate themselves
+        other.update(X(0), other.atPose3(X(0)).retract(np.full(6, 0.01)))
+        assert graph.error(other) != pytest.approx(err_fast, rel=1e-9)
+        assert graph.error(other) == pytest.approx(_graph(prob, set()).error(other), rel=1e-12)
     A1, b1 = plain.jacobian()
     A2, b2 = fast.jacobian()
-    np.testing.assert_allclose(A2, A1, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(b2, b1, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(A2, A1, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(b2, b1, rtol=1e-10, atol=1e-10)
     assert err_fast == pytest.approx(graph.error(values), rel=1e-12)

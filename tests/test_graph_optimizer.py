@@ -1,5 +1,5 @@
 """The batch smoother's Python-driven Levenberg-Marquardt (``smoother.levenberg_marquardt``,
-vectorised residuals) against ``gtsam.LevenbergMarquardtOptimizer`` on the same
+vectorised residuals of fgloc.graph.evaluator) against ``gtsam.LevenbergMarquardtOptimizer`` on the same
 ``gtsam.NonlinearFactorGraph`` (every factor evaluating itself): same iterations, damping,
 solution, final error and ``gtsam.Marginals`` covariances - on the hand-built synthetic
 flight and on a short simulated one, started far from the solution so that steps get
@@ -48,7 +48,7 @@ def _compare_lm(flight, shift_L, truth_p_L, tol):
     start = _shifted_start(prob, shift_L)
     stats: dict = {}
     ours, iterations = levenberg_marquardt(prob, graph, start, CFG, stats=stats)
-    assert prob.evaluator is not None and not prob.evaluator.active    # vectorised inside, released after
+    assert not prob.factors.holds(start)                # vectorised inside, released after
     opt = gtsam.LevenbergMarquardtOptimizer(graph, start, lm_params(CFG.optimizer))
     ref = opt.optimize()
     # the same algorithm step for step: accepted steps, rejected ones (damping raised) and lambda

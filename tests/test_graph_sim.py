@@ -77,10 +77,11 @@ def test_wrong_landmark_ids_are_rejected(thesis_flight):
 
 def test_time_offset_of_60_ms_is_recovered():
     res = simulate(SIM.replace(time_offset=0.06), seed=12)
-    tr = smooth(res.flight, _with(time_offset={"estimate": True}), progress=False)
-    assert abs(tr.info["time_offset"] - 0.06) < 0.005
-    assert 0 < tr.info["time_offset_sigma"] < 0.005
-    assert abs(tr.info["time_offset"] - 0.06) < 4 * tr.info["time_offset_sigma"]
+    tr = smooth(res.flight, CFG, progress=False)                # calibration on: found from scratch
+    cal = tr.info["calibration"]
+    assert abs(cal["time_offset"] - 0.06) < 0.005
+    assert 0 < cal["time_offset_sigma"] < 0.005
+    assert abs(cal["time_offset"] - 0.06) < 4 * cal["time_offset_sigma"]
 
 
 def test_landmark_refinement_absorbs_a_misplaced_landmark(thesis_flight):
@@ -90,12 +91,13 @@ def test_landmark_refinement_absorbs_a_misplaced_landmark(thesis_flight):
                 for lm in res.flight.landmarks.landmarks)
     wrong_map = dataclasses.replace(res.flight, landmarks=dataclasses.replace(res.flight.landmarks, landmarks=lms,
                                                                               placement_sigma=0.005))
-    plain = smooth(wrong_map, CFG, progress=False)
-    ref = smooth(wrong_map, _with(refinement={"enabled": True}), progress=False)
-    off = ref.info["landmark_offsets"]
-    est, sig = np.array(off["6"]["offset"][:2]), np.array(off["6"]["sigma"][:2])
+    plain = smooth(wrong_map, _with(refinement={"enabled": False}), progress=False)
+    ref = smooth(wrong_map, CFG, progress=False)                  # placement_sigma given: refined by default
+    off = ref.info["calibration"]["landmark_offsets"]
+    sig_all = ref.info["calibration"]["landmark_offsets_sigma"]
+    est, sig = np.array(off["6"][:2]), np.array(sig_all["6"][:2])
     assert np.all(np.abs(est + shift[:2]) < 3 * sig + 2e-3)      # it moved back by the shift
-    others = [np.linalg.norm(v["offset"][:2]) for k, v in off.items() if k != "6"]
+    others = [np.linalg.norm(v[:2]) for k, v in off.items() if k != "6"]
     assert max(others) < 0.012
     rows6 = set(np.flatnonzero(res.flight.detections.landmark_id == 6))
     # without refinement the misplaced sheet's detections are outliers; with it they are used

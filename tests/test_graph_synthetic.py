@@ -85,11 +85,18 @@ def test_telemetry_gap_is_an_error_or_bridged_and_counted():
     np.testing.assert_allclose(tr.p_L, truth["p_L"], atol=1e-5)
 
 
-def test_time_offset_option_is_batch_only():
-    flight, _ = synthetic_flight()
-    cfg = dataclasses.replace(CFG, time_offset=dataclasses.replace(CFG.time_offset, estimate=True))
-    with pytest.raises(EstimationError, match="batch smoother only"):
-        smooth(flight, cfg, mode="fixed-lag", progress=False)
+def test_fixed_lag_keeps_the_calibration_alive_and_says_what_it_does_not_estimate():
+    flight, truth = synthetic_flight()
+    tr = smooth(flight, CFG, mode="fixed-lag", progress=False)
+    cal = tr.info["calibration"]
+    assert {"time_offset", "velocity_latency"} <= set(cal) and "camera_misalignment" not in cal
+    assert any(w.startswith("camera_misalignment: not estimated by the fixed-lag") for w in tr.info["warnings"])
+    # constant velocity and attitude: neither the offset nor the latency can be seen, and it says so
+    assert any(w.startswith("time_offset is not observable") for w in tr.info["warnings"])
+    np.testing.assert_allclose(tr.p_L, truth["p_L"], atol=1e-4)
+    started = smooth(flight, CFG, mode="fixed-lag", progress=False,
+                     calibration={"time_offset": 0.0, "camera_misalignment": [0.0, 0.0, 0.0]})
+    assert "camera_misalignment" in started.info["calibration"]
 
 
 def test_one_landmark_without_corners_reports_o_la_as_unobservable():

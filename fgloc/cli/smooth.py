@@ -7,7 +7,10 @@ Writes the spec's outputs (section 4; the same files as ``fgloc ukf``) into
 from __future__ import annotations
 
 import dataclasses
+import sys
 from pathlib import Path
+
+import numpy as np
 
 
 def register(subparsers) -> None:
@@ -22,10 +25,16 @@ def register(subparsers) -> None:
                    "(default: fixed_lag.lag of the config)")
     p.add_argument("--measurement", choices=("thesis", "propagated", "corners"), default=None,
                    help="landmark noise model (default: measurement.model of the config)")
-    p.add_argument("--estimate-time-offset", action="store_true",
-                   help="estimate a constant camera-telemetry time offset (batch only)")
+    p.add_argument("--no-calibration", action="store_true",
+                   help="do not calibrate the flight's constants (time offset, velocity latency, camera "
+                   "misalignment, landmark positions, rolling shutter): the declared values are taken as true")
+    p.add_argument("--estimate-readout", action="store_true",
+                   help="refine the rolling shutter's readout_time of camera.yaml as well")
+    p.add_argument("--calibration", type=Path, default=None, metavar="SUMMARY",
+                   help="start from the calibration of an earlier run (its summary.json), e.g. a batch run "
+                   "before --mode fixed-lag")
     p.add_argument("--refine-landmarks", action="store_true",
-                   help="treat landmark positions as variables with placement_sigma priors")
+                   help="treat landmark positions as variables even without a placement_sigma in landmarks.yaml")
     p.add_argument("--config", default=None, metavar="FILE",
                    help="YAML file with a 'smoother:' section (default: bundled configs/smoother.yaml)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
@@ -44,15 +53,25 @@ def run(args) -> int:
     cfg = load_smoother_config(args.config)
     if args.measurement:
         cfg = dataclasses.replace(cfg, measurement=dataclasses.replace(cfg.measurement, model=args.measurement))
-    if args.estimate_time_offset:
-        cfg = dataclasses.replace(cfg, time_offset=dataclasses.replace(cfg.time_offset, estimate=True))
+    if args.no_calibration:
+        cfg = cfg.without_calibration()
+    if args.estimate_readout:
+        cal = cfg.calibration
+        cfg = dataclasses.replace(cfg, calibration=dataclasses.replace(
+            cal, rolling_shutter=dataclasses.replace(cal.rolling_shutter, estimate_readout=True)))
     if args.refine_landmarks:
         cfg = dataclasses.replace(cfg, refinement=dataclasses.replace(cfg.refinement, enabled=True))
+    start = None
+    if args.calibration is not None:
+        from fgloc.flight import read_summary
+        start = read_summary(args.calibration).get("calibration")
+        if not isinstance(start, dict):
+            raise FglocError(f"{args.calibration}: no 'calibration' mapping (write it with fgloc smooth)")
     if args.lag is not None and not args.lag > 0:
         raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")
     done = run_on_flight(args.flight,
                          lambda flight: smooth(flight, cfg, mode=args.mode, lag=args.lag,
-                                               progress=not args.no_progress),
+                                               progress=not args.no_progress, calibration=start),
                          out_dir=args.out, progress=not args.no_progress, plots=not args.no_plots,
                          on_detect=lambda report: print(f"smooth: {report.one_line()}"))
     traj, acc, out = done.trajectory, done.accuracy, done.out_dir
@@ -73,16 +92,35 @@ def run(args) -> int:
         print(f"{name}: left out {i['frames_outside_telemetry']} frames outside the telemetry span")
     if i["telemetry_gaps_bridged"]:
         print(f"{name}: {i['telemetry_gaps_bridged']} frame intervals bridge telemetry gaps (inflated sigma)")
-    if i["time_offset_estimated"]:
-        print(f"{name}: time offset = {1e3 * i['time_offset']:.2f} +- {1e3 * i['time_offset_sigma']:.2f} ms")
-    if "landmark_offsets" in i:
-        worst = max(i["landmark_offsets"].items(), key=lambda kv: sum(v * v for v in kv[1]["offset"]))
-        off = worst[1]["offset"]
-        print(f"{name}: landmark refinement: largest offset id {worst[0]}: "
-              f"[{off[0]:+.4f}, {off[1]:+.4f}, {off[2]:+.4f}] m")
+    for line in calibration_lines(i.get("calibration", {})):
+        print(f"{name}: {line}")
+    for w in i.get("warnings", []):
+        print(f"{name}: warning: {w}", file=sys.stderr)
     if acc is not None:
         print(format_table({name: acc}))
     if "update_ms_p95" in i:
         print(f"{name}: lag {i['lag_s']:g} s, update p50 {i['update_ms_p50']:.2f} ms, p95 {i['update_ms_p95']:.2f} ms")
     print(f"{name}: {i['total_s']:.2f} s; wrote {out}/")
     return 0
+
+
+def calibration_lines(cal: dict) -> list[str]:
+    """One line per calibrated constant (spec section 5), with its 1-sigma."""
+    out = []
+    if "time_offset_sigma" in cal:
+        out.append(f"time offset = {1e3 * cal['time_offset']:.2f} +- {1e3 * cal['time_offset_sigma']:.2f} ms")
+    if "velocity_latency" in cal:
+        out.append(f"velocity latency = {1e3 * cal['velocity_latency']:.1f} +- "
+                   f"{1e3 * cal['velocity_latency_sigma']:.1f} ms")
+    if "camera_misalignment" in cal:
+        m, s = np.rad2deg(cal["camera_misalignment"]), np.rad2deg(cal["camera_misalignment_sigma"])
+        out.append("camera misalignment = [" + ", ".join(f"{a:+.3f}" for a in m) + "] +- ["
+                   + ", ".join(f"{b:.3f}" for b in s) + "] deg")
+    if "readout_time" in cal:
+        out.append(f"readout time = {1e3 * cal['readout_time']:.2f} +- {1e3 * cal['readout_time_sigma']:.2f} ms")
+    if cal.get("landmark_offsets"):
+        worst = max(cal["landmark_offsets"].items(), key=lambda kv: sum(v * v for v in kv[1]))
+        rms = float(np.sqrt(np.mean([sum(v * v for v in off) for off in cal["landmark_offsets"].values()])))
+        out.append(f"landmark offsets: rms {1e3 * rms:.1f} mm, largest id {worst[0]} "
+                   f"[{worst[1][0]:+.4f}, {worst[1][1]:+.4f}, {worst[1][2]:+.4f}] m")
+    return out

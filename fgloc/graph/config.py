@@ -5,7 +5,7 @@ rejects unknown keys and wrong types with the file and key named (``fgloc.config
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -96,19 +96,78 @@ class OlaConfig:
 
 @dataclass(frozen=True)
 class TimeOffsetConfig:
-    """Camera - telemetry time offset (s); ``estimate`` makes it a batch variable with a prior
-    of ``prior_sigma`` around flight.yaml's ``time_offset``; ``max_abs`` bounds it."""
+    """Camera - telemetry time offset (s, spec section 1) as a variable ``T(0)``.
 
-    estimate: bool = False
-    prior_sigma: float = 0.2
-    max_abs: float = 0.5
+    estimate : find it from scratch and refine it in the graph.  search_range : seconds
+        either side of flight.yaml's ``time_offset`` the coarse search covers (vision attitude
+        against telemetry attitude); search_step : its grid step, s.  prior_sigma : s, the
+        prior around the coarse estimate in the graph.
+    """
+
+    estimate: bool = True
+    search_range: float = 2.0
+    search_step: float = 0.005
+    prior_sigma: float = 0.05
+
+
+@dataclass(frozen=True)
+class LatencyConfig:
+    """GPS velocity latency apart from the attitude (s) as a variable ``D(0)``: the velocity
+    factors integrate the telemetry velocity shifted by time offset + latency."""
+
+    estimate: bool = True
+    prior_sigma: float = 0.1
+
+
+@dataclass(frozen=True)
+class MisalignmentConfig:
+    """Camera misalignment ``M(0)`` (spec section 5): one rotation absorbing a mounting error
+    and a constant attitude bias; ``prior_sigma`` rad per axis around the identity."""
+
+    estimate: bool = True
+    prior_sigma: float = 0.035
+
+
+@dataclass(frozen=True)
+class RollingShutterConfig:
+    """Rolling shutter (spec section 1) in the landmark factors, from camera.yaml
+    ``readout_time``.  estimate_readout : make the readout a variable ``S(0)`` with a prior of
+    ``readout_prior_sigma`` s around camera.yaml's value.  rae_row : the image row whose
+    time an RAE point (corner 0 from PnP) takes: ``centroid`` (mean row of its corners) or
+    ``corner0``."""
+
+    model: bool = True
+    estimate_readout: bool = False
+    readout_prior_sigma: float = 0.01
+    rae_row: Literal["centroid", "corner0"] = "centroid"
+
+
+@dataclass(frozen=True)
+class CalibrationConfig:
+    """The constants of a real flight, estimated from the flight itself.
+
+    enabled : false gives the uncalibrated smoother (declared offset, nominal mounting,
+        global shutter, the map as given unless ``refinement.enabled`` is true).
+    observability : a constant whose posterior sigma is above this share of its prior sigma
+        was not observed by the flight: it stays at its prior and a warning names it.
+    """
+
+    enabled: bool = True
+    time_offset: TimeOffsetConfig = field(default_factory=TimeOffsetConfig)
+    velocity_latency: LatencyConfig = field(default_factory=LatencyConfig)
+    misalignment: MisalignmentConfig = field(default_factory=MisalignmentConfig)
+    rolling_shutter: RollingShutterConfig = field(default_factory=RollingShutterConfig)
+    observability: float = 0.5
 
 
 @dataclass(frozen=True)
 class RefinementConfig:
-    """Landmarks as variables with priors of ``placement_sigma`` (landmarks.yaml, else this)."""
+    """Landmarks as variables with priors of ``placement_sigma`` (landmarks.yaml, else this).
 
-    enabled: bool = False
+    enabled : ``auto`` - whenever calibration is on and landmarks.yaml gives a
+    ``placement_sigma``; ``true`` / ``false`` - always / never."""
+
+    enabled: bool | Literal["auto"] = "auto"
     placement_sigma: float = 0.005
 
 
@@ -180,11 +239,15 @@ class SmootherConfig:
     robust: RobustConfig = field(default_factory=RobustConfig)
     motion: MotionConfig = field(default_factory=MotionConfig)
     o_la: OlaConfig = field(default_factory=OlaConfig)
-    time_offset: TimeOffsetConfig = field(default_factory=TimeOffsetConfig)
+    calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
     refinement: RefinementConfig = field(default_factory=RefinementConfig)
     fixed_lag: FixedLagConfig = field(default_factory=FixedLagConfig)
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
     initialisation: InitialisationConfig = field(default_factory=InitialisationConfig)
+
+    def without_calibration(self) -> "SmootherConfig":
+        """The same settings with calibration off (``fgloc smooth --no-calibration``)."""
+        return replace(self, calibration=replace(self.calibration, enabled=False))
 
     def __post_init__(self):
         checks = [
@@ -197,8 +260,16 @@ class SmootherConfig:
             (self.motion.max_gap > 0, "motion.max_gap must be > 0"),
             (self.o_la.prior_sigma > 0, "o_la.prior_sigma must be > 0"),
             (self.o_la.unobserved_prior_sigma > 0, "o_la.unobserved_prior_sigma must be > 0"),
-            (self.time_offset.prior_sigma > 0, "time_offset.prior_sigma must be > 0"),
-            (self.time_offset.max_abs > 0, "time_offset.max_abs must be > 0"),
+            (self.calibration.time_offset.prior_sigma > 0, "calibration.time_offset.prior_sigma must be > 0"),
+            (self.calibration.time_offset.search_range >= 0, "calibration.time_offset.search_range must be >= 0"),
+            (self.calibration.time_offset.search_step > 0, "calibration.time_offset.search_step must be > 0"),
+            (self.calibration.time_offset.search_range / self.calibration.time_offset.search_step <= 1e5,
+             "calibration.time_offset.search_range / search_step must be at most 1e5 grid points"),
+            (self.calibration.velocity_latency.prior_sigma > 0, "calibration.velocity_latency.prior_sigma must be > 0"),
+            (self.calibration.misalignment.prior_sigma > 0, "calibration.misalignment.prior_sigma must be > 0"),
+            (self.calibration.rolling_shutter.readout_prior_sigma > 0,
+             "calibration.rolling_shutter.readout_prior_sigma must be > 0"),
+            (0 < self.calibration.observability <= 1, "calibration.observability must lie in (0, 1]"),
             (self.refinement.placement_sigma > 0, "refinement.placement_sigma must be > 0"),
             (self.fixed_lag.lag > 0, "fixed_lag.lag must be > 0"),
             (self.optimizer.max_iterations > 0, "optimizer.max_iterations must be > 0"),

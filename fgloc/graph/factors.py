@@ -1,44 +1,41 @@
-"""The smoother's factors as ``gtsam.CustomFactor`` factories with analytic Jacobians.
+"""The smoother's factors: residuals as pure numpy functions over many factors at once, and
+``gtsam.CustomFactor`` factories around them.
 
-Each factor's residual is a pure numpy function (``*_error``) returning the residual and its
-Jacobians, so it can be tested on its own; the factory wraps it.  Poses are ``wTb``: R_L_B
+Each residual function (``*_error``) takes arrays of m factors and returns the unwhitened
+residuals and their Jacobians, so the same code serves one factor (a ``CustomFactor`` that
+evaluates itself from whatever ``gtsam.Values`` it is handed) and all factors of a graph at
+once (:mod:`fgloc.graph.evaluator`, which the batch optimiser uses).  Poses are ``wTb``: R_L_B
 and p_L of the FLU body in L, perturbed on the right (``R Exp(w)``, ``p + R dp``), tangent
 order [rotation, translation] as in GTSAM.
 
-- RAE landmark factor (eq. 4.22-4.27 through ``fgloc.models``), angles wrapped;
-- velocity-between factor (eq. 4.13 with eq. 4.9-4.10 replaced by the spec's R_L_NED);
-- attitude prior (eq. 4.14 replaced by the spec's R_L_B);
-- corner reprojection factor (GTSAM's ``PinholeCameraCal3DS2``).
+- attitude prior (eq. 4.14 replaced by the spec's R_L_B), optionally shifted in time;
+- velocity-between (eq. 4.13 with eq. 4.9-4.10 replaced by the spec's R_L_NED), optionally
+  shifted in time;
+- landmark factors, RAE (eq. 4.22-4.27 through ``fgloc.models``) or the 12 corner pixels,
+  with the calibration of a real flight: the camera misalignment ``M`` (spec section 5,
+  ``R_body_camera_effective = R_body_camera M``), the landmark as a variable, and the
+  rolling shutter — each point at the pose of its image row's time ``t + tau``,
+  ``tau = readout_time * row / height`` (spec section 1), the pose moved over tau with the
+  velocity of the neighbouring frames' poses and the body rate:
+  ``p(tau) = p_k + tau (p_b - p_a) / (t_b - t_a)``, ``R(tau) = R_k Exp(tau omega_B)``.
 """
 from __future__ import annotations
 
 import math
-from typing import Callable
+from dataclasses import dataclass
 
 import gtsam
 import numpy as np
 
-from fgloc.frames import R_ENU_NED, R_FRD_FLU, euler_zyx_to_matrix
-from fgloc.models import cartesian_to_rae, landmark_in_body, rae_jacobian, rae_residual
+from fgloc.frames import R_ENU_NED, R_FRD_FLU, euler_zyx_to_matrix, skew, so3_exp, so3_log, so3_right_jacobian_inv
+from fgloc.models import cartesian_to_rae, rae_jacobian, rae_residual
 
 _EZ = np.array([0.0, 0.0, 1.0])
-
-
-def skew(v) -> np.ndarray:
-    """Cross-product matrix ``[v]x`` (3, 3) with ``[v]x u = v x u``; for v (..., 3) -> (..., 3, 3)."""
-    v = np.asarray(v, float)
-    if v.ndim == 1:
-        return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    S = np.zeros(v.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
-    return S
+_R_FLU_FRD = R_FRD_FLU.T
 
 
 def R_L_NED_fast(o_la: float) -> np.ndarray:
-    """``frames.R_L_NED`` for one scalar angle, written out (the factors call it per
-    evaluation): ``Rz(o_la)^T R_ENU_NED`` (a test checks the two agree)."""
+    """``frames.R_L_NED`` for one scalar angle, written out: ``Rz(o_la)^T R_ENU_NED``."""
     c, s = math.cos(o_la), math.sin(o_la)
     return np.array([[s, c, 0.0], [c, -s, 0.0], [0.0, 0.0, -1.0]])
 
@@ -49,209 +46,226 @@ def dR_L_NED_do(o_la: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [-s, -c, 0.0], [0.0, 0.0, 0.0]])
 
 
-def _Rz_T(o_la: float) -> np.ndarray:
+def Rz_T(o_la: float) -> np.ndarray:
+    """``Rz(o_la)^T`` (3, 3): ENU -> L."""
     c, s = math.cos(o_la), math.sin(o_la)
     return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-# --------------------------------------------------------------------------- RAE
-def rae_error(R_L_B, p_L, p_landmark_L, z_rae, jacobians: bool = True):
-    """Residual of one landmark measurement ``h(x) - z`` (3,), angles wrapped.
-
-    Returns ``(e, H_pose (3, 6), H_landmark (3, 3))``.  With ``v_B = R^T (p_lm - p)``
-    (``models.landmark_in_body``): ``dv_B/dw = [v_B]x``, ``dv_B/dp = -I`` (right
-    perturbation), ``dv_B/dp_lm = R^T``; chained with ``models.rae_jacobian``.
-    ``jacobians=False`` returns ``(e, None, None)``.
-    """
-    v_B = landmark_in_body(p_L, R_L_B, p_landmark_L)                  # eq. 4.22-4.24
-    e = rae_residual(cartesian_to_rae(v_B), z_rae)                    # eq. 4.25-4.27, angles wrapped
-    if not jacobians:
-        return e, None, None
-    J = rae_jacobian(v_B)
-    H_pose = np.hstack([J @ skew(v_B), -J])
-    H_lm = J @ np.asarray(R_L_B).T
-    return e, H_pose, H_lm
+def autopilot_A(att_ned) -> np.ndarray:
+    """``A = R_ENU_NED R_NED_FRD R_FRD_FLU`` (..., 3, 3), so that the autopilot's R_L_B is
+    ``Rz(o_la)^T A`` (spec section 1).  ``att_ned``: (roll, pitch, yaw) (..., 3) or the
+    matrices R_NED_FRD (..., 3, 3)."""
+    att = np.asarray(att_ned, float)
+    if att.shape[-2:] != (3, 3):
+        att = euler_zyx_to_matrix(att[..., 0], att[..., 1], att[..., 2])
+    return R_ENU_NED @ att @ R_FRD_FLU
 
 
-def rae_factor(noise_model, pose_key: int, z_rae, p_landmark_L=None, landmark_key: int | None = None,
-               evaluator=None):
-    """RAE landmark factor on ``X(k)`` (and ``L(j)`` when the landmark is a variable).
-    ``evaluator``: a :class:`fgloc.graph.vectorised.VectorisedResiduals` to register with."""
-    z = np.array(z_rae, float)
-    ev = evaluator
-    idx = None if ev is None else ev.add_rae(pose_key, z, p_landmark_L, landmark_key)
-    if landmark_key is None:
-        p_lm = np.array(p_landmark_L, float)
-
-        def error_func(this, values, H):
-            if ev is not None and ev.active:
-                if H is not None:
-                    H[0] = ev.rae_Hp[idx]
-                return ev.rae_e[idx]
-            pose = values.atPose3(pose_key)
-            e, Hp, _ = rae_error(pose.rotation().matrix(), pose.translation(), p_lm, z, H is not None)
-            if H is not None:
-                H[0] = Hp
-            return e
-
-        return gtsam.CustomFactor(noise_model, [pose_key], error_func)
-
-    def error_func_lm(this, values, H):
-        if ev is not None and ev.active:
-            if H is not None:
-                H[0] = ev.rae_Hp[idx]
-                H[1] = ev.rae_Hl[idx]
-            return ev.rae_e[idx]
-        pose = values.atPose3(pose_key)
-        e, Hp, Hl = rae_error(pose.rotation().matrix(), pose.translation(), values.atPoint3(landmark_key), z,
-                              H is not None)
-        if H is not None:
-            H[0] = Hp
-            H[1] = Hl
-        return e
-
-    return gtsam.CustomFactor(noise_model, [pose_key, landmark_key], error_func_lm)
+def autopilot_R_L_B(att_ned, o_la) -> np.ndarray:
+    """R_L_B (..., 3, 3) measured by the autopilot (spec section 1)."""
+    return Rz_T(o_la) @ autopilot_A(att_ned)
 
 
-# --------------------------------------------------------------------------- velocity
-def velocity_between_error(p_prev_L, R_prev, p_cur_L, R_cur, o_la, delta_ned, rate_ned=None):
-    """Residual ``(p_k - p_{k-1}) - R_L_NED(o_la) delta_ned`` (3,), metres.
-
-    ``delta_ned`` is the integral of the telemetry NED velocity over the frame interval
-    (``align.integrate_velocity``; eq. 4.13 for irregular spacing).  Returns
-    ``(e, H_prev (3, 6), H_cur (3, 6), H_ola (3, 1), H_offset (3, 1) or None)``; ``rate_ned``
-    is ``d delta_ned / d time_offset = v(t_k + dt) - v(t_{k-1} + dt)`` when the offset is a
-    variable.
-    """
-    Rln = R_L_NED_fast(o_la)
-    e = p_cur_L - p_prev_L - Rln @ delta_ned          # eq. 4.13 (R_L_NED of the spec for eq. 4.9-4.10)
-    H_prev = np.zeros((3, 6))
-    H_prev[:, 3:] = -R_prev
-    H_cur = np.zeros((3, 6))
-    H_cur[:, 3:] = R_cur
-    H_ola = -(dR_L_NED_do(o_la) @ delta_ned)[:, None]
-    H_off = None if rate_ned is None else -(Rln @ rate_ned)[:, None]
-    return e, H_prev, H_cur, H_ola, H_off
-
-
-def velocity_between_factor(noise_model, key_prev: int, key_cur: int, key_ola: int, delta_ned=None,
-                            key_offset: int | None = None,
-                            delta_fn: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None,
-                            evaluator=None):
-    """Velocity-between factor on (X(k-1), X(k), O) [and T when the time offset is estimated:
-    then ``delta_fn(dt) -> (delta_ned, rate_ned)`` is called at the current offset]."""
-    if key_offset is None:
-        d = np.array(delta_ned, float)
-        ev = evaluator
-        idx = None if ev is None else ev.add_velocity(key_prev, key_cur, d)
-
-        def error_func(this, values, H):
-            if ev is not None and ev.active:
-                if H is not None:
-                    H[0], H[1], H[2] = ev.vel_Ha[idx], ev.vel_Hb[idx], ev.vel_Ho[idx]
-                return ev.vel_e[idx]
-            a, b = values.atPose3(key_prev), values.atPose3(key_cur)
-            o = values.atVector(key_ola)[0]
-            e, Ha, Hb, Ho, _ = velocity_between_error(a.translation(), a.rotation().matrix(),
-                                                      b.translation(), b.rotation().matrix(), o, d)
-            if H is not None:
-                H[0], H[1], H[2] = Ha, Hb, Ho
-            return e
-
-        return gtsam.CustomFactor(noise_model, [key_prev, key_cur, key_ola], error_func)
-
-    def error_func_off(this, values, H):
-        a, b = values.atPose3(key_prev), values.atPose3(key_cur)
-        o = values.atVector(key_ola)[0]
-        d, rate = delta_fn(values.atVector(key_offset)[0])
-        e, Ha, Hb, Ho, Ht = velocity_between_error(a.translation(), a.rotation().matrix(),
-                                                   b.translation(), b.rotation().matrix(), o, d, rate)
-        if H is not None:
-            H[0], H[1], H[2], H[3] = Ha, Hb, Ho, Ht
-        return e
-
-    return gtsam.CustomFactor(noise_model, [key_prev, key_cur, key_ola, key_offset], error_func_off)
+def frd_to_flu_rate(omega_frd) -> np.ndarray:
+    """Body rates FRD -> FLU (..., 3)."""
+    return np.asarray(omega_frd, float) @ _R_FLU_FRD.T
 
 
 # --------------------------------------------------------------------------- attitude
-def autopilot_R_L_B(att_ned, o_la) -> np.ndarray:
-    """R_L_B measured by the autopilot (spec section 1) from its attitude ``att_ned``: either
-    (roll, pitch, yaw) (3,) or the matrix R_NED_FRD (3, 3)."""
-    return _Rz_T(o_la) @ autopilot_A(att_ned)
+def attitude_error(R_L_B, o_la: float, A, omega_B=None):
+    """Attitude prior residuals ``Log(M^T R_L_B)`` (m, 3), body tangent, rad, with
+    ``M = Rz(o_la)^T A`` the autopilot's R_L_B (eq. 4.14 with the spec's R_L_B).
 
-
-def autopilot_A(att_ned) -> np.ndarray:
-    """``A = R_ENU_NED R_NED_FRD R_FRD_FLU`` (3, 3), so that the autopilot's R_L_B is
-    ``Rz(o_la)^T A`` (spec section 1)."""
-    att = np.asarray(att_ned, float)
-    R_ned_frd = att if att.shape == (3, 3) else euler_zyx_to_matrix(att[0], att[1], att[2])
-    return R_ENU_NED @ R_ned_frd @ R_FRD_FLU
+    R_L_B (m, 3, 3) pose rotations; A (m, 3, 3) :func:`autopilot_A` at the frames; omega_B
+    (m, 3) FLU body rate of the autopilot attitude when the frame time is a variable.
+    Returns ``(e, H_pose (m, 3, 6), H_ola (m, 3, 1), H_shift (m, 3, 1) or None)``:
+    ``de/dw = Jr^-1(e)``; ``M(o + d) = M Exp(-d A^T e_z)`` gives ``de/do = Jr^-1(e) R^T e_z``;
+    a time shift d gives ``M(t + d) = M Exp(omega_B d)``, ``de/dd = -Jr^-1(e) R_e^T omega_B``.
+    """
+    R = np.asarray(R_L_B, float)
+    M = Rz_T(o_la) @ np.asarray(A, float)
+    R_e = np.swapaxes(M, -1, -2) @ R
+    e = so3_log(R_e)
+    Jinv = so3_right_jacobian_inv(e)
+    H_pose = np.concatenate([Jinv, np.zeros_like(Jinv)], axis=-1)
+    H_ola = Jinv @ R[..., 2, :, None]                                 # Jr^-1 R^T e_z
+    H_shift = None
+    if omega_B is not None:
+        H_shift = -(Jinv @ np.einsum("mji,mj->mi", R_e, np.asarray(omega_B, float))[..., None])
+    return e, H_pose, H_ola, H_shift
 
 
 def attitude_prior_error(R_L_B, o_la, rpy_ned, omega_B=None, A=None):
-    """Residual ``Log(M(o_la)^T R_L_B)`` (3,), body tangent, rad, with M the autopilot's R_L_B
-    (``rpy_ned``: roll, pitch, yaw (3,) or R_NED_FRD (3, 3), see :func:`autopilot_R_L_B`).
+    """:func:`attitude_error` of one factor: ``(e (3,), H_pose (3, 6), H_ola (3, 1), H_shift)``;
+    ``rpy_ned`` (roll, pitch, yaw) or R_NED_FRD."""
+    A = autopilot_A(rpy_ned) if A is None else np.asarray(A, float)
+    w = None if omega_B is None else np.asarray(omega_B, float)[None]
+    e, Hp, Ho, Ht = attitude_error(np.asarray(R_L_B, float)[None], float(o_la), A[None], w)
+    return e[0], Hp[0], Ho[0], None if Ht is None else Ht[0]
 
-    Returns ``(e, H_pose (3, 6), H_ola (3, 1), H_offset (3, 1) or None)``:
-    ``de/dw = Jr^-1(e)``; ``M(o + d) = M Exp(-d A^T e_z)`` gives ``de/do = Jr^-1(e) R^T e_z``;
-    with ``omega_B`` (FLU body rate of the autopilot attitude, rad/s) a time shift gives
-    ``M(t + d) = M Exp(omega_B d)`` and ``de/dt = -Jr^-1(e) R_e^T omega_B``, ``R_e = M^T R``.
-    ``A`` (:func:`autopilot_A` of ``rpy_ned``) may be given precomputed.
+
+# --------------------------------------------------------------------------- velocity
+def velocity_error(p_a, R_a, p_b, R_b, o_la: float, delta_ned, rate_ned=None):
+    """Velocity-between residuals ``(p_b - p_a) - R_L_NED(o_la) delta_ned`` (m, 3), metres.
+
+    ``delta_ned`` (m, 3) is the integral of the telemetry NED velocity over each frame
+    interval (eq. 4.13 for irregular spacing); ``rate_ned`` (m, 3) its derivative by a shift of
+    the interval, ``v(b) - v(a)``, when the shift is a variable.  Returns ``(e, H_a (m, 3, 6),
+    H_b (m, 3, 6), H_ola (m, 3, 1), H_shift (m, 3, 1) or None)``.
     """
-    M = _Rz_T(o_la) @ (autopilot_A(rpy_ned) if A is None else A)
-    R = np.asarray(R_L_B)
-    R_e = M.T @ R                                     # eq. 4.14 with the spec's R_L_B
-    Jinv = np.zeros((3, 3), order="F")
-    e = gtsam.Rot3.Logmap(gtsam.Rot3(R_e), Jinv)
-    H_pose = np.zeros((3, 6))
-    H_pose[:, :3] = Jinv
-    H_ola = (Jinv @ (R.T @ _EZ))[:, None]
-    H_off = None if omega_B is None else -(Jinv @ (R_e.T @ omega_B))[:, None]
-    return e, H_pose, H_ola, H_off
+    Rln = R_L_NED_fast(o_la)
+    d = np.asarray(delta_ned, float)
+    e = np.asarray(p_b, float) - np.asarray(p_a, float) - d @ Rln.T     # eq. 4.13 (spec R_L_NED)
+    m = len(e)
+    H_a = np.concatenate([np.zeros((m, 3, 3)), -np.asarray(R_a, float)], axis=-1)
+    H_b = np.concatenate([np.zeros((m, 3, 3)), np.asarray(R_b, float)], axis=-1)
+    H_ola = -(d @ dR_L_NED_do(o_la).T)[..., None]
+    H_shift = None if rate_ned is None else -(np.asarray(rate_ned, float) @ Rln.T)[..., None]
+    return e, H_a, H_b, H_ola, H_shift
 
 
-def attitude_prior_factor(noise_model, pose_key: int, key_ola: int, rpy_ned=None, key_offset: int | None = None,
-                          rpy_fn: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None,
-                          evaluator=None, A=None):
-    """Attitude prior on (X(k), O) [and T: ``rpy_fn(dt) -> (R_NED_FRD or rpy, omega_B)``]."""
-    if key_offset is None:
-        rpy = np.array(rpy_ned, float)
-        A = autopilot_A(rpy) if A is None else np.asarray(A, float)
-        ev = evaluator
-        idx = None if ev is None else ev.add_attitude(pose_key, A)
-
-        def error_func(this, values, H):
-            if ev is not None and ev.active:
-                if H is not None:
-                    H[0], H[1] = ev.att_Hp[idx], ev.att_Ho[idx]
-                return ev.att_e[idx]
-            e, Hp, Ho, _ = attitude_prior_error(values.atPose3(pose_key).rotation().matrix(),
-                                                values.atVector(key_ola)[0], rpy, A=A)
-            if H is not None:
-                H[0], H[1] = Hp, Ho
-            return e
-
-        return gtsam.CustomFactor(noise_model, [pose_key, key_ola], error_func)
-
-    def error_func_off(this, values, H):
-        rpy_t, omega = rpy_fn(values.atVector(key_offset)[0])
-        e, Hp, Ho, Ht = attitude_prior_error(values.atPose3(pose_key).rotation().matrix(),
-                                             values.atVector(key_ola)[0], rpy_t, omega)
-        if H is not None:
-            H[0], H[1], H[2] = Hp, Ho, Ht
-        return e
-
-    return gtsam.CustomFactor(noise_model, [pose_key, key_ola, key_offset], error_func_off)
+def velocity_between_error(p_prev_L, R_prev, p_cur_L, R_cur, o_la, delta_ned, rate_ned=None):
+    """:func:`velocity_error` of one factor: ``(e (3,), H_prev, H_cur, H_ola, H_shift)``."""
+    rate = None if rate_ned is None else np.asarray(rate_ned, float)[None]
+    e, Ha, Hb, Ho, Ht = velocity_error(np.asarray(p_prev_L, float)[None], np.asarray(R_prev, float)[None],
+                                       np.asarray(p_cur_L, float)[None], np.asarray(R_cur, float)[None],
+                                       float(o_la), np.asarray(delta_ned, float)[None], rate)
+    return e[0], Ha[0], Hb[0], Ho[0], None if Ht is None else Ht[0]
 
 
-# --------------------------------------------------------------------------- corners
+# --------------------------------------------------------------------------- projection
+def project_plumb_bob(X_C, K, dist):
+    """OpenCV pinhole + (k1, k2, p1, p2, k3) distortion, with its Jacobian.
+
+    X_C (..., 3) points in C -> (uv (..., 2) pixels, d uv / d X_C (..., 2, 3))."""
+    X_C = np.asarray(X_C, float)
+    d = np.zeros(5)
+    d[: min(5, len(dist))] = np.asarray(dist, float)[:5]
+    k1, k2, p1, p2, k3 = d
+    X, Y, Z = X_C[..., 0], X_C[..., 1], X_C[..., 2]
+    iz = 1.0 / Z
+    x, y = X * iz, Y * iz
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    drad = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)                       # d radial / d r2
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
+    uv = np.stack([fx * xd + s * yd + cx, fy * yd + cy], axis=-1)
+    dxd_dx = radial + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x
+    dxd_dy = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y
+    dyd_dx = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y
+    dyd_dy = radial + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x
+    D = np.stack([np.stack([fx * dxd_dx + s * dyd_dx, fx * dxd_dy + s * dyd_dy], -1),
+                  np.stack([fy * dyd_dx, fy * dyd_dy], -1)], -2)          # d uv / d (x, y)
+    N = np.zeros(X_C.shape[:-1] + (2, 3))                              # d (x, y) / d X_C
+    N[..., 0, 0], N[..., 0, 2] = iz, -x * iz
+    N[..., 1, 1], N[..., 1, 2] = iz, -y * iz
+    return uv, D @ N
+
+
+# --------------------------------------------------------------------------- landmarks
+@dataclass(frozen=True)
+class LandmarkJacobians:
+    """Jacobians of m landmark factors' residuals (m, d) w.r.t. each of their variables:
+    pose k, neighbour poses a and b (the rolling shutter's velocity; zero without it), the
+    misalignment (3), the landmark's corner 0 (3), the readout time (1)."""
+
+    pose: np.ndarray
+    pose_a: np.ndarray
+    pose_b: np.ndarray
+    misalignment: np.ndarray
+    landmark: np.ndarray
+    readout: np.ndarray
+
+
+def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction, readout: float, omega_B,
+                   p_landmark_L, offsets_L, M, R_bc, t_bc, z, camera=None, jacobians: bool = True):
+    """Residuals (m, d) of m landmark factors and their Jacobians (see module doc).
+
+    kind : ``"rae"`` (d = 3: the RAE of corner 0, eq. 4.22-4.27, angles wrapped) or
+        ``"corners"`` (d = 2c: the c corner pixels).
+    R_k (m, 3, 3), p_k (m, 3) : pose of the detection's frame; p_a, R_a, p_b, R_b : the
+        neighbour poses whose difference over ``dt_ab`` (m,) s is the velocity (dt_ab 0: none).
+    row_fraction (m, c) : image row / height of each point; ``readout`` s; omega_B (m, 3) FLU
+        body rate, rad/s.  p_landmark_L (m, 3) corner 0; offsets_L (m, c, 3) each point's
+        offset from corner 0 in L (RAE: zeros, c = 1).  M (3, 3) misalignment;
+        R_bc (3, 3), t_bc (3,) the nominal mounting.  z : RAE (m, 3) or pixels (m, c, 2).
+    camera : for corners, (K, dist) of the plumb_bob model or any object with
+        ``project_with_jacobian(X_C) -> (uv, J)``.
+    """
+    R_k = np.asarray(R_k, float)
+    m = len(R_k)
+    rho = np.asarray(row_fraction, float).reshape(m, -1)
+    c = rho.shape[1]
+    dt = np.asarray(dt_ab, float)
+    has_v = dt > 0
+    v = np.zeros((m, 3))
+    v[has_v] = (np.asarray(p_b, float)[has_v] - np.asarray(p_a, float)[has_v]) / dt[has_v, None]
+    tau = readout * rho                                                # (m, c) s after the stamp
+    w = np.asarray(omega_B, float)
+    E = so3_exp(tau[..., None] * w[:, None, :])                        # (m, c, 3, 3) R(tau) = R_k E
+    P = np.asarray(p_landmark_L, float)[:, None, :] + np.asarray(offsets_L, float).reshape(m, c, 3)
+    y = P - np.asarray(p_k, float)[:, None, :] - tau[..., None] * v[:, None, :]
+    q = np.einsum("mji,mcj->mci", R_k, y)                              # R_k^T y
+    u = np.einsum("mcji,mcj->mci", E, q)                               # body vector at the row's time
+    Rm = np.asarray(R_bc, float) @ np.asarray(M, float)
+    X_C = (u - t_bc) @ Rm                                              # Rm^T (u - t_bc)
+    if kind == "rae":
+        w_N = X_C[:, 0] @ np.asarray(R_bc, float).T + t_bc             # in the nominal body frame
+        e = rae_residual(cartesian_to_rae(w_N), z)                     # eq. 4.25-4.27, angles wrapped
+        if not jacobians:
+            return e, None
+        G = (rae_jacobian(w_N) @ R_bc)[:, None]                        # (m, 1, 3, 3) de / dX_C
+    else:
+        if hasattr(camera, "project_with_jacobian"):
+            uv, G = camera.project_with_jacobian(X_C.reshape(-1, 3))
+        else:
+            uv, G = project_plumb_bob(X_C.reshape(-1, 3), *camera)
+        e = (uv.reshape(m, c, 2) - np.asarray(z, float).reshape(m, c, 2)).reshape(m, 2 * c)
+        if not jacobians:
+            return e, None
+        G = G.reshape(m, c, 2, 3)
+    d = e.shape[1]
+    Gu = G @ Rm.T                                                      # de / du
+    GuEt = Gu @ np.swapaxes(E, -1, -2)                                 # de / dq
+    H_rot = GuEt @ skew(q)
+    H_pos = -GuEt
+    GuEtRt = GuEt @ np.swapaxes(R_k, -1, -2)[:, None]                  # de / dy (L)
+    scale = np.where(has_v, 1.0, 0.0) / np.where(has_v, dt, 1.0)
+    Ha_pos = GuEtRt @ np.asarray(R_a, float)[:, None] * (tau * scale[:, None])[..., None, None]
+    Hb_pos = -GuEtRt @ np.asarray(R_b, float)[:, None] * (tau * scale[:, None])[..., None, None]
+    zeros3 = np.zeros_like(H_rot)
+    RtV = np.einsum("mji,mj->mi", R_k, v)                              # R_k^T v
+    du_dtau = -np.einsum("mcji,mcj->mci", E, np.cross(w[:, None, :], q) + RtV[:, None, :])
+    H_ro = np.einsum("mcij,mcj->mci", Gu, du_dtau) * rho[..., None]
+    jac = LandmarkJacobians(
+        pose=np.concatenate([H_rot, H_pos], -1).reshape(m, d, 6),
+        pose_a=np.concatenate([zeros3, Ha_pos], -1).reshape(m, d, 6),
+        pose_b=np.concatenate([zeros3, Hb_pos], -1).reshape(m, d, 6),
+        misalignment=(G @ skew(X_C)).reshape(m, d, 3),
+        landmark=GuEtRt.reshape(m, d, 3),
+        readout=H_ro.reshape(m, d, 1))
+    return e, jac
+
+
+def rae_error(R_L_B, p_L, p_landmark_L, z_rae, jacobians: bool = True):
+    """One RAE factor without calibration: ``(e (3,), H_pose (3, 6), H_landmark (3, 3))``."""
+    one = np.zeros((1, 3))
+    e, J = landmark_error("rae", np.asarray(R_L_B, float)[None], np.asarray(p_L, float)[None], one, np.eye(3)[None],
+                          one, np.eye(3)[None], np.zeros(1), np.zeros((1, 1)), 0.0, one,
+                          np.asarray(p_landmark_L, float)[None], np.zeros((1, 1, 3)), np.eye(3), np.eye(3),
+                          np.zeros(3), np.asarray(z_rae, float)[None], jacobians=jacobians)
+    if not jacobians:
+        return e[0], None, None
+    return e[0], J.pose[0], J.landmark[0]
+
+
 def corner_error(wTb: gtsam.Pose3, bTc: gtsam.Pose3, calibration: gtsam.Cal3DS2, points_L, uv):
-    """Reprojection residuals (2n,) of corners ``points_L`` (n, 3) against pixels ``uv`` (n, 2).
-
-    The camera pose in L is ``wTb * bTc``; GTSAM's ``PinholeCameraCal3DS2.project`` gives the
-    distorted pixel and its Jacobians.  Returns ``(e, H_pose (2n, 6), H_points (n, 2, 3))``:
-    the pose Jacobian is w.r.t. the body pose, the point Jacobians per corner.
-    """
+    """Reprojection residuals (2n,) of corners ``points_L`` (n, 3) against pixels ``uv`` (n, 2)
+    through GTSAM's ``PinholeCameraCal3DS2`` (the reference the corner factors are tested
+    against).  Returns ``(e, H_pose (2n, 6), H_points (n, 2, 3))``."""
     Hc = np.zeros((6, 6), order="F")
     wTc = wTb.compose(bTc, Hc, None)
     cam = gtsam.PinholeCameraCal3DS2(wTc, calibration)
@@ -268,17 +282,22 @@ def corner_error(wTb: gtsam.Pose3, bTc: gtsam.Pose3, calibration: gtsam.Cal3DS2,
     return e, H_pose, H_pts
 
 
-def corner_factor(noise_model, pose_key: int, uv, corners_own, R_L_lm, bTc: gtsam.Pose3,
-                  calibration: gtsam.Cal3DS2, p_landmark_L=None, landmark_key: int | None = None):
-    """The 12 corner pixels of one detection as one reprojection factor (2n residuals) on X(k)
-    [and L(j): corners ``p_lm + R_L_lm c_i``, so ``d corner / d p_lm = I``]."""
-    uv = np.array(uv, float).reshape(-1, 2)
-    offsets = np.asarray(corners_own, float) @ np.asarray(R_L_lm, float).T
+def scalar_prior_factor(key: int, mean: float, sigma: float):
+    """Prior on a 1-vector variable (O_LA, time offset, latency, readout)."""
+    return gtsam.PriorFactorVector(key, np.array([mean], float), gtsam.noiseModel.Isotropic.Sigma(1, sigma))
+
+
+def rae_factor(noise_model, pose_key: int, z_rae, p_landmark_L=None, landmark_key: int | None = None):
+    """The plain RAE landmark factor (global shutter, nominal mounting) on ``X(k)`` [and
+    ``L(j)`` when the landmark is a variable]: the factor the smoother's landmark factors
+    reduce to without calibration, with a built-in twin (``BearingRangeFactor3D``)."""
+    z = np.array(z_rae, float)
     if landmark_key is None:
-        pts = offsets + np.asarray(p_landmark_L, float)
+        p_lm = np.array(p_landmark_L, float)
 
         def error_func(this, values, H):
-            e, Hp, _ = corner_error(values.atPose3(pose_key), bTc, calibration, pts, uv)
+            pose = values.atPose3(pose_key)
+            e, Hp, _ = rae_error(pose.rotation().matrix(), pose.translation(), p_lm, z, H is not None)
             if H is not None:
                 H[0] = Hp
             return e
@@ -286,16 +305,11 @@ def corner_factor(noise_model, pose_key: int, uv, corners_own, R_L_lm, bTc: gtsa
         return gtsam.CustomFactor(noise_model, [pose_key], error_func)
 
     def error_func_lm(this, values, H):
-        pts = offsets + values.atPoint3(landmark_key)
-        e, Hp, Hx = corner_error(values.atPose3(pose_key), bTc, calibration, pts, uv)
+        pose = values.atPose3(pose_key)
+        e, Hp, Hl = rae_error(pose.rotation().matrix(), pose.translation(), values.atPoint3(landmark_key), z,
+                              H is not None)
         if H is not None:
-            H[0] = Hp
-            H[1] = Hx.reshape(-1, 3)
+            H[0], H[1] = Hp, Hl
         return e
 
     return gtsam.CustomFactor(noise_model, [pose_key, landmark_key], error_func_lm)
-
-
-def scalar_prior_factor(key: int, mean: float, sigma: float):
-    """Prior on a 1-vector variable (O_LA, time offset)."""
-    return gtsam.PriorFactorVector(key, np.array([mean], float), gtsam.noiseModel.Isotropic.Sigma(1, sigma))

@@ -3,15 +3,24 @@
 ``X(k)``: body pose wTb (R_L_B, p_L) of the k-th estimated frame, a ``gtsam.Pose3``;
 ``L(j)``: corner 0 of landmark id j in L, a ``gtsam.Point3`` (landmark refinement only);
 ``O(0)``: the landmark alignment angle O_LA, a 1-vector (rad);
-``T(0)``: the camera - telemetry time offset, a 1-vector (s).
+``T(0)``: the camera - telemetry time offset, a 1-vector (s);
+``D(0)``: the GPS velocity latency apart from the attitude, a 1-vector (s);
+``M(0)``: the camera misalignment, a ``gtsam.Rot3`` (spec section 5);
+``S(0)``: the rolling shutter's readout time, a 1-vector (s).
 """
 from __future__ import annotations
 
-from gtsam.symbol_shorthand import L, O, T, X
+from gtsam.symbol_shorthand import D, L, M, O, S, T, X
 
-__all__ = ["X", "L", "O", "T", "OLA", "OFFSET"]
+__all__ = ["X", "L", "O", "T", "OLA", "OFFSET", "LATENCY", "MISALIGNMENT", "READOUT"]
 
 #: The single O_LA variable.
 OLA = O(0)
 #: The single time-offset variable.
 OFFSET = T(0)
+#: The velocity latency variable.
+LATENCY = D(0)
+#: The camera misalignment variable.
+MISALIGNMENT = M(0)
+#: The readout-time variable.
+READOUT = S(0)

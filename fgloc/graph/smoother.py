@@ -7,6 +7,14 @@ graph re-solved (``robust.gate_iterations`` times).  The fixed-lag smoother gate
 frame's detections before insertion against the initial pose with an inflated covariance
 (``fixed_lag.gate_prediction_sigma``) and relies on the kernel afterwards.  ``info`` counts
 down-weighted (whitened residual norm > k at the solution) and rejected detections.
+
+Why a Python-driven Levenberg-Marquardt: every factor of this graph is a ``CustomFactor`` (no
+built-in GTSAM factor carries O_LA, the time offset, the misalignment or the rolling shutter),
+and GTSAM's own optimisers call them from C++ at about ten times the cost of the same call
+made by ``graph.linearize`` from Python (``evaluation/bench_smoother_speed.py
+--compare-backends`` prints both); the loop below is GTSAM's algorithm step for step, over
+GTSAM's own linearisation and linear solver, and a test checks it against
+``gtsam.LevenbergMarquardtOptimizer`` (``optimizer.backend: gtsam`` runs that instead).
 """
 from __future__ import annotations
 
@@ -19,33 +27,39 @@ import numpy as np
 from tqdm import tqdm
 
 from fgloc.errors import EstimationError
-from fgloc.graph import factors as F
 from fgloc.graph import noise as N
 from fgloc.graph.build import LandmarkFactor, Problem, build_problem
 from fgloc.graph.config import OptimizerConfig, SmootherConfig, load_smoother_config
-from fgloc.graph.keys import OFFSET, OLA, X
+from fgloc.graph import calibration as C
+from fgloc.graph.keys import LATENCY, MISALIGNMENT, OFFSET, OLA, READOUT, X
 from fgloc.trajectory import Trajectory
 
 
-def _d2(lf: LandmarkFactor, values) -> float:
-    e = lf.sqrt_info @ lf.factor.unwhitenedError(values)
-    return float(e @ e)
+def _d2_all(prob: Problem, values) -> np.ndarray:
+    """Squared Mahalanobis distance (m,) of every landmark factor's residual at ``values``,
+    in the order of :class:`~fgloc.graph.evaluator.LandmarkRows`."""
+    e = prob.factors.landmark_residuals(values)
+    S = np.array([lf.sqrt_info for lfs in prob.landmarks for lf in lfs])
+    idx = np.array([lf.index for lfs in prob.landmarks for lf in lfs], int)
+    w = np.einsum("mij,mj->mi", S, e[idx])
+    d2 = np.empty(len(e))
+    d2[idx] = np.sum(w * w, axis=1)
+    return d2
 
 
 class _Prepared:
-    """``with _Prepared(prob, values):`` - the factors answer from one vectorised evaluation."""
+    """``with _Prepared(prob, values):`` - the factors answer from one vectorised evaluation
+    of exactly this ``values`` object (:mod:`fgloc.graph.evaluator`)."""
 
     def __init__(self, prob: Problem, values):
-        self.ev, self.values = prob.evaluator, values
+        self.fs, self.values = prob.factors, values
 
     def __enter__(self):
-        if self.ev is not None:
-            self.ev.prepare(self.values)
+        self.fs.prepare(self.values)
         return self
 
     def __exit__(self, *exc):
-        if self.ev is not None:
-            self.ev.release()
+        self.fs.release()
         return False
 
 
@@ -106,7 +120,10 @@ def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progr
 
     err = error(values)
     it = trials = 0
+    reason = "converged"
     if err <= err_tol:
+        if stats is not None:
+            stats.update(trials=0, rejected=0, stop=reason, **{"lambda": lam})
         return values, it
     bar = tqdm(total=p.getMaxIterations(), desc="levenberg-marquardt", unit="it", disable=not progress or None,
                leave=False)
@@ -145,29 +162,37 @@ def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progr
                 break
             lam *= factor
             if lam >= upper:                          # cannot decrease the cost: give up
+                reason = "lambda_upper_bound"
                 break
-        if it >= p.getMaxIterations() or gtsam.checkConvergence(rel_tol, abs_tol, err_tol, current, err) \
-                or not np.isfinite(err):
+        if reason == "lambda_upper_bound" or not np.isfinite(err):
+            reason = reason if np.isfinite(err) else "non_finite_cost"
+            break
+        if it >= p.getMaxIterations():
+            reason = "max_iterations"
+            break
+        if gtsam.checkConvergence(rel_tol, abs_tol, err_tol, current, err):
             break
     bar.close()
     if stats is not None:
-        stats.update(trials=trials, rejected=trials - it, **{"lambda": lam})
+        stats.update(trials=trials, rejected=trials - it, stop=reason, **{"lambda": lam})
     return values, it
 
 
-def optimise(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False):
+def optimise(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False, stats: dict | None = None):
     """Batch solve with the configured ``optimizer.backend``: ``python``
     (:func:`levenberg_marquardt`, vectorised residuals) or ``gtsam``
     (``gtsam.LevenbergMarquardtOptimizer``, every factor evaluating itself).  Returns
-    (values, iterations)."""
+    (values, iterations); ``stats`` gets ``stop``, why the iterations ended."""
     if cfg.optimizer.backend == "python":
-        return levenberg_marquardt(prob, graph, values, cfg, progress)
+        return levenberg_marquardt(prob, graph, values, cfg, progress, stats)
     opt = gtsam.LevenbergMarquardtOptimizer(graph, values, lm_params(cfg.optimizer))
     try:
         result = opt.optimize()
     except RuntimeError as exc:
         raise EstimationError(f"smoother: gtsam.LevenbergMarquardtOptimizer failed "
                               f"({str(exc).strip().splitlines()[0]})") from None
+    if stats is not None:
+        stats["stop"] = "max_iterations" if opt.iterations() >= cfg.optimizer.max_iterations else "converged"
     return result, int(opt.iterations())
 
 
@@ -179,29 +204,14 @@ def _pose_outputs(R, cov6):
     return pos_cov, att
 
 
-def _landmark_stats(prob: Problem, values, rejected: set, k: float) -> dict:
-    with _Prepared(prob, values):
-        return _landmark_stats_at(prob, values, rejected, k)
-
-
-def _landmark_stats_at(prob: Problem, values, rejected: set, k: float) -> dict:
-    down = 0
-    for lfs in prob.landmarks:
-        for lf in lfs:
-            if lf.row not in rejected and _d2(lf, values) > k * k:
-                down += 1
-    return {"down_weighted": down}
-
-
-def _landmark_offsets(prob: Problem, values, marginals_fn) -> dict:
-    out = {}
-    for lid, key in prob.landmark_keys.items():
-        est = values.atPoint3(key)
-        nominal = prob.initial.atPoint3(key)
-        cov = marginals_fn(key)
-        out[str(lid)] = {"offset": [float(v) for v in est - nominal],
-                         "sigma": [float(v) for v in np.sqrt(np.diag(cov))]}
-    return out
+def _landmark_stats(prob: Problem, d2: np.ndarray, rejected: set, k: float) -> dict:
+    """Down-weighted detections (whitened norm above the kernel threshold) and the mean
+    normalised innovation (d^2 / dof) over the accepted ones."""
+    rows = [(lf.index, lf.dof) for lfs in prob.landmarks for lf in lfs if lf.row not in rejected]
+    if not rows:
+        return {"down_weighted": 0, "nis_per_dof": float("nan")}
+    idx, dof = np.array(rows).T
+    return {"down_weighted": int(np.sum(d2[idx] > k * k)), "nis_per_dof": float(np.mean(d2[idx] / dof))}
 
 
 def _graph(prob: Problem, rejected: set) -> gtsam.NonlinearFactorGraph:
@@ -227,24 +237,28 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     if not np.isfinite(cost0):
         raise EstimationError(f"smoother: the cost at the initial values is {cost0} - non-finite numbers in "
                               "the detections or telemetry?")
-    values, iters = optimise(prob, graph, prob.initial, cfg, progress)
-    solves, iterations = 1, [iters]
+    stats: dict = {}
+    values, iters = optimise(prob, graph, prob.initial, cfg, progress, stats)
+    solves, iterations, stops = 1, [iters], [stats.get("stop")]
+    rows = {lf.index: lf for lfs in prob.landmarks for lf in lfs}
     for _ in range(cfg.robust.gate_iterations):
-        with _Prepared(prob, values):
-            new = {lf.row for lfs in prob.landmarks for lf in lfs
-                   if lf.row not in rejected and _d2(lf, values) > prob.gate_chi2[lf.dof]}
+        d2 = _d2_all(prob, values)
+        new = {lf.row for i, lf in rows.items() if lf.row not in rejected and d2[i] > prob.gate_chi2[lf.dof]}
         if not new:
             break
         rejected |= new
         graph = _graph(prob, rejected)
-        values, iters = optimise(prob, graph, values, cfg, progress)
+        stats = {}
+        values, iters = optimise(prob, graph, values, cfg, progress, stats)
         solves += 1
         iterations.append(iters)
+        stops.append(stats.get("stop"))
     t_solve = time.perf_counter() - t0
     t1 = time.perf_counter()
     try:
         with _Prepared(prob, values):
             marg = gtsam.Marginals(graph, values)
+            final_error = float(graph.error(values))
     except RuntimeError as exc:
         raise EstimationError(f"smoother: the solution's covariance is singular ({exc}); "
                               "is some frame or the landmark alignment unconstrained?") from None
@@ -259,20 +273,79 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
         pos_cov[k], att_sig[k] = _pose_outputs(R_L_B[k], marg.marginalCovariance(X(k)))
     o_la = float(values.atVector(OLA)[0])
     o_sig = float(np.sqrt(marg.marginalCovariance(OLA)[0, 0]))
-    with _Prepared(prob, values):
-        final_error = float(graph.error(values))
     info = {"optimizer_backend": cfg.optimizer.backend, "solves": solves, "lm_iterations": iterations,
-            "rejected": len(rejected),
-            "rejected_rows": sorted(int(r) for r in rejected),
-            "solve_s": t_solve, "covariance_s": time.perf_counter() - t1,
-            "final_error": final_error}
-    info.update(_landmark_stats(prob, values, rejected, prob.info["robust_k"]))
-    if prob.estimate_offset:
-        info["time_offset"] = float(values.atVector(OFFSET)[0])
-        info["time_offset_sigma"] = float(np.sqrt(marg.marginalCovariance(OFFSET)[0, 0]))
-    if prob.landmark_keys:
-        info["landmark_offsets"] = _landmark_offsets(prob, values, marg.marginalCovariance)
+            "lm_stop": stops, "rejected": len(rejected), "rejected_rows": sorted(int(r) for r in rejected),
+            "solve_s": t_solve, "covariance_s": time.perf_counter() - t1, "final_error": final_error}
+    info.update(_landmark_stats(prob, _d2_all(prob, values), rejected, prob.info["robust_k"]))
+    info["calibration"] = _calibration(prob, values, marg.marginalCovariance)
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
+
+
+def _calibration(prob: Problem, values, marginal) -> dict:
+    """summary.json ``calibration`` (spec section 5): each estimated constant and its sigma."""
+    var = prob.variables
+    out: dict = {}
+
+    def sig(key):
+        return np.sqrt(np.clip(np.diag(marginal(key)), 0, None))
+
+    if var.offset:
+        out["time_offset"] = float(values.atVector(OFFSET)[0])
+        out["time_offset_sigma"] = float(sig(OFFSET)[0])
+    if var.latency:
+        out["velocity_latency"] = float(values.atVector(LATENCY)[0])
+        out["velocity_latency_sigma"] = float(sig(LATENCY)[0])
+    if var.misalignment:
+        out["camera_misalignment"] = [float(v) for v in gtsam.Rot3.Logmap(values.atRot3(MISALIGNMENT))]
+        out["camera_misalignment_sigma"] = [float(v) for v in sig(MISALIGNMENT)]
+    if var.readout:
+        out["readout_time"] = float(values.atVector(READOUT)[0])
+        out["readout_time_sigma"] = float(sig(READOUT)[0])
+    if var.landmark_keys:
+        out["landmark_offsets"] = {str(i): [float(v) for v in values.atPoint3(key) - prob.initial.atPoint3(key)]
+                                   for i, key in var.landmark_keys.items()}
+        out["landmark_offsets_sigma"] = {str(i): [float(v) for v in sig(key)]
+                                         for i, key in var.landmark_keys.items()}
+    return out
+
+
+def _calibration_warnings(prob: Problem, calibration: dict, ratio: float) -> list[str]:
+    out = []
+    for name, labels in (("time_offset", ("",)), ("velocity_latency", ("",)), ("readout_time", ("",)),
+                         ("camera_misalignment", (" about body-x", " about body-y", " about body-z"))):
+        if name in calibration and name in prob.prior_sigma:
+            out += C.unobserved(name, calibration[name + "_sigma"], prob.prior_sigma[name], ratio, labels)
+    return out
+
+
+def _quality_warnings(prob: Problem, info: dict) -> list[str]:
+    """The warnings of a solution that may be wrong without failing."""
+    out = []
+    n_det = max(1, info["detections"])
+    share = info["rejected"] / n_det
+    if share > REJECTED_SHARE_WARNING:
+        cause = ("wrong landmark ids, a moved landmark or a bad camera calibration" if info["calibration_enabled"]
+                 else "an undeclared time offset, a misaligned camera, a rolling shutter or a moved landmark "
+                      "(calibration is off)")
+        out.append(f"{info['rejected']} of {info['detections']} detections ({100 * share:.0f} %) were rejected by "
+                   f"the chi-square gate: likely {cause}")
+    nis = info.get("nis_per_dof", float("nan"))
+    lo, hi = NIS_PER_DOF_BAND
+    if np.isfinite(nis) and not lo <= nis <= hi:
+        out.append(f"landmark innovations are inconsistent: mean NIS per dof {nis:.2f} (about 1 expected): "
+                   + ("the measurement noise (camera.yaml pixel_sigma) is too small for these detections "
+                      "or an error source is not modelled" if nis > hi else
+                      "the measurement noise (camera.yaml pixel_sigma) is larger than these detections need"))
+    if any(s in ("lambda_upper_bound", "non_finite_cost") for s in info.get("lm_stop", [])):
+        out.append("Levenberg-Marquardt stopped without converging (damping at its upper bound): "
+                   "the solution may not be the optimum")
+    return out
+
+
+#: A larger share of gated detections is warned about (fraction).
+REJECTED_SHARE_WARNING = 0.05
+#: Mean NIS per degree of freedom outside this band is warned about.
+NIS_PER_DOF_BAND = (0.3, 3.0)
 
 
 def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
@@ -293,6 +366,8 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     update_s = np.zeros(n)
     frame_s = np.zeros(n)
     fallbacks = [0]
+    globals_ = [k for k in (OLA, OFFSET, LATENCY, MISALIGNMENT, READOUT) if prob.initial.exists(k)]
+    globals_ += list(prob.landmark_keys.values())
 
     def marginal(key):
         try:
@@ -324,24 +399,26 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
         factors = gtsam.NonlinearFactorGraph()
         values = gtsam.Values()
         stamps = {}
-        pose0 = prob.initial.atPose3(X(k))
+        pose0 = prob.initial.atPose3(X(k)) if k == 0 else _predict(smoother, prob, k)
         values.insert(X(k), pose0)
         stamps[X(k)] = tk
         if k == 0:
             for f in prob.priors:
                 factors.add(f)
-            values.insert(OLA, prob.initial.atVector(OLA))
-            for key in prob.landmark_keys.values():
-                values.insert(key, prob.initial.atPoint3(key))
+            for key in globals_:
+                values.insert(_initial(prob.initial, key))
             sig = fl.first_pose_sigma
             factors.add(gtsam.PriorFactorPose3(X(0), pose0, gtsam.noiseModel.Isotropic.Sigma(6, sig)))
-        stamps[OLA] = tk                                 # keep O_LA (and landmarks) alive
-        for key in prob.landmark_keys.values():
+        for key in globals_:                             # keep O_LA and the calibration alive
             stamps[key] = tk
         for f in prob.motion[k]:
             factors.add(f)
+        current = None
         for lf in prob.landmarks[k]:
-            if _gate_before_insert(lf, prob, values, cfg):
+            if current is None:
+                current = gtsam.Values(smoother.calculateEstimate()) if k else gtsam.Values()
+                current.insert(values)
+            if _gate_before_insert(lf, prob, current, cfg):
                 factors.add(lf.factor)
             else:
                 rejected.add(lf.row)
@@ -373,47 +450,44 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
             merged.update(X(k), pose)
         else:
             merged.insert(X(k), pose)
-    info.update(_landmark_stats(prob, merged, rejected, prob.info["robust_k"]))
-    if prob.landmark_keys:
-        info["landmark_offsets"] = _landmark_offsets(prob, est, marginal)
+    with _Prepared(prob, merged):
+        info.update(_landmark_stats(prob, _d2_all(prob, merged), rejected, prob.info["robust_k"]))
+    info["calibration"] = _calibration(prob, est, marginal)
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
 
 
-#: metres; forward-difference step of the fixed-lag gate's position Jacobian (corner factors)
-_GATE_STEP = 1e-6
+def _initial(values, key):
+    """A copy of one variable of ``values`` as a one-entry Values insertable elsewhere."""
+    out = gtsam.Values()
+    out.insert(key, values.atPose3(key) if gtsam.Symbol(key).chr() == ord("x") else
+               values.atRot3(key) if key == MISALIGNMENT else
+               values.atPoint3(key) if gtsam.Symbol(key).chr() == ord("l") else values.atVector(key))
+    return out
+
+
+def _predict(smoother, prob: Problem, k: int) -> gtsam.Pose3:
+    """The new frame's start pose: its initial rotation, the previous estimate moved by the
+    initial values' displacement (keeps the start consistent with what is already solved)."""
+    prev = smoother.calculateEstimatePose3(X(k - 1))
+    a, b = prob.initial.atPose3(X(k - 1)), prob.initial.atPose3(X(k))
+    return gtsam.Pose3(b.rotation(), prev.translation() + (b.translation() - a.translation()))
 
 
 def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: SmootherConfig) -> bool:
-    """Chi-square test of a new detection at the frame's initial pose, the measurement
-    covariance inflated by ``gate_prediction_sigma`` of position uncertainty (linearised)."""
+    """Chi-square test of a new detection at the current estimate, the measurement covariance
+    inflated by ``gate_prediction_sigma`` of position uncertainty of its frame (linearised
+    with the factor's own Jacobian)."""
     if cfg.robust.gate_iterations == 0:
         return True
-    pose = values.atPose3(X(lf.frame_pos))
-    if lf.z_rae is not None and not prob.landmark_keys:          # RAE: analytic Jacobian
-        e, Hp, _ = F.rae_error(pose.rotation().matrix(), pose.translation(), lf.p_landmark_L, lf.z_rae)
-        H = Hp[:, 3:]
-    else:                                                        # generic: forward differences
-        v = gtsam.Values(values)
-        if not v.exists(OLA):
-            v.insert(OLA, prob.initial.atVector(OLA))
-        for key in prob.landmark_keys.values():
-            if not v.exists(key):
-                v.insert(key, prob.initial.atPoint3(key))
-        e = lf.factor.unwhitenedError(v)
-        H = np.empty((len(e), 3))
-        for j in range(3):
-            d = np.zeros(6)
-            d[3 + j] = _GATE_STEP
-            vp = gtsam.Values(v)
-            vp.update(X(lf.frame_pos), pose.retract(d))
-            H[:, j] = (lf.factor.unwhitenedError(vp) - e) / _GATE_STEP
-    info = lf.sqrt_info.T @ lf.sqrt_info
-    S = np.linalg.inv(info) + cfg.fixed_lag.gate_prediction_sigma ** 2 * H @ H.T
-    return float(e @ np.linalg.solve(S, e)) <= prob.gate_chi2[lf.dof]
+    e, J = prob.factors.landmark_row(values, lf.index)
+    ew = lf.sqrt_info @ e[0]
+    Hw = lf.sqrt_info @ J.pose[0][:, 3:]
+    S = np.eye(len(ew)) + cfg.fixed_lag.gate_prediction_sigma ** 2 * Hw @ Hw.T
+    return float(ew @ np.linalg.solve(S, ew)) <= prob.gate_chi2[lf.dof]
 
 
 def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", lag: float | None = None,
-           progress: bool = True) -> Trajectory:
+           progress: bool = True, calibration: dict | None = None) -> Trajectory:
     """Estimate the flight's trajectory with the factor-graph smoother.
 
     Parameters
@@ -424,11 +498,14 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
         (``gtsam.IncrementalFixedLagSmoother``; each frame's output is its estimate when it
         leaves the window of ``lag`` seconds, default ``fixed_lag.lag``)
     progress : show tqdm bars on stderr
+    calibration : summary.json ``calibration`` of an earlier run to start from (time offset,
+        latency, misalignment, readout) instead of searching
 
     Returns
     -------
     Trajectory with estimator ``"smoother-batch"`` or ``"smoother-fixed-lag"``, one row per
-    camera frame inside the telemetry span; ``info`` holds the counts and timings.
+    camera frame inside the telemetry span; ``info`` holds the counts, timings,
+    ``calibration`` (spec section 5) and ``warnings`` (one-line strings).
 
     Raises
     ------
@@ -445,12 +522,12 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
         raise EstimationError(f"smooth: the fixed-lag window must be a positive number of seconds, got {lag}")
     t_all = time.perf_counter()
     # The graph holds tens of thousands of small Python objects (factor closures); the cyclic
-    # garbage collector re-traversing them costs ~40 % of the run.  Reference counting still
-    # frees everything; cycles wait until the collector is switched back on at the end.
+    # garbage collector re-traversing them costs a large share of the run.  Reference counting
+    # still frees everything; cycles wait until the collector is switched back on at the end.
     gc_was_enabled = gc.isenabled()
     gc.disable()
     try:
-        prob = build_problem(flight, cfg, mode, progress)
+        prob = build_problem(flight, cfg, mode, progress, start=calibration)
         if mode == "batch":
             R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress)
         else:
@@ -461,9 +538,10 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     info = dict(prob.info)
     info.update(extra)
     info["o_la"], info["o_la_sigma"] = o_la, o_sig
-    info["time_offset_estimated"] = prob.estimate_offset
-    if not prob.estimate_offset:
-        info["time_offset"] = prob.time_offset0
+    if not prob.variables.offset:
+        info["calibration"].setdefault("time_offset", prob.variables.offset0)
+    info["warnings"] = (prob.warnings + _calibration_warnings(prob, info["calibration"], cfg.calibration.observability)
+                        + _quality_warnings(prob, info))
     info["total_s"] = time.perf_counter() - t_all
     lv = np.array([len(lfs) for lfs in prob.landmarks], int)
     return Trajectory(t=prob.t.copy(), p_L=p, R_L_B=R, position_cov=pos_cov, attitude_sigma=att_sig,

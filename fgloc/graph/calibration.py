@@ -1,0 +1,175 @@
+"""Calibration of a real flight from the flight itself: the coarse time-offset search that
+starts the graph's ``T(0)``, and what the solved graph says about each constant.
+
+The coarse search compares what the camera saw with what the autopilot said, over a grid of
+offsets, without needing O_LA or the velocity scale:
+
+- attitude: each frame's body orientation from PnP on one landmark's corners (independent of
+  the telemetry), ``R_vis``; at the right offset ``A(t + dt) R_vis^T`` is the same rotation
+  ``Rz(O_LA)`` at every frame (spec section 1: ``R_L_B = Rz(O_LA)^T A``), so the spread of those
+  rotations is smallest there;
+- velocity: the vision positions' velocity against the telemetry velocity, through the
+  O_LA-free horizontal speed and vertical rate; it sees offset + velocity latency.
+Both costs are minimised on a coarse then a fine grid, with a parabola through the best three
+fine points.  Only numpy here (PnP through ``fgloc.vision.pnp`` in :func:`vision_poses`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fgloc.frames import rot_z
+from fgloc.graph.factors import autopilot_A
+
+
+@dataclass(frozen=True)
+class CoarseOffset:
+    """offset : s, the best offset (attitude cue, else velocity cue); latency : s, velocity
+    cue minus attitude cue when both are determined (else 0); frames : frames used;
+    attitude_cue, velocity_cue : s or None (not determined)."""
+
+    offset: float
+    latency: float
+    frames: int
+    attitude_cue: float | None
+    velocity_cue: float | None
+
+
+def vision_poses(frame_idx, corners_px, landmark_yaw, landmark_p, corners_own, camera, A_guess,
+                 max_frames: int = 1500):
+    """Telemetry-free body poses from PnP: one detection per frame (the first), at most
+    ``max_frames`` frames evenly spread.
+
+    frame_idx (m,), corners_px (m, c, 2), landmark_yaw (m,), landmark_p (m, 3) corner 0 in L,
+    corners_own (c, 3); A_guess (m, 3, 3) the autopilot A near each frame (only to pick the
+    IPPE candidate whose gravity agrees).  Returns (frames (j,), R_L_B (j, 3, 3), p_L (j, 3)).
+    """
+    from fgloc.graph.initialise import vision_attitude
+    from fgloc.vision.pnp import solve_pnp
+
+    first = np.flatnonzero(np.r_[True, np.diff(frame_idx) != 0])
+    if len(first) > max_frames:
+        first = first[np.unique(np.linspace(0, len(first) - 1, max_frames).astype(int))]
+    R_bc, t_bc = np.asarray(camera.R_body_camera, float), np.asarray(camera.t_body_camera, float)
+    frames, Rs, ps = [], [], []
+    for i in first:
+        r = vision_attitude(corners_px[i], corners_own, float(landmark_yaw[i]), A_guess[i], camera)
+        if r is None:
+            continue
+        R = r[0]
+        res = solve_pnp(corners_px[i], corners_own, camera.K, camera.dist)
+        if res is None:
+            continue
+        v_B = R_bc @ res.t_C + t_bc
+        frames.append(int(frame_idx[i]))
+        Rs.append(R)
+        ps.append(landmark_p[i] - R @ v_B)
+    return np.asarray(frames, int), np.asarray(Rs, float).reshape(-1, 3, 3), np.asarray(ps, float).reshape(-1, 3)
+
+
+#: s; a velocity cue further than this from the attitude cue is not taken as a latency.
+MAX_LATENCY = 0.3
+#: A cost minimum counts as found when it lies this share below the grid's median cost, the
+#: costs spread by more than MIN_SPREAD (their units squared: rad^2, (m/s)^2) and it is not on
+#: the grid's edge.
+MIN_CONTRAST = 0.3
+MIN_SPREAD = 1e-9
+
+
+def _grid_min(cost, centre: float, half: float, step: float):
+    """Minimum of ``cost`` over ``centre +- half``: a grid of ``max(step, half / 40)``, then
+    ``step`` around its best point, then a parabola.  Returns (x, curvature), the curvature
+    nan when the minimum is not clear (flat cost, or not :data:`MIN_CONTRAST` below the
+    median)."""
+    coarse = max(step, half / 40.0)
+    g = centre + np.arange(-half, half + 0.5 * coarse, coarse)
+    c = np.array([cost(x) for x in g])
+    med = float(np.nanmedian(c))
+    i = int(np.nanargmin(c)) if np.any(np.isfinite(c)) else 0
+    if (not np.isfinite(med) or np.nanmax(c) - np.nanmin(c) < MIN_SPREAD
+            or np.nanmin(c) > (1.0 - MIN_CONTRAST) * med or i in (0, len(g) - 1)):
+        return centre, float("nan")
+    best = g[i]
+    f = best + np.arange(-2 * coarse, 2 * coarse + 0.5 * step, step)
+    cf = np.array([cost(x) for x in f])
+    j = int(np.nanargmin(cf))
+    if 0 < j < len(f) - 1:
+        y0, y1, y2 = cf[j - 1:j + 2]
+        den = y0 - 2 * y1 + y2
+        if den > 0:
+            return float(f[j] + 0.5 * step * (y0 - y2) / den), float(den / step**2)
+    return float(f[j]), float("nan")
+
+
+def coarse_time_offset(track, t_frames, vis_frames, R_vis, p_vis, offset0: float, search_range: float,
+                       step: float) -> CoarseOffset:
+    """The coarse camera - telemetry offset (see module doc).
+
+    track : :class:`fgloc.align.TelemetryTrack`; t_frames (n,) camera times of all frames;
+    vis_frames (j,) indices into them with vision poses R_vis (j, 3, 3), p_vis (j, 3);
+    offset0 : s, the declared offset (search centre).
+    """
+    t = np.asarray(t_frames, float)[vis_frames]
+    # only frames inside the telemetry span at every offset searched (clamping would fake a cost)
+    keep = (t + offset0 - search_range >= track.t[0]) & (t + offset0 + search_range <= track.t[-1])
+    if keep.sum() < max(5, 0.5 * len(t)):                 # a short log: search less far
+        room = np.minimum(t + offset0 - track.t[0], track.t[-1] - t - offset0)
+        search_range = max(0.0, min(search_range, float(np.quantile(room, 0.5)) if len(room) else 0.0))
+        keep = (t + offset0 - search_range >= track.t[0]) & (t + offset0 + search_range <= track.t[-1])
+    t, R_vis, p_vis = t[keep], R_vis[keep], p_vis[keep]
+    if len(t) < 5 or search_range <= 0:
+        return CoarseOffset(offset0, 0.0, len(t), None, None)
+
+    def att_cost(dt):
+        R_ned_frd, _ = track.attitude(t + dt)
+        D = autopilot_A(R_ned_frd) @ np.swapaxes(R_vis, 1, 2)         # ~ Rz(O_LA) at the right dt
+        mean = D.mean(axis=0)
+        return 3.0 - float(np.sum(mean * mean))
+
+    att, att_curv = _grid_min(att_cost, offset0, search_range, step)
+
+    vel = vel_curv = None
+    if len(t) >= 7:
+        tc = 0.5 * (t[2:] + t[:-2])
+        v_vis = (p_vis[2:] - p_vis[:-2]) / (t[2:] - t[:-2])[:, None]
+        ok = (t[2:] - t[:-2]) < 1.0                                    # neighbours close in time
+        if ok.sum() >= 5:
+            tc, v_vis = tc[ok], v_vis[ok]
+            sp_vis = np.hypot(v_vis[:, 0], v_vis[:, 1])
+
+            def vel_cost(dt):
+                v = track.velocity(tc + dt)
+                r = np.concatenate([np.hypot(v[:, 0], v[:, 1]) - sp_vis, -v[:, 2] - v_vis[:, 2]])
+                return float(np.mean(np.minimum(r * r, 0.25)))           # robust: 0.5 m/s cap
+
+            vel, vel_curv = _grid_min(vel_cost, offset0, search_range, step)
+    att_ok = np.isfinite(att_curv)
+    vel_ok = vel is not None and np.isfinite(vel_curv)
+    offset = att if att_ok or not vel_ok else vel
+    latency = float(vel - att) if att_ok and vel_ok and abs(vel - att) < MAX_LATENCY else 0.0
+    return CoarseOffset(float(offset), latency, len(t), att if att_ok else None, vel if vel_ok else None)
+
+
+def unobserved(name: str, posterior_sigma, prior_sigma, ratio: float, labels=("",)) -> list[str]:
+    """Warnings for the components of a constant the flight did not observe: posterior sigma
+    above ``ratio`` of the prior sigma."""
+    post = np.atleast_1d(np.asarray(posterior_sigma, float))
+    prior = np.broadcast_to(np.atleast_1d(np.asarray(prior_sigma, float)), post.shape)
+    out = []
+    for i in np.flatnonzero(post > ratio * prior):
+        label = labels[i] if i < len(labels) else str(i)
+        out.append(f"{name}{label} is not observable in this flight (sigma {post[i]:.3g} of its prior "
+                   f"{prior[i]:.3g}): it stays at its prior")
+    return out
+
+
+def landmark_yaws(landmark_ids, landmarks_by_id) -> np.ndarray:
+    """Yaw (m,) of each detection's landmark."""
+    return np.array([landmarks_by_id[int(i)].yaw for i in landmark_ids], float)
+
+
+def offsets_in_L(landmark_ids, landmarks_by_id, corners_own) -> np.ndarray:
+    """Each detection's corner offsets from corner 0 in L, (m, c, 3): ``Rz(yaw) c_i``."""
+    yaw = landmark_yaws(landmark_ids, landmarks_by_id)
+    return np.einsum("mij,cj->mci", rot_z(yaw), np.asarray(corners_own, float))

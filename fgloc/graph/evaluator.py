@@ -1,0 +1,286 @@
+"""The smoother's factors, kept as arrays per kind and evaluated all at once.
+
+A graph of ten thousand ``gtsam.CustomFactor`` objects is slow when every factor calls numpy
+on its own: the interpreter, not the maths, dominates.  :class:`FactorSet` holds the data of
+every attitude prior, velocity-between and landmark factor in arrays; :meth:`FactorSet.prepare`
+evaluates every residual and Jacobian of the graph at one ``gtsam.Values`` with the vectorised
+residual functions of :mod:`fgloc.graph.factors`, and the factors it made answer from that
+evaluation *only when they are handed that very Values object* (``values is prepared``, which
+holds for GTSAM's ``linearize`` / ``error`` / ``Marginals`` called with it).  Handed any other
+Values — iSAM2, a copy, a test — each factor evaluates itself with the same functions.  So the
+factors are correct for whatever values they are given; the preparation only saves time.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from fgloc.graph import factors as F
+from fgloc.graph.keys import LATENCY, MISALIGNMENT, OFFSET, OLA, READOUT, X
+
+
+@dataclass
+class Variables:
+    """Which calibration variables the graph has and the fixed values of the others.
+
+    offset0 : s, the time offset used when ``OFFSET`` is not a variable (and the start
+    value when it is); readout0 : s, likewise for the readout time."""
+
+    offset: bool = False
+    latency: bool = False
+    misalignment: bool = False
+    readout: bool = False
+    offset0: float = 0.0
+    readout0: float = 0.0
+    landmark_keys: dict[int, int] = field(default_factory=dict)
+
+
+@dataclass
+class AttitudeRows:
+    """Attitude priors: frame index k (m,), frame time t (m,, camera clock), A0 (m, 3, 3) the
+    autopilot's A at ``t + offset0``, omega0 (m, 3) its FLU body rate."""
+
+    k: np.ndarray
+    t: np.ndarray
+    A0: np.ndarray
+    omega0: np.ndarray
+
+
+@dataclass
+class VelocityRows:
+    """Velocity-between factors from frame ``prev`` to ``cur`` (m,), times t_prev, t_cur and
+    the telemetry displacement delta0 (m, 3) at ``offset0``."""
+
+    prev: np.ndarray
+    cur: np.ndarray
+    t_prev: np.ndarray
+    t_cur: np.ndarray
+    delta0: np.ndarray
+
+
+@dataclass
+class LandmarkRows:
+    """Landmark factors (see :func:`fgloc.graph.factors.landmark_error`): frame k, neighbours
+    a, b (m,), dt_ab (m,), row_fraction (m, c), omega_B (m, 3), landmark_id (m,), p_landmark
+    (m, 3) nominal corner 0, offsets_L (m, c, 3), z (m, 3) or (m, c, 2)."""
+
+    kind: str
+    k: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    dt_ab: np.ndarray
+    row_fraction: np.ndarray
+    omega_B: np.ndarray
+    landmark_id: np.ndarray
+    p_landmark: np.ndarray
+    offsets_L: np.ndarray
+    z: np.ndarray
+    rolling_shutter: bool
+
+
+class FactorSet:
+    """The factors of one smoother problem as arrays, and the CustomFactors made from them.
+
+    ``track`` is the :class:`fgloc.align.TelemetryTrack` (needed when the time offset or the
+    latency is a variable), ``R_bc``, ``t_bc`` the nominal mounting, ``camera`` what
+    :func:`fgloc.graph.factors.landmark_error` projects corners with.
+    """
+
+    def __init__(self, variables: Variables, track, attitude: AttitudeRows, velocity: VelocityRows,
+                 landmarks: LandmarkRows, R_bc, t_bc, camera=None):
+        self.var = variables
+        self.track = track
+        self.att = attitude
+        self.vel = velocity
+        self.lm = landmarks
+        self.R_bc = np.asarray(R_bc, float)
+        self.t_bc = np.asarray(t_bc, float)
+        self.camera = camera
+        self._values = None
+        self._eval = None
+
+    # ------------------------------------------------------------------ reading the variables
+    def _scalars(self, values):
+        v = self.var
+        o = float(values.atVector(OLA)[0])
+        T = float(values.atVector(OFFSET)[0]) if v.offset else v.offset0
+        lat = float(values.atVector(LATENCY)[0]) if v.latency else 0.0
+        Mis = values.atRot3(MISALIGNMENT).matrix() if v.misalignment else np.eye(3)
+        ro = float(values.atVector(READOUT)[0]) if v.readout else v.readout0
+        return o, T, lat, Mis, ro
+
+    def _landmark_positions(self, values, rows):
+        p = self.lm.p_landmark[rows].copy()
+        keys = self.var.landmark_keys
+        if keys:
+            for i, lid in enumerate(self.lm.landmark_id[rows]):
+                key = keys.get(int(lid))
+                if key is not None:
+                    p[i] = values.atPoint3(key)
+        return p
+
+    # ------------------------------------------------------------------ evaluation
+    def _attitude(self, R, rows, o, T):
+        a = self.att
+        if self.var.offset:
+            R_ned_frd, w_frd = self.track.attitude(a.t[rows] + T)
+            return F.attitude_error(R, o, F.autopilot_A(R_ned_frd), F.frd_to_flu_rate(w_frd))
+        return F.attitude_error(R, o, a.A0[rows])
+
+    def _velocity(self, pa, Ra, pb, Rb, rows, o, T, lat):
+        vr = self.vel
+        if self.var.offset or self.var.latency:
+            s = T + lat
+            delta, rate = self.track.displacement(vr.t_prev[rows] + s, vr.t_cur[rows] + s)
+            return F.velocity_error(pa, Ra, pb, Rb, o, delta, rate)
+        return F.velocity_error(pa, Ra, pb, Rb, o, vr.delta0[rows])
+
+    def _landmark(self, Rk, pk, Ra, pa, Rb, pb, rows, p_lm, Mis, ro, jacobians=True):
+        lm = self.lm
+        return F.landmark_error(lm.kind, Rk, pk, pa, Ra, pb, Rb, lm.dt_ab[rows], lm.row_fraction[rows], ro,
+                                lm.omega_B[rows], p_lm, lm.offsets_L[rows], Mis, self.R_bc, self.t_bc,
+                                lm.z[rows], self.camera, jacobians)
+
+    def evaluate(self, values) -> dict:
+        """Every residual and Jacobian at ``values`` (all poses X(0..n-1) present)."""
+        n = int(max(self.att.k.max(initial=-1), self.lm.k.max(initial=-1)) + 1)
+        P = gtsam.utilities.extractPose3(values)
+        if len(P) != n:
+            raise ValueError(f"FactorSet.evaluate: expected {n} poses in the values, got {len(P)}")
+        R_all = P[:, :9].reshape(-1, 3, 3)
+        p_all = P[:, 9:]
+        o, T, lat, Mis, ro = self._scalars(values)
+        out = {}
+        a = self.att
+        out["att"] = self._attitude(R_all[a.k], np.arange(len(a.k)), o, T)
+        vr = self.vel
+        out["vel"] = self._velocity(p_all[vr.prev], R_all[vr.prev], p_all[vr.cur], R_all[vr.cur],
+                                    np.arange(len(vr.prev)), o, T, lat)
+        lm = self.lm
+        rows = np.arange(len(lm.k))
+        if len(rows):
+            out["lm"] = self._landmark(R_all[lm.k], p_all[lm.k], R_all[lm.a], p_all[lm.a], R_all[lm.b], p_all[lm.b],
+                                       rows, self._landmark_positions(values, rows), Mis, ro)
+        return out
+
+    def landmark_residuals(self, values) -> np.ndarray:
+        """Unwhitened landmark residuals (m, d) at ``values`` (prepared or not)."""
+        if self.holds(values):
+            return self._eval["lm"][0]
+        return self.evaluate(values)["lm"][0]
+
+    def prepare(self, values) -> None:
+        """Evaluate everything at ``values``; the factors then answer from it for that object."""
+        self._eval = self.evaluate(values)
+        self._values = values
+
+    def holds(self, values) -> bool:
+        return self._values is not None and values is self._values
+
+    def release(self) -> None:
+        self._values = None
+        self._eval = None
+
+    # ------------------------------------------------------------------ one factor at a time
+    def _pose(self, values, k):
+        pose = values.atPose3(X(int(k)))
+        return pose.rotation().matrix()[None], pose.translation()[None]
+
+    def _attitude_row(self, values, i):
+        R, _ = self._pose(values, self.att.k[i])
+        o, T, _, _, _ = self._scalars(values)
+        return self._attitude(R, np.array([i]), o, T)
+
+    def _velocity_row(self, values, i):
+        Ra, pa = self._pose(values, self.vel.prev[i])
+        Rb, pb = self._pose(values, self.vel.cur[i])
+        o, T, lat, _, _ = self._scalars(values)
+        return self._velocity(pa, Ra, pb, Rb, np.array([i]), o, T, lat)
+
+    def landmark_row(self, values, i):
+        lm = self.lm
+        Rk, pk = self._pose(values, lm.k[i])
+        if lm.rolling_shutter:
+            Ra, pa = self._pose(values, lm.a[i])
+            Rb, pb = self._pose(values, lm.b[i])
+        else:
+            Ra, pa, Rb, pb = Rk, pk, Rk, pk
+        _, _, _, Mis, ro = self._scalars(values)
+        rows = np.array([i])
+        return self._landmark(Rk, pk, Ra, pa, Rb, pb, rows, self._landmark_positions(values, rows), Mis, ro)
+
+    # ------------------------------------------------------------------ the CustomFactors
+    def attitude_factor(self, i: int, noise):
+        keys = [X(int(self.att.k[i])), OLA] + ([OFFSET] if self.var.offset else [])
+
+        def error_func(this, values, H):
+            if self.holds(values):
+                e, Hp, Ho, Ht = (None if x is None else x[i] for x in self._eval["att"])
+            else:
+                e, Hp, Ho, Ht = (None if x is None else x[0] for x in self._attitude_row(values, i))
+            if H is not None:
+                H[0], H[1] = Hp, Ho
+                if self.var.offset:
+                    H[2] = Ht
+            return e
+
+        return gtsam.CustomFactor(noise, keys, error_func)
+
+    def velocity_factor(self, i: int, noise):
+        shifted = self.var.offset or self.var.latency
+        keys = [X(int(self.vel.prev[i])), X(int(self.vel.cur[i])), OLA]
+        keys += ([OFFSET] if self.var.offset else []) + ([LATENCY] if self.var.latency else [])
+
+        def error_func(this, values, H):
+            if self.holds(values):
+                e, Ha, Hb, Ho, Ht = (None if x is None else x[i] for x in self._eval["vel"])
+            else:
+                e, Ha, Hb, Ho, Ht = (None if x is None else x[0] for x in self._velocity_row(values, i))
+            if H is not None:
+                H[0], H[1], H[2] = Ha, Hb, Ho
+                j = 3
+                if shifted:
+                    if self.var.offset:
+                        H[j] = Ht
+                        j += 1
+                    if self.var.latency:
+                        H[j] = Ht
+            return e
+
+        return gtsam.CustomFactor(noise, keys, error_func)
+
+    def landmark_keys(self, i: int) -> list[tuple[int, tuple[str, ...]]]:
+        """(key, Jacobian slots summed into it) of landmark factor i, keys unique."""
+        lm = self.lm
+        k, a, b = int(lm.k[i]), int(lm.a[i]), int(lm.b[i])
+        slots: dict[int, list[str]] = {X(k): ["pose"]}
+        if lm.rolling_shutter:
+            for name, j in (("pose_a", a), ("pose_b", b)):
+                slots.setdefault(X(j), []).append(name)
+        if self.var.misalignment:
+            slots[MISALIGNMENT] = ["misalignment"]
+        key = self.var.landmark_keys.get(int(lm.landmark_id[i]))
+        if key is not None:
+            slots[key] = ["landmark"]
+        if self.var.readout:
+            slots[READOUT] = ["readout"]
+        return [(key, tuple(v)) for key, v in slots.items()]
+
+    def landmark_factor(self, i: int, noise):
+        layout = self.landmark_keys(i)
+
+        def error_func(this, values, H):
+            if self.holds(values):
+                e_all, J = self._eval["lm"]
+                e, r = e_all[i], i
+            else:
+                e_all, J = self.landmark_row(values, i)
+                e, r = e_all[0], 0
+            if H is not None:
+                for j, (_, names) in enumerate(layout):
+                    H[j] = sum(getattr(J, name)[r] for name in names)
+            return e
+
+        return gtsam.CustomFactor(noise, [key for key, _ in layout], error_func)

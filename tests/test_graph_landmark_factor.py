@@ -1,0 +1,99 @@
+"""The calibrated landmark factor (misalignment, landmark variable, rolling shutter with the
+neighbour poses' velocity, readout time): every Jacobian against central differences on the
+variables' own retractions, in both measurement kinds; a global shutter and no misalignment
+reduce it to the plain RAE factor."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fgloc.frames import R_BODY_CAMERA_THESIS, rot_x, rot_z, so3_exp
+from fgloc.graph import factors as F
+from fgloc.models import cartesian_to_rae
+
+K = np.array([[2571.4, 0.0, 1296.0], [0.0, 2571.4, 972.0], [0.0, 0.0, 1.0]])
+DIST = np.array([-0.03, 0.02, 0.001, -0.0005, 0.003])
+
+
+def scene(rng, c):
+    R_k = rot_z(0.4) @ rot_x(0.05)
+    p_k = np.array([0.3, 0.8, 3.0])
+    R_a, R_b = rot_z(0.39), rot_z(0.41)
+    p_a, p_b = p_k - [0.1, 0.02, 0.0], p_k + [0.1, 0.03, 0.01]
+    lm = np.array([0.2, 1.1, 0.0])
+    offs = np.zeros((c, 3)) if c == 1 else np.column_stack([rng.uniform(0, 0.14, c), rng.uniform(0, 0.21, c),
+                                                            np.zeros(c)])
+    return dict(R_k=R_k, p_k=p_k, p_a=p_a, R_a=R_a, p_b=p_b, R_b=R_b, lm=lm, offs=offs,
+                rho=rng.uniform(0.2, 0.8, c), omega=np.array([0.05, -0.1, 0.2]),
+                M=so3_exp(np.array([0.01, -0.008, 0.006])), t_bc=np.array([0.01, 0.0, -0.02]))
+
+
+def evaluate(kind, s, readout, z, jac=True):
+    c = len(s["rho"])
+    return F.landmark_error(kind, s["R_k"][None], s["p_k"][None], s["p_a"][None], s["R_a"][None], s["p_b"][None],
+                            s["R_b"][None], np.array([0.4]), s["rho"][None], readout, s["omega"][None],
+                            s["lm"][None], s["offs"][None], s["M"], R_BODY_CAMERA_THESIS, s["t_bc"],
+                            z, camera=(K, DIST), jacobians=jac)
+
+
+def perturbed(s, name, d):
+    s = dict(s)
+    if name in ("pose", "pose_a", "pose_b"):
+        Rk, pk = {"pose": ("R_k", "p_k"), "pose_a": ("R_a", "p_a"), "pose_b": ("R_b", "p_b")}[name]
+        s[pk] = s[pk] + s[Rk] @ d[3:]
+        s[Rk] = s[Rk] @ so3_exp(d[:3])
+    elif name == "misalignment":
+        s["M"] = s["M"] @ so3_exp(d)
+    elif name == "landmark":
+        s["lm"] = s["lm"] + d
+    return s
+
+
+@pytest.mark.parametrize("kind,c", [("rae", 1), ("corners", 12)])
+def test_landmark_factor_jacobians_match_central_differences(kind, c):
+    rng = np.random.default_rng(3)
+    s = scene(rng, c)
+    readout = 0.05
+    z = np.zeros((1, 3)) if kind == "rae" else np.zeros((1, c, 2))
+    e0, J = evaluate(kind, s, readout, z)
+    for name, dim in (("pose", 6), ("pose_a", 6), ("pose_b", 6), ("misalignment", 3), ("landmark", 3)):
+        num = np.empty((e0.shape[1], dim))
+        for j in range(dim):
+            d = np.zeros(dim)
+            d[j] = 1e-6
+            ep = evaluate(kind, perturbed(s, name, d), readout, z, False)[0]
+            em = evaluate(kind, perturbed(s, name, -d), readout, z, False)[0]
+            num[:, j] = (ep - em)[0] / 2e-6
+        ana = getattr(J, name)[0]
+        scale = max(1.0, np.abs(num).max())
+        np.testing.assert_allclose(ana, num, atol=2e-5 * scale, err_msg=name)
+    num = (evaluate(kind, s, readout + 1e-7, z, False)[0] - evaluate(kind, s, readout - 1e-7, z, False)[0]) / 2e-7
+    np.testing.assert_allclose(J.readout[0, :, 0], num[0], atol=2e-5 * max(1.0, np.abs(num).max()))
+    assert np.abs(J.pose_a).max() > 0 and np.abs(J.readout).max() > 0      # the premise: the shutter acts
+
+
+def test_global_shutter_without_misalignment_is_the_plain_rae_factor():
+    rng = np.random.default_rng(4)
+    s = scene(rng, 1)
+    s["M"], s["t_bc"] = np.eye(3), np.zeros(3)
+    z = cartesian_to_rae(np.array([[0.1, -0.2, -2.9]]))
+    e, J = evaluate("rae", s, 0.0, z)
+    e1, Hp, Hl = F.rae_error(s["R_k"] @ R_BODY_CAMERA_THESIS @ R_BODY_CAMERA_THESIS.T, s["p_k"], s["lm"], z[0])
+    np.testing.assert_allclose(e[0], e1, atol=1e-12)
+    np.testing.assert_allclose(J.pose[0], Hp, atol=1e-12)
+    np.testing.assert_allclose(J.landmark[0], Hl, atol=1e-12)
+    assert not np.any(J.pose_a) and not np.any(J.pose_b)        # no shutter: the neighbours do not enter
+
+
+def test_projection_jacobian_matches_opencv():
+    import cv2
+    rng = np.random.default_rng(5)
+    X = np.column_stack([rng.uniform(-1, 1, 20), rng.uniform(-0.8, 0.8, 20), rng.uniform(2, 4, 20)])
+    uv, J = F.project_plumb_bob(X, K, DIST)
+    ref, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), K, DIST)
+    np.testing.assert_allclose(uv, ref.reshape(-1, 2), atol=1e-9)
+    for a in range(3):
+        d = np.zeros(3)
+        d[a] = 1e-6
+        num = (F.project_plumb_bob(X + d, K, DIST)[0] - F.project_plumb_bob(X - d, K, DIST)[0]) / 2e-6
+        np.testing.assert_allclose(J[:, :, a], num, atol=1e-4)
