@@ -45,8 +45,8 @@ smoother:
                              # an undeclared camera clock can be off by far more)
       search_step: 0.005     # s
       prior_sigma: 0.05      # s, around the coarse estimate
-    velocity_latency:        # GPS velocity late relative to the attitude, variable D(0)
-      estimate: true
+    velocity_latency:        # GPS velocity late relative to the attitude, variable D(0); off: on gentle
+      estimate: false        # flights a shift of noisy velocity samples is confounded with their noise
       prior_sigma: 0.1       # s
     misalignment:            # camera misalignment M(0) (spec section 5): mounting error + attitude bias
       estimate: true

@@ -118,7 +118,8 @@ def _calibrated_problem(measurement="propagated", n_frames=8):
     cal = cfg.calibration
     cfg = dc.replace(cfg, refinement=dc.replace(cfg.refinement, enabled=True),
                      measurement=dc.replace(cfg.measurement, model=measurement),
-                     calibration=dc.replace(cal, rolling_shutter=dc.replace(cal.rolling_shutter, estimate_readout=True)))
+                     calibration=dc.replace(cal, rolling_shutter=dc.replace(cal.rolling_shutter, estimate_readout=True),
+                                            velocity_latency=dc.replace(cal.velocity_latency, estimate=True)))
     flight, _ = synthetic_flight(n_frames=n_frames, with_corners=measurement == "corners")
     flight = dc.replace(flight, camera=dc.replace(flight.camera, readout_time=0.03))
     prob = build_problem(flight, cfg)

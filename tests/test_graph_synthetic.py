@@ -89,9 +89,9 @@ def test_fixed_lag_keeps_the_calibration_alive_and_says_what_it_does_not_estimat
     flight, truth = synthetic_flight()
     tr = smooth(flight, CFG, mode="fixed-lag", progress=False)
     cal = tr.info["calibration"]
-    assert {"time_offset", "velocity_latency"} <= set(cal) and "camera_misalignment" not in cal
+    assert {"time_offset", "time_offset_sigma"} <= set(cal) and "camera_misalignment" not in cal
     assert any(w.startswith("camera_misalignment: not estimated by the fixed-lag") for w in tr.info["warnings"])
-    # constant velocity and attitude: neither the offset nor the latency can be seen, and it says so
+    # constant velocity and attitude: the offset cannot be seen, and it says so
     assert any(w.startswith("time_offset is not observable") for w in tr.info["warnings"])
     np.testing.assert_allclose(tr.p_L, truth["p_L"], atol=1e-4)
     started = smooth(flight, CFG, mode="fixed-lag", progress=False,

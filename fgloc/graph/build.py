@@ -53,6 +53,36 @@ class LandmarkFactor:
     index: int
 
 
+#: The prior sigma of a pinned component, as a share of its prior sigma.
+PIN_SCALE = 1e-6
+
+
+@dataclass
+class CalibrationPrior:
+    """The prior of one calibration constant: its key, mean (a vector; the misalignment's
+    rotation vector) and per-component sigma."""
+
+    key: int
+    mean: np.ndarray
+    sigma: np.ndarray
+
+    def factor(self, pinned=None):
+        """The prior factor; components in ``pinned`` (bool mask) held at the mean."""
+        sig = self.sigma if pinned is None else np.where(pinned, self.sigma * PIN_SCALE, self.sigma)
+        noise = gtsam.noiseModel.Diagonal.Sigmas(sig)
+        if self.key == MISALIGNMENT:
+            return gtsam.PriorFactorRot3(self.key, gtsam.Rot3.Expmap(self.mean), noise)
+        return gtsam.PriorFactorVector(self.key, self.mean, noise)
+
+    def reset(self, values, pinned) -> None:
+        """Put the pinned components of this constant in ``values`` back at the mean."""
+        if self.key == MISALIGNMENT:
+            cur = gtsam.Rot3.Logmap(values.atRot3(self.key))
+            values.update(self.key, gtsam.Rot3.Expmap(np.where(pinned, self.mean, cur)))
+        else:
+            values.update(self.key, np.where(pinned, self.mean, values.atVector(self.key)))
+
+
 @dataclass
 class Problem:
     """Everything a smoother needs.
@@ -75,7 +105,7 @@ class Problem:
     variables: Variables
     init: InitialEstimate
     gate_chi2: dict[int, float]
-    prior_sigma: dict[str, np.ndarray] = field(default_factory=dict)
+    constants: dict[str, CalibrationPrior] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     info: dict = field(default_factory=dict)
 
@@ -220,25 +250,21 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     values.insert(OLA, np.array([init.o_la]))
     ola_sigma = config.o_la.prior_sigma if init.o_la_source != "none" else config.o_la.unobserved_prior_sigma
     priors = [F.scalar_prior_factor(OLA, init.o_la, ola_sigma)]
-    prior_sigma: dict[str, np.ndarray] = {}
+    constants: dict[str, CalibrationPrior] = {}
     if var.offset:
         values.insert(OFFSET, np.array([offset0]))
-        priors.append(F.scalar_prior_factor(OFFSET, offset0, cal.time_offset.prior_sigma))
-        prior_sigma["time_offset"] = np.array([cal.time_offset.prior_sigma])
+        constants["time_offset"] = CalibrationPrior(OFFSET, np.array([offset0]), np.array([cal.time_offset.prior_sigma]))
     if var.latency:
         values.insert(LATENCY, np.array([latency0]))
-        priors.append(F.scalar_prior_factor(LATENCY, latency0, cal.velocity_latency.prior_sigma))
-        prior_sigma["velocity_latency"] = np.array([cal.velocity_latency.prior_sigma])
+        constants["velocity_latency"] = CalibrationPrior(LATENCY, np.array([latency0]),
+                                                         np.array([cal.velocity_latency.prior_sigma]))
     if var.misalignment:
         m0 = np.asarray((start or {}).get("camera_misalignment", np.zeros(3)), float)
         values.insert(MISALIGNMENT, gtsam.Rot3.Expmap(m0))
-        priors.append(gtsam.PriorFactorRot3(MISALIGNMENT, gtsam.Rot3.Expmap(m0),
-                                            gtsam.noiseModel.Isotropic.Sigma(3, cal.misalignment.prior_sigma)))
-        prior_sigma["camera_misalignment"] = np.full(3, cal.misalignment.prior_sigma)
+        constants["camera_misalignment"] = CalibrationPrior(MISALIGNMENT, m0, np.full(3, cal.misalignment.prior_sigma))
     if var.readout:
         values.insert(READOUT, np.array([readout0]))
-        priors.append(F.scalar_prior_factor(READOUT, readout0, rs.readout_prior_sigma))
-        prior_sigma["readout_time"] = np.array([rs.readout_prior_sigma])
+        constants["readout_time"] = CalibrationPrior(READOUT, np.array([readout0]), np.array([rs.readout_prior_sigma]))
     seen_ids = sorted({int(i) for i in det_id})
     if refine:
         for i in seen_ids:
@@ -372,7 +398,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         warnings.append("time_offset: the coarse search found no clear minimum (too little motion or too few "
                         "frames with corners); it starts from flight.yaml's value")
     return Problem(t=t, frame=frames, initial=values, priors=priors, motion=motion, landmarks=landmarks,
-                   factors=fs, variables=var, init=init, gate_chi2=gate_chi2, prior_sigma=prior_sigma,
+                   factors=fs, variables=var, init=init, gate_chi2=gate_chi2, constants=constants,
                    warnings=warnings, info=info)
 
 

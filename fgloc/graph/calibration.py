@@ -151,19 +151,6 @@ def coarse_time_offset(track, t_frames, vis_frames, R_vis, p_vis, offset0: float
     return CoarseOffset(float(offset), latency, len(t), att if att_ok else None, vel if vel_ok else None)
 
 
-def unobserved(name: str, posterior_sigma, prior_sigma, ratio: float, labels=("",)) -> list[str]:
-    """Warnings for the components of a constant the flight did not observe: posterior sigma
-    above ``ratio`` of the prior sigma."""
-    post = np.atleast_1d(np.asarray(posterior_sigma, float))
-    prior = np.broadcast_to(np.atleast_1d(np.asarray(prior_sigma, float)), post.shape)
-    out = []
-    for i in np.flatnonzero(post > ratio * prior):
-        label = labels[i] if i < len(labels) else str(i)
-        out.append(f"{name}{label} is not observable in this flight (sigma {post[i]:.3g} of its prior "
-                   f"{prior[i]:.3g}): it stays at its prior")
-    return out
-
-
 def landmark_yaws(landmark_ids, landmarks_by_id) -> np.ndarray:
     """Yaw (m,) of each detection's landmark."""
     return np.array([landmarks_by_id[int(i)].yaw for i in landmark_ids], float)

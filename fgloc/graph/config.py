@@ -113,9 +113,12 @@ class TimeOffsetConfig:
 @dataclass(frozen=True)
 class LatencyConfig:
     """GPS velocity latency apart from the attitude (s) as a variable ``D(0)``: the velocity
-    factors integrate the telemetry velocity shifted by time offset + latency."""
+    factors integrate the telemetry velocity shifted by time offset + latency.  Off by
+    default: shifting the integral of noisy samples moves it by their noise as much as by the
+    motion, so on gentle flights the estimate follows the noise (the coarse search's velocity
+    cue still starts it when switched on)."""
 
-    estimate: bool = True
+    estimate: bool = False
     prior_sigma: float = 0.1
 
 

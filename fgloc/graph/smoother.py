@@ -214,10 +214,14 @@ def _landmark_stats(prob: Problem, d2: np.ndarray, rejected: set, k: float) -> d
     return {"down_weighted": int(np.sum(d2[idx] > k * k)), "nis_per_dof": float(np.mean(d2[idx] / dof))}
 
 
-def _graph(prob: Problem, rejected: set) -> gtsam.NonlinearFactorGraph:
+def _graph(prob: Problem, rejected: set, pinned: dict | None = None) -> gtsam.NonlinearFactorGraph:
+    """The graph without the ``rejected`` detection rows; calibration constants' components in
+    ``pinned`` (name -> bool mask) held at their prior means."""
     g = gtsam.NonlinearFactorGraph()
     for f in prob.priors:
         g.add(f)
+    for name, c in prob.constants.items():
+        g.add(c.factor((pinned or {}).get(name)))
     for fs in prob.motion:
         for f in fs:
             g.add(f)
@@ -253,15 +257,23 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
         solves += 1
         iterations.append(iters)
         stops.append(stats.get("stop"))
+    marg = _marginals(prob, graph, values)
+    pinned = _unobserved(prob, marg, cfg.calibration.observability)
+    if pinned:                                 # what the flight cannot see stays at its prior
+        values = gtsam.Values(values)
+        for name, mask in pinned.items():
+            prob.constants[name].reset(values, mask)
+        graph = _graph(prob, rejected, pinned)
+        stats = {}
+        values, iters = optimise(prob, graph, values, cfg, progress, stats)
+        solves += 1
+        iterations.append(iters)
+        stops.append(stats.get("stop"))
+        marg = _marginals(prob, graph, values)
     t_solve = time.perf_counter() - t0
     t1 = time.perf_counter()
-    try:
-        with _Prepared(prob, values):
-            marg = gtsam.Marginals(graph, values)
-            final_error = float(graph.error(values))
-    except RuntimeError as exc:
-        raise EstimationError(f"smoother: the solution's covariance is singular ({exc}); "
-                              "is some frame or the landmark alignment unconstrained?") from None
+    with _Prepared(prob, values):
+        final_error = float(graph.error(values))
     n = len(prob.t)
     pos_cov = np.empty((n, 3, 3))
     att_sig = np.empty((n, 3))
@@ -278,7 +290,29 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
             "solve_s": t_solve, "covariance_s": time.perf_counter() - t1, "final_error": final_error}
     info.update(_landmark_stats(prob, _d2_all(prob, values), rejected, prob.info["robust_k"]))
     info["calibration"] = _calibration(prob, values, marg.marginalCovariance)
+    info["calibration_pinned"] = {name: [bool(b) for b in mask] for name, mask in pinned.items()}
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
+
+
+def _marginals(prob: Problem, graph, values) -> gtsam.Marginals:
+    try:
+        with _Prepared(prob, values):
+            return gtsam.Marginals(graph, values)
+    except RuntimeError as exc:
+        raise EstimationError(f"smoother: the solution's covariance is singular ({exc}); "
+                              "is some frame or the landmark alignment unconstrained?") from None
+
+
+def _unobserved(prob: Problem, marg, ratio: float) -> dict:
+    """name -> bool mask of the calibration components whose posterior sigma is above
+    ``ratio`` of their prior sigma (the flight did not observe them)."""
+    out = {}
+    for name, c in prob.constants.items():
+        sig = np.sqrt(np.clip(np.diag(marg.marginalCovariance(c.key)), 0, None))
+        mask = sig > ratio * c.sigma
+        if mask.any():
+            out[name] = mask
+    return out
 
 
 def _calibration(prob: Problem, values, marginal) -> dict:
@@ -309,12 +343,17 @@ def _calibration(prob: Problem, values, marginal) -> dict:
     return out
 
 
-def _calibration_warnings(prob: Problem, calibration: dict, ratio: float) -> list[str]:
+_LABELS = {"camera_misalignment": (" about camera x", " about camera y", " about camera z")}
+
+
+def _calibration_warnings(info: dict) -> list[str]:
     out = []
-    for name, labels in (("time_offset", ("",)), ("velocity_latency", ("",)), ("readout_time", ("",)),
-                         ("camera_misalignment", (" about body-x", " about body-y", " about body-z"))):
-        if name in calibration and name in prob.prior_sigma:
-            out += C.unobserved(name, calibration[name + "_sigma"], prob.prior_sigma[name], ratio, labels)
+    for key, what in (("calibration_pinned", "it stays at its prior"),
+                      ("calibration_unobserved", "its estimate is no better than its prior")):
+        for name, mask in info.get(key, {}).items():
+            labels = _LABELS.get(name, ("",))
+            for i in np.flatnonzero(mask):
+                out.append(f"{name}{labels[i] if i < len(labels) else ''} is not observable in this flight: {what}")
     return out
 
 
@@ -405,6 +444,8 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
         if k == 0:
             for f in prob.priors:
                 factors.add(f)
+            for c in prob.constants.values():
+                factors.add(c.factor())
             for key in globals_:
                 values.insert(_initial(prob.initial, key))
             sig = fl.first_pose_sigma
@@ -453,6 +494,11 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     with _Prepared(prob, merged):
         info.update(_landmark_stats(prob, _d2_all(prob, merged), rejected, prob.info["robust_k"]))
     info["calibration"] = _calibration(prob, est, marginal)
+    ratio = cfg.calibration.observability                  # reported; the fixed-lag smoother cannot re-solve
+    info["calibration_pinned"] = {}
+    unseen = {name: np.sqrt(np.clip(np.diag(marginal(c.key)), 0, None)) > ratio * c.sigma
+              for name, c in prob.constants.items()}
+    info["calibration_unobserved"] = {name: [bool(b) for b in m] for name, m in unseen.items() if m.any()}
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
 
 
@@ -540,7 +586,7 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     info["o_la"], info["o_la_sigma"] = o_la, o_sig
     if not prob.variables.offset:
         info["calibration"].setdefault("time_offset", prob.variables.offset0)
-    info["warnings"] = (prob.warnings + _calibration_warnings(prob, info["calibration"], cfg.calibration.observability)
+    info["warnings"] = (prob.warnings + _calibration_warnings(info)
                         + _quality_warnings(prob, info))
     info["total_s"] = time.perf_counter() - t_all
     lv = np.array([len(lfs) for lfs in prob.landmarks], int)
