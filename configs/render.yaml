@@ -21,3 +21,6 @@ render:
   color: false               # BGR frames instead of grayscale
   image_ext: png             # png or jpg
   jpeg_quality: 95
+  rs_block_rows: 8           # rolling shutter (camera.yaml readout_time): rows rendered from one pose
+  blur_step_px: 0.5          # motion blur (camera.yaml exposure_time): image motion between sub-exposure renders
+  max_blur_samples: 16       # at most this many sub-exposure renders per row block

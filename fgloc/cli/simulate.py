@@ -1,5 +1,7 @@
 """``fgloc simulate OUT/``: simulate the thesis flight (or another configured one) into a
-flight folder (spec section 2) plus truth.yaml; ``--images`` also renders the camera frames."""
+flight folder (spec section 2) plus truth.yaml, in the ideal world or one carrying a real
+flight's error sources (``--world real`` or a world FILE); ``--images`` also renders the
+camera frames (rolling shutter row by row, motion blur over the exposure)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,11 +12,17 @@ def register(subparsers) -> None:
         "simulate", help="simulate a flight into a flight folder (deterministic per seed)",
         description="Simulate a flight over printed landmarks: telemetry.csv, detections.csv (PnP on "
                     "noisy projected corners), frames.csv, groundtruth.csv, camera.yaml, landmarks.yaml, "
-                    "and truth.yaml (true O_LA, time offset, true landmark positions).")
+                    "and truth.yaml (true O_LA, time offset, true landmark positions and, under calibration:, every "
+                    "true constant of the world: clock offset, velocity latency, camera misalignment, readout "
+                    "time, pixel sigma, landmark offsets).")
     p.add_argument("out", type=Path, metavar="OUT", help="output flight folder (created)")
     p.add_argument("--config", default="thesis_sim.yaml",
                    help="YAML with a 'simulation:' section (default: the bundled thesis_sim.yaml)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--world", default="ideal", metavar="ideal|real|FILE",
+                   help="error sources of the flight: ideal (none, the default), real (configs/world_real.yaml: "
+                        "clock offset, velocity latency, placement, mount, attitude bias, rolling shutter, "
+                        "exposure, lens, corner noise, gyro, RTK reference) or a YAML FILE with a 'world:' section")
     p.add_argument("--images", action="store_true",
                    help="also render images/ of every frame (fgloc.vision.render, slow at full resolution)")
     p.add_argument("--render-config", default=None,
@@ -23,9 +31,10 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from fgloc.sim import load_sim_config, simulate, write_simulation
+    from fgloc.sim import load_sim_config, load_world, simulate, write_simulation
 
     config = load_sim_config(args.config)
+    world = load_world(args.world)
     render_config = None
     if args.images:
         from dataclasses import replace
@@ -39,13 +48,13 @@ def run(args) -> int:
             config = config.replace(camera__resolution_scale=config.camera.resolution_scale
                                     * render_config.resolution_scale)
             render_config = replace(render_config, resolution_scale=1.0)
-    result = simulate(config, seed=args.seed, progress=True)
+    result = simulate(config, seed=args.seed, world=world, progress=True)
     out = write_simulation(result, args.out)
     tr = result.truth
     n_seen = sum(len(v) > 0 for v in tr.visible)
     print(f"simulated {len(tr.t)} frames ({tr.t[-1] - tr.t[0]:.1f} s, {n_seen} with landmarks, "
-          f"{len(result.flight.detections.frame)} detections, {len(result.flight.telemetry.t)} telemetry rows) "
-          f"-> {out}")
+          f"{len(result.flight.detections.frame)} detections, {len(result.flight.telemetry.t)} telemetry rows, "
+          f"world {world.name}) -> {out}")
     if args.images:
         from fgloc.vision.render import render_flight
 

@@ -131,13 +131,31 @@ class LandmarkMeasurement:
 
 
 def measure_landmark(camera: Camera, landmarks_true: LandmarkMap, landmark_id: int, R_L_B, p_L,
-                     pixel_sigma: float, rng=None, method: str = "iterative") -> LandmarkMeasurement | None:
+                     pixel_sigma: float, rng=None, method: str = "iterative", camera_true: Camera | None = None,
+                     pose_at=None, t_frame: float = 0.0) -> LandmarkMeasurement | None:
     """Project the true corners (with distortion), add N(0, pixel_sigma^2) to every pixel
-    coordinate and solve PnP against the board's own geometry.  None when PnP fails."""
+    coordinate and solve PnP against the board's own geometry.  None when PnP fails.
+
+    ``camera`` is what camera.yaml declares (PnP uses its K and dist, as the real pipeline
+    does); ``camera_true`` (default: the same) is the true lens and mounting the corners are
+    projected through.  With ``camera_true.readout_time > 0`` and ``pose_at`` (t (n,) ->
+    (R_L_B (n, 3, 3), p_L (n, 3))), each corner is imaged at the pose of its own row's time
+    after ``t_frame`` (:func:`fgloc.sim.rolling_shutter.rolling_shutter_project`); a board
+    whose shifted corners leave the image is not measured (None, after the noise draw).
+    """
     rng = np.random.default_rng(rng)
-    corners_C = points_in_camera(landmarks_true.corners_L(landmark_id), R_L_B, p_L, camera)
-    uv_true = project_points(corners_C, camera.K, camera.dist)
+    cam = camera if camera_true is None else camera_true
+    corners_L = landmarks_true.corners_L(landmark_id)
+    corners_C = points_in_camera(corners_L, R_L_B, p_L, cam)
+    rolling = pose_at is not None and cam.readout_time > 0
+    if rolling:
+        from fgloc.sim.rolling_shutter import rolling_shutter_project
+        uv_true, _, _ = rolling_shutter_project(corners_L, pose_at, t_frame, cam, cam.readout_time)
+    else:
+        uv_true = project_points(corners_C, cam.K, cam.dist)
     uv = uv_true + rng.normal(0.0, pixel_sigma, uv_true.shape) if pixel_sigma > 0 else uv_true.copy()
+    if rolling and not np.all(in_image(uv_true, cam.image_size)):
+        return None
     res = solve_pnp(uv, landmarks_true.corners_own(), camera.K, camera.dist, method)
     if res is None:
         return None
@@ -168,3 +186,15 @@ def simulate_telemetry(t, v_L, R_L_B, o_la: float, cfg, rng=None) -> Telemetry:
     rpy[:, 0] = wrap_angle(rpy[:, 0])
     rpy[:, 2] = wrap_angle(rpy[:, 2])
     return Telemetry(t=np.asarray(t, float), v_ned=v_ned, rpy=rpy, source="simulated telemetry")
+
+
+def body_rates(path, t, h: float = 1e-4) -> np.ndarray:
+    """(n, 3) true body angular rates about the FLU body axes (rad/s) of ``path`` at times
+    ``t`` (n,): ``omega_B = Log(R_L_B(t - h)^T R_L_B(t + h)) / 2h`` (central difference of the
+    attitude, error O(h^2 |omega|^3), far below any gyro's noise)."""
+    from fgloc.sim.world import so3_log
+
+    t = np.asarray(t, float)
+    R0, R1 = path.state(t - h).R_L_B, path.state(t + h).R_L_B
+    dR = np.einsum("nji,njk->nik", R0, R1)
+    return np.stack([so3_log(m) for m in dR]) / (2.0 * h)

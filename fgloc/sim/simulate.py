@@ -7,7 +7,8 @@ groundtruth.csv is stamped like frames.csv (camera clock), holding the true pose
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import dataclasses
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -16,14 +17,19 @@ from tqdm import tqdm
 
 from fgloc.atomic import write_text
 from fgloc.flight import Camera, Detections, Flight, FlightMeta, Frames, GroundTruth, LandmarkMap
-from fgloc.frames import matrix_to_quat
+from fgloc.errors import ConfigError
+from fgloc.frames import flu_to_frd, matrix_to_quat
 from fgloc.sim.config import SimConfig
 from fgloc.sim.layouts import make_layout, perturb_layout
-from fgloc.sim.sensors import measure_landmark, simulate_telemetry, telemetry_times, visible_sets
+from fgloc.sim.sensors import body_rates, measure_landmark, simulate_telemetry, telemetry_times, visible_sets
 from fgloc.sim.trajectories import Path as FlightPath
 from fgloc.sim.trajectories import make_path
+from fgloc.sim.world import (World, attitude_error, draw_world, effective_misalignment, reference_noise, so3_exp,
+                             world_streams)
 
 N_CORNERS = 12
+#: The reference receiver's view of the path, written beside the exact groundtruth.csv.
+REFERENCE_FILE = "groundtruth_rtk.csv"
 
 
 @dataclass(frozen=True)
@@ -33,10 +39,17 @@ class SimTruth:
     o_la : the true landmark alignment angle, rad.  time_offset : the true camera-telemetry
     offset, s.  landmarks : the true map (positions perturbed when placement error is
     simulated; the flight's landmarks.yaml stays nominal).  t : (n,) frame stamps, camera
-    clock; t_capture : (n,) capture times, telemetry clock.  p_L (n, 3), R_L_B (n, 3, 3),
+    clock; t_capture : (n,) capture times (row 0), telemetry clock.  p_L (n, 3), R_L_B (n, 3, 3),
     v_L (n, 3) : true body pose and velocity at each frame.  visible : per frame, the ids
     (k,) whose whole sheet was in view.  corners_px_true (m, 12, 2), p_C_true (m, 3): the
-    noise-free corners and corner 0 in C for each detection row.  path : the continuous path.
+    noise-free corners (each at its row's time under a rolling shutter) and corner 0 in the
+    true camera frame at the frame time, for each detection row.  path : the continuous path.
+    calibration : the true constants (keys of :data:`CALIBRATION_KEYS`, the ``calibration:``
+    mapping of truth.yaml).  camera : the true camera (lens, mounting, readout, exposure).
+    reference : groundtruth_rtk.csv (an RTK receiver's noisy view of the path) or None.
+    attitude_error : (k, 3) rotation vectors, rad, of the telemetry attitude error
+    R_L_B_true^T R_L_B_reported at each telemetry row (bias plus drift), or None.  world :
+    the :class:`fgloc.sim.world.World` simulated.
     """
 
     o_la: float
@@ -52,6 +65,16 @@ class SimTruth:
     p_C_true: np.ndarray
     path: FlightPath
     seed: int = 0
+    calibration: dict = field(default_factory=dict)
+    camera: Camera | None = None
+    reference: GroundTruth | None = None
+    attitude_error: np.ndarray | None = None
+    world: World | None = None
+
+
+#: The keys of truth.yaml's ``calibration:`` mapping (and of :attr:`SimTruth.calibration`).
+CALIBRATION_KEYS = ("world", "time_offset", "velocity_latency", "camera_misalignment", "mount_error",
+                    "attitude_bias", "readout_time", "pixel_sigma", "landmark_offsets")
 
 
 @dataclass(frozen=True)
@@ -71,17 +94,44 @@ def make_camera(cfg) -> Camera:
                   t_body_camera=np.asarray(cfg.t_body_camera, float))
 
 
-def simulate(config: SimConfig, seed: int = 0, progress: bool = False) -> SimResult:
-    """Simulate one flight.
+def _check_world(world: World, config: SimConfig) -> None:
+    if world.readout_time > 1.0 / config.frame_rate:
+        raise ConfigError(f"world {world.name}: readout_time = {world.readout_time!r} s is longer than the "
+                          f"frame interval ({1.0 / config.frame_rate:g} s)")
+    if world.exposure_time is not None and world.exposure_time > 1.0 / config.frame_rate:
+        raise ConfigError(f"world {world.name}: exposure_time = {world.exposure_time!r} s is longer than the "
+                          f"frame interval ({1.0 / config.frame_rate:g} s)")
 
-    Random streams are independent children of ``np.random.default_rng(seed)`` (placement,
-    telemetry, pixels), so e.g. changing the pixel noise leaves the telemetry noise unchanged.
+
+def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progress: bool = False) -> SimResult:
+    """Simulate one flight in ``world`` (None: the ideal world, today's simulator exactly).
+
+    Random streams are independent children of ``np.random.default_rng(seed)``: the
+    simulator's own three (placement, telemetry, pixels) and then one per world source
+    (:data:`fgloc.sim.world.STREAMS`), so e.g. changing the pixel noise leaves the telemetry
+    noise unchanged, and switching one world source off leaves the others' draws unchanged.
+    The world's clock offset adds to ``config.time_offset``; its placement sigmas, when set,
+    replace the layout's; its pixel sigma, when set, replaces ``detection.pixel_sigma``.
     """
+    world = World() if world is None else world
+    _check_world(world, config)
     root = np.random.default_rng(seed)
     rng_place, rng_tel, rng_pix = root.spawn(3)
+    rngs = world_streams(root)
+    if world.placement_sigma > 0 or world.placement_yaw_sigma > 0:
+        config = config.replace(layout__placement_error_sigma=world.placement_sigma,
+                                layout__placement_yaw_sigma=world.placement_yaw_sigma)
     cam_cfg, det_cfg = config.camera, config.detection
+    pixel_sigma = det_cfg.pixel_sigma if world.pixel_sigma is None else world.pixel_sigma
+    time_offset = config.time_offset + world.time_offset
     # camera.yaml pixel_sigma is optional and positive: a noise-free simulation omits it
-    camera = replace(make_camera(cam_cfg), pixel_sigma=det_cfg.pixel_sigma if det_cfg.pixel_sigma > 0 else None)
+    camera = replace(make_camera(cam_cfg), pixel_sigma=pixel_sigma if pixel_sigma > 0 else None,
+                     readout_time=world.readout_time, exposure_time=world.exposure_time)
+    draw = draw_world(world, camera.K, camera.dist, rngs, pixel_scale=cam_cfg.resolution_scale)
+    camera_true = camera
+    if np.any(draw.K_true != camera.K) or np.any(draw.dist_true != camera.dist) or np.any(draw.mount_error):
+        camera_true = replace(camera, K=draw.K_true, dist=draw.dist_true,
+                              R_body_camera=np.asarray(camera.R_body_camera, float) @ so3_exp(draw.mount_error))
     nominal = make_layout(config.layout)
     if config.layout.placement_error_sigma > 0 or config.layout.placement_yaw_sigma > 0:
         true_map = perturb_layout(nominal, config.layout.placement_error_sigma,
@@ -90,20 +140,25 @@ def simulate(config: SimConfig, seed: int = 0, progress: bool = False) -> SimRes
         true_map = nominal
     path = make_path(config.trajectory, nominal)
 
+    def pose_at(t):
+        s = path.state(t)
+        return s.R_L_B, s.p_L
+
     duration = path.duration if config.duration is None else config.duration
     n_frames = int(np.floor(duration * config.frame_rate + 1e-9)) + 1
     t_capture = np.arange(n_frames) / config.frame_rate
-    t_stamp = t_capture - config.time_offset
+    t_stamp = t_capture - time_offset
     st = path.state(t_capture)
 
-    in_view = visible_sets(camera, true_map, st.R_L_B, st.p_L, det_cfg.min_depth, det_cfg.border_px)
+    in_view = visible_sets(camera_true, true_map, st.R_L_B, st.p_L, det_cfg.min_depth, det_cfg.border_px)
     rows_frame, rows_id, rows_p, rows_uv, rows_uv_true, rows_p_true, visible = [], [], [], [], [], [], []
     for k in tqdm(range(n_frames), desc="simulate", unit="frame", disable=not progress or None, leave=False):
         ids = in_view[k]
         seen = []
         for lid in ids:
-            m = measure_landmark(camera, true_map, int(lid), st.R_L_B[k], st.p_L[k], det_cfg.pixel_sigma,
-                                 rng_pix, det_cfg.pnp_method)
+            m = measure_landmark(camera, true_map, int(lid), st.R_L_B[k], st.p_L[k], pixel_sigma,
+                                 rng_pix, det_cfg.pnp_method, camera_true=camera_true,
+                                 pose_at=pose_at if world.readout_time > 0 else None, t_frame=float(t_capture[k]))
             if m is None:
                 continue
             seen.append(int(lid))
@@ -125,27 +180,60 @@ def simulate(config: SimConfig, seed: int = 0, progress: bool = False) -> SimRes
 
     t_tel = telemetry_times(t_capture[0], t_capture[-1], config.telemetry.rate, config.telemetry.start_offset)
     st_tel = path.state(t_tel)
-    telemetry = simulate_telemetry(t_tel, st_tel.v_L, st_tel.R_L_B, config.o_la, config.telemetry, rng_tel)
+    # GPS velocity latency, apart from the attitude: v_reported(t) = v_true(t - latency)
+    v_tel = st_tel.v_L if world.velocity_latency == 0 else path.state(t_tel - world.velocity_latency).v_L
+    # autopilot attitude error: R_L_B_reported = R_L_B_true Exp(beta(t)) (FLU body)
+    att_err = attitude_error(world, draw.attitude_bias, t_tel, rngs["attitude_drift"])
+    R_tel = st_tel.R_L_B if not np.any(att_err) else st_tel.R_L_B @ so3_exp(att_err)
+    telemetry = simulate_telemetry(t_tel, v_tel, R_tel, config.o_la, config.telemetry, rng_tel)
+    if world.gyro_sigma is not None:
+        # the gyro measures the true body's rates, FRD axes (spec section 2, telemetry.csv p, q, r)
+        rates = flu_to_frd(body_rates(path, t_tel))
+        rates = rates + rngs["gyro"].normal(size=rates.shape) * world.gyro_sigma
+        telemetry = replace(telemetry, rates_frd=rates)
 
     frames = Frames(frame=np.arange(n_frames), t=t_stamp,
                     file=tuple(f"frame_{k:06d}.png" for k in range(n_frames)))
     groundtruth = GroundTruth(t=t_stamp, p_L=st.p_L, q_L_B=matrix_to_quat(st.R_L_B))
-    meta = FlightMeta(name=config.name,
-                      notes=f"simulated by fgloc (seed {seed}, trajectory {path.kind}, layout {config.layout.kind})")
+    reference = None
+    if world.reference is not None:
+        reference = GroundTruth(t=t_stamp, p_L=st.p_L + reference_noise(world.reference, t_capture, rngs["reference"]))
+    notes = f"simulated by fgloc (seed {seed}, trajectory {path.kind}, layout {config.layout.kind})"
+    if not world.is_ideal:
+        notes = f"simulated by fgloc (seed {seed}, trajectory {path.kind}, layout {config.layout.kind}, world {world.name})"
+    meta = FlightMeta(name=config.name, notes=notes)
     flight = Flight(root=Path("."), camera=camera, landmarks=nominal, telemetry=telemetry, frames=frames,
                     detections=detections, groundtruth=groundtruth, meta=meta)
+    nominal_by_id = nominal.by_id()
+    calibration = {
+        "world": world.name,
+        "time_offset": float(time_offset),
+        "velocity_latency": float(world.velocity_latency),
+        "camera_misalignment": [float(v) for v in effective_misalignment(
+            camera.R_body_camera, draw.mount_error, draw.attitude_bias)],
+        "mount_error": [float(v) for v in draw.mount_error],
+        "attitude_bias": [float(v) for v in draw.attitude_bias],
+        "readout_time": float(world.readout_time),
+        "pixel_sigma": float(pixel_sigma),
+        "landmark_offsets": {int(lm.id): [float(v) for v in np.asarray(lm.position, float)
+                                          - np.asarray(nominal_by_id[lm.id].position, float)]
+                             for lm in true_map.landmarks},
+    }
     truth = SimTruth(
-        o_la=float(config.o_la), time_offset=float(config.time_offset), landmarks=true_map,
+        o_la=float(config.o_la), time_offset=float(time_offset), landmarks=true_map,
         t=t_stamp, t_capture=t_capture, p_L=st.p_L, R_L_B=st.R_L_B, v_L=st.v_L, visible=tuple(visible),
         corners_px_true=np.asarray(rows_uv_true, float).reshape(m, N_CORNERS, 2),
-        p_C_true=np.asarray(rows_p_true, float).reshape(m, 3), path=path, seed=int(seed))
+        p_C_true=np.asarray(rows_p_true, float).reshape(m, 3), path=path, seed=int(seed),
+        calibration=calibration, camera=camera_true, reference=reference,
+        attitude_error=att_err, world=world)
     return SimResult(flight=flight, truth=truth, config=config)
 
 
 def truth_mapping(result: SimResult) -> dict:
-    """The content of truth.yaml: true o_la, time offset, seed, and the true landmark map."""
+    """The content of truth.yaml: true o_la, time offset, seed, the true landmark map, the
+    true constants (``calibration:``) and the true lens and mounting (``camera_true:``)."""
     tr = result.truth
-    return {
+    out = {
         "o_la": tr.o_la,
         "time_offset": tr.time_offset,
         "seed": tr.seed,
@@ -156,14 +244,35 @@ def truth_mapping(result: SimResult) -> dict:
         "landmarks_true": [{"id": int(lm.id), "position": [float(v) for v in lm.position], "yaw": float(lm.yaw)}
                            for lm in tr.landmarks.landmarks],
     }
+    if tr.calibration:
+        out["calibration"] = {k: tr.calibration[k] for k in CALIBRATION_KEYS}
+    if tr.camera is not None:
+        cam = tr.camera
+        out["camera_true"] = {"K": np.asarray(cam.K, float).tolist(),
+                              "dist": [float(v) for v in np.ravel(cam.dist)],
+                              "R_body_camera": np.asarray(cam.R_body_camera, float).tolist()}
+    if tr.world is not None:
+        out["world_settings"] = _plain(dataclasses.asdict(tr.world))
+    return out
+
+
+def _plain(value):
+    """Tuples to lists, recursively (for yaml.safe_dump)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
 
 
 def write_simulation(result: SimResult, out_dir) -> Path:
     """Write the flight folder (spec section 2, via :func:`fgloc.flight.write_flight`) and
     ``truth.yaml`` beside it; returns the folder."""
-    from fgloc.flight import write_flight
+    from fgloc.flight import write_flight, write_groundtruth
     out = Path(out_dir)
     write_flight(result.flight, out)
+    if result.truth.reference is not None:
+        write_groundtruth(result.truth.reference, out / REFERENCE_FILE)
     write_text(out / "truth.yaml", "# simulation truth (not part of the flight format)\n"
                + yaml.safe_dump(truth_mapping(result), sort_keys=False, default_flow_style=None))
     return out

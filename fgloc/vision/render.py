@@ -69,6 +69,11 @@ class RenderConfig:
     noise_sigma : additive Gaussian sensor noise, gray levels (1 sigma); 0 disables.
     color : write BGR images (ground tinted, sheet neutral) instead of grayscale.
     image_ext : ``png`` or ``jpg``; jpeg_quality : quality of jpg frames.
+    rs_block_rows : rows rendered from one pose under a rolling shutter (camera.yaml
+        ``readout_time``), see :func:`render_frame_moving`.
+    blur_step_px, max_blur_samples : motion blur over camera.yaml ``exposure_time``: renders
+        at sub-exposure times at most ``blur_step_px`` of image motion apart, at most
+        ``max_blur_samples`` of them.
     """
 
     resolution_scale: float = 1.0
@@ -91,6 +96,9 @@ class RenderConfig:
     color: bool = False
     image_ext: str = "png"
     jpeg_quality: int = 95
+    rs_block_rows: int = 8
+    blur_step_px: float = 0.5
+    max_blur_samples: int = 16
 
     def __post_init__(self):
         if self.resolution_scale <= 0:
@@ -105,6 +113,12 @@ class RenderConfig:
             lo, hi = getattr(self, name)
             if lo > hi:
                 raise ConfigError(f"render.{name}: expected [low, high] with low <= high, got {[lo, hi]}")
+        if self.rs_block_rows < 1:
+            raise ConfigError(f"render.rs_block_rows: expected >= 1, got {self.rs_block_rows}")
+        if not self.blur_step_px > 0:
+            raise ConfigError(f"render.blur_step_px: expected > 0, got {self.blur_step_px}")
+        if self.max_blur_samples < 1:
+            raise ConfigError(f"render.max_blur_samples: expected >= 1, got {self.max_blur_samples}")
         if self.ground_tile < 8:
             raise ConfigError(f"render.ground_tile: expected >= 8, got {self.ground_tile}")
 
@@ -374,7 +388,7 @@ def _sheet_bbox(camera, landmarks, lm_yaw, lm_pos, R_C_L, p_cam):
 
 def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config: RenderConfig | None = None,
                  rng=None) -> tuple[np.ndarray, dict[int, np.ndarray]]:
-    """Render one camera frame.
+    """Render one camera frame from one pose (a global shutter, no motion during the exposure).
 
     Parameters
     ----------
@@ -401,21 +415,41 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
     config = config or RenderConfig()
     rng = np.random.default_rng(rng)
     _check_landmarks(landmarks_true)
+    R_L_B, p_L = _check_pose(R_L_B, p_L)
+    img, sheet_alpha = _render_scene(camera, landmarks_true, R_L_B, p_L, config)
+    return _sensor(img, sheet_alpha, camera, config, rng), true_corners_px(camera, landmarks_true, R_L_B, p_L)
+
+
+def _check_pose(R_L_B, p_L):
     R_L_B = np.asarray(R_L_B, float)
     p_L = np.asarray(p_L, float)
     if R_L_B.shape != (3, 3) or p_L.shape != (3,) or not (np.all(np.isfinite(R_L_B)) and np.all(np.isfinite(p_L))):
         raise VisionError(f"render_frame: expected a finite (3, 3) R_L_B and (3,) p_L, got {R_L_B.shape}, {p_L.shape}")
+    return R_L_B, p_L
+
+
+def _render_scene(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config: RenderConfig,
+                  rows: tuple[int, int] | None = None, dpis: dict | None = None, levels_only: bool = False,
+                  ids=None):
+    """The scene's radiance (float32 gray, before the sensor) for image rows ``rows`` =
+    (first, stop) (default: all), seen from one body pose; and the sheets' coverage alpha
+    of those rows (when ``config.color``, else None).  ``dpis`` ({id: dpi}) fixes each sheet's
+    raster level (so row blocks of one frame sample the same level); otherwise it is chosen
+    from the sheet's footprint and, when ``dpis`` is a dict, recorded in it (``levels_only``:
+    only that, no pixels; returns (None, None)).  ``ids``: draw only these sheets (the others
+    are known not to reach these rows)."""
     w, h = camera.image_size
+    r0, r1 = (0, h) if rows is None else (max(0, int(rows[0])), min(h, int(rows[1])))
     rays = ray_map(camera)
     R_C_L, p_cam = camera_pose(camera, R_L_B, p_L)
     R_L_C = R_C_L.T
 
     # ---- ground: intersect every pixel ray with Z_L = 0 (one sample per pixel)
-    img = np.empty((h, w), np.float32)
+    img = np.empty((r1 - r0, w), np.float32)
+    step = max(1, 1_000_000 // w)
     gtex = ground_texture(config.ground_seed, config.ground_tile, config.ground_beta)
-    rows = max(1, 1_000_000 // w)
-    for v0 in range(0, h, rows):
-        r = rays[v0:v0 + rows]
+    for v0 in range(r0, r1 if not levels_only else r0, step):
+        r = rays[v0:min(v0 + step, r1)]
         d_L = r[..., 0:1] * R_L_C[:, 0] + r[..., 1:2] * R_L_C[:, 1] + R_L_C[:, 2]
         t = -p_cam[2] / d_L[..., 2]
         hit = t > 0
@@ -424,13 +458,15 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         gx = np.where(hit, np.mod(gx, config.ground_tile), 0).astype(np.float32)
         gy = np.where(hit, np.mod(gy, config.ground_tile), 0).astype(np.float32)
         g = cv2.remap(gtex, gx, gy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-        img[v0:v0 + rows] = np.where(hit, config.ground_mean + config.ground_contrast * g, config.sky_level)
-    sheet_alpha = np.zeros((h, w), np.float32) if config.color else None
+        img[v0 - r0:v0 - r0 + len(r)] = np.where(hit, config.ground_mean + config.ground_contrast * g, config.sky_level)
+    sheet_alpha = np.zeros((r1 - r0, w), np.float32) if config.color else None
 
     # ---- sheets: supersampled homography lookups into the sheet raster
     s = config.supersample
     offsets = (np.arange(s) + 0.5) / s - 0.5                     # symmetric about the centre
     for lm in landmarks_true.landmarks:
+        if ids is not None and int(lm.id) not in ids:
+            continue
         R_C_own = R_C_L @ rot_z(lm.yaw)
         G = np.column_stack([R_C_own[:, 0], R_C_own[:, 1], R_C_L @ (np.asarray(lm.position, float) - p_cam)])
         if abs(np.linalg.det(G)) < 1e-12:
@@ -440,6 +476,9 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         if box is None:
             continue
         u0, u1, v0, v1 = box
+        v0, v1 = max(v0, r0), min(v1, r1 - 1)
+        if v0 > v1:
+            continue                                             # not in these rows
         # local Jacobian of the ray map (central differences; the map is smooth, so the
         # first-order expansion is exact to ~1e-6 px over a pixel)
         pu0, pv0 = (1 if u0 > 0 else 0), (1 if v0 > 0 else 0)
@@ -447,13 +486,20 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         R = rays[v0 - pv0:v1 + 1 + pv1, u0 - pu0:u1 + 1 + pu1]
         core = (slice(pv0, R.shape[0] - pv1), slice(pu0, R.shape[1] - pu1))
         dRu = np.gradient(R, axis=1)[core]
-        dRv = np.gradient(R, axis=0)[core]
+        dRv = np.gradient(R, axis=0)[core] if R.shape[0] > 1 else np.zeros_like(R[core])
         R0 = R[core]
         # texture level: sample a raster whose texel matches the sample spacing, so that
         # s x s point samples of the box-filtered raster are the pixel's area average
-        A0 = artwork.own_to_pixel_matrix(config.texture_dpi, landmarks_true.square_size)
-        M0 = np.vstack([(A0 @ G_inv)[:2], G_inv[2]])
-        dpi = texture_level(_footprint(M0, R0, dRu, dRv) / s, config.texture_dpi)
+        if dpis and int(lm.id) in dpis:
+            dpi = dpis[int(lm.id)]
+        else:
+            A0 = artwork.own_to_pixel_matrix(config.texture_dpi, landmarks_true.square_size)
+            M0 = np.vstack([(A0 @ G_inv)[:2], G_inv[2]])
+            dpi = texture_level(_footprint(M0, R0, dRu, dRv) / s, config.texture_dpi)
+            if dpis is not None:
+                dpis[int(lm.id)] = dpi
+        if levels_only:
+            continue
         tex = _sheet_texture(int(lm.id), dpi)
         M = np.vstack([(artwork.own_to_pixel_matrix(dpi, landmarks_true.square_size) @ G_inv)[:2], G_inv[2]])
         ppm = dpi / artwork.MM_PER_INCH
@@ -479,12 +525,16 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         n_samples = np.float32(s * s)
         alpha = alpha_sum / n_samples
         sheet = (config.paper_level * alpha_sum - (config.paper_level - config.ink_level) * cov_sum) / n_samples
-        region = img[v0:v1 + 1, u0:u1 + 1]
+        region = img[v0 - r0:v1 + 1 - r0, u0:u1 + 1]
         region[...] = sheet + (1.0 - alpha) * region
         if sheet_alpha is not None:
-            sheet_alpha[v0:v1 + 1, u0:u1 + 1] = np.maximum(sheet_alpha[v0:v1 + 1, u0:u1 + 1], alpha)
+            a_reg = sheet_alpha[v0 - r0:v1 + 1 - r0, u0:u1 + 1]
+            a_reg[...] = np.maximum(a_reg, alpha)
+    return (None, None) if levels_only else (img, sheet_alpha)
 
-    # ---- sensor: vignetting, brightness, blur, noise, 8 bits
+
+def _sensor(img, sheet_alpha, camera: Camera, config: RenderConfig, rng) -> np.ndarray:
+    """The sensor: vignetting, per-frame brightness, optical blur, noise, 8 bits."""
     gain = rng.uniform(*config.gain_range)
     offset = rng.uniform(*config.offset_range)
     vig = _vignetting(camera, config.vignetting)
@@ -499,8 +549,108 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         out = cv2.GaussianBlur(out, (0, 0), config.blur_sigma, borderType=cv2.BORDER_REFLECT)
     if config.noise_sigma > 0:
         out = out + rng.standard_normal(out.shape).astype(np.float32) * np.float32(config.noise_sigma)
-    image = np.clip(np.rint(out), 0, 255).astype(np.uint8)
-    return image, true_corners_px(camera, landmarks_true, R_L_B, p_L)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def exposure_offsets(camera: Camera, landmarks_true: LandmarkMap, pose_at, t_frame: float,
+                     config: RenderConfig) -> np.ndarray:
+    """Sub-exposure sample times (s, relative to a row's time), symmetric about 0 across
+    ``camera.exposure_time``: as many as make the image move at most ``config.blur_step_px``
+    between samples (at most ``config.max_blur_samples``), judged by the inner corners of
+    every sheet in view and the image's principal ray on the ground."""
+    e = float(camera.exposure_time or 0.0)
+    if e <= 0:
+        return np.zeros(1)
+    R, p = pose_at(np.array([t_frame - 0.5 * e, t_frame + 0.5 * e]))
+    a = true_corners_px(camera, landmarks_true, R[0], p[0])
+    b = true_corners_px(camera, landmarks_true, R[1], p[1])
+    motion = [float(np.max(np.linalg.norm(a[i] - b[i], axis=1))) for i in set(a) & set(b)]
+    R_C_L0, c0 = camera_pose(camera, R[0], p[0])
+    R_C_L1, c1 = camera_pose(camera, R[1], p[1])
+    ray = R_C_L0.T @ np.array([0.0, 0.0, 1.0])
+    if ray[2] < -1e-6:                                       # the principal ray meets the ground
+        X = c0 - c0[2] / ray[2] * ray
+        uv = project_points(camera, np.stack([R_C_L0 @ (X - c0), R_C_L1 @ (X - c1)]))
+        motion.append(float(np.linalg.norm(uv[1] - uv[0])))
+    n = int(np.clip(np.ceil(max(motion, default=0.0) / config.blur_step_px), 1, config.max_blur_samples))
+    return ((np.arange(n) + 0.5) / n - 0.5) * e
+
+
+def render_frame_moving(camera: Camera, landmarks_true: LandmarkMap, pose_at, t_frame: float,
+                        config: RenderConfig | None = None, rng=None) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+    """Render one frame of a moving camera: rolling shutter row by row, motion blur over the
+    exposure (spec section 1: row ``v`` is exposed at ``t_frame + readout_time v / H``).
+
+    The image is rendered in blocks of ``config.rs_block_rows`` rows, each from the pose at
+    its middle row's time (the pose error is at most half a block's readout: with 8 rows of
+    a 1944-row, 50 ms readout, 0.1 ms — 0.1 px at 1000 px/s of image motion); each block is
+    the average of renders at the sub-exposure times of :func:`exposure_offsets`, centred on
+    the block's time.  The sensor (brightness, blur, noise) is applied once to the whole frame.
+
+    Parameters
+    ----------
+    camera : Camera, with ``readout_time`` (s, 0 = global shutter) and ``exposure_time``
+        (s or None = no motion blur).
+    pose_at : callable t (n,) -> (R_L_B (n, 3, 3), p_L (n, 3)), the true body pose.
+    t_frame : float, the time row 0 is exposed (the frame stamp on the pose's clock).
+
+    Returns
+    -------
+    image : as :func:`render_frame`
+    corners_truth : dict {id: (12, 2)}, each corner where the row-time projection puts it
+        (:func:`fgloc.sim.rolling_shutter.rolling_shutter_project`), for every landmark
+        whose corners all lie in front of the camera and inside the image.
+    """
+    from fgloc.sim.rolling_shutter import rolling_shutter_project
+
+    config = config or RenderConfig()
+    rng = np.random.default_rng(rng)
+    _check_landmarks(landmarks_true)
+    w, h = camera.image_size
+    readout = float(camera.readout_time)
+    offsets = exposure_offsets(camera, landmarks_true, pose_at, t_frame + 0.5 * readout, config)
+    block = h if readout == 0 else int(config.rs_block_rows)
+    dpis: dict = {}
+    R_mid, p_mid = pose_at(np.array([t_frame + 0.5 * readout]))
+    _render_scene(camera, landmarks_true, R_mid[0], p_mid[0], config, dpis=dpis, levels_only=True)
+    # the rows each sheet can reach during this frame: its pixel boxes at the first and last
+    # row's extreme sub-exposure times and mid-frame, joined, plus a margin (the motion over
+    # one frame's readout is close to linear)
+    R_x, p_x = pose_at(np.array([t_frame + offsets[0], t_frame + 0.5 * readout, t_frame + readout + offsets[-1]]))
+    reach = {}
+    for lm in landmarks_true.landmarks:
+        boxes = []
+        for R_, p_ in zip(R_x, p_x):
+            R_C_L, p_cam = camera_pose(camera, R_, p_)
+            box = _sheet_bbox(camera, landmarks_true, lm.yaw, np.asarray(lm.position, float), R_C_L, p_cam)
+            if box is not None:
+                boxes.append(box)
+        if boxes:
+            margin = 8 + block
+            reach[int(lm.id)] = (min(b[2] for b in boxes) - margin, max(b[3] for b in boxes) + margin)
+    img = np.zeros((h, w), np.float32)
+    sheet_alpha = np.zeros((h, w), np.float32) if config.color else None
+    for v0 in range(0, h, block):
+        v1 = min(h, v0 + block)
+        ids = {i for i, (a, b) in reach.items() if a <= v1 - 1 and b >= v0}
+        t_row = t_frame + readout * (0.5 * (v0 + v1 - 1)) / h
+        R, p = pose_at(t_row + offsets)
+        for i in range(len(offsets)):
+            part, alpha = _render_scene(camera, landmarks_true, *_check_pose(R[i], p[i]), config, rows=(v0, v1),
+                                        dpis=dpis, ids=ids)
+            img[v0:v1] += part
+            if sheet_alpha is not None:
+                sheet_alpha[v0:v1] += alpha
+    img /= np.float32(len(offsets))
+    if sheet_alpha is not None:
+        sheet_alpha /= np.float32(len(offsets))
+    corners = {}
+    for lm in landmarks_true.landmarks:
+        uv, _, p_C = rolling_shutter_project(landmarks_true.corners_L(lm.id), pose_at, t_frame, camera, readout)
+        if np.all(p_C[:, 2] > 1e-6) and np.all((uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0)
+                                                & (uv[:, 1] <= h - 1)):
+            corners[int(lm.id)] = uv
+    return _sensor(img, sheet_alpha, camera, config, rng), corners
 
 
 def _footprint(M: np.ndarray, R0: np.ndarray, dRu: np.ndarray, dRv: np.ndarray) -> float:
@@ -588,7 +738,11 @@ def render_flight(result, out_dir, config: RenderConfig | None = None, rng=None,
         Receives ``images/`` (the file names of ``result.flight.frames`` when it lists
         them, else ``frame_NNNNNN.<image_ext>``), ``frames.csv`` (``fgloc.flight.write_frames``),
         ``truth_corners.csv`` (header ``frame,landmark_id,u0,v0,...,u11,v11,sheet_in_view``)
-        and, when ``config.resolution_scale != 1``, the scaled ``camera.yaml``.
+        and, when ``config.resolution_scale != 1``, the scaled ``camera.yaml``.  With a true
+        camera in ``result.truth.camera`` (the simulator's world: lens and mounting errors)
+        the frames are rendered through it; with a rolling shutter or an exposure time and
+        ``result.truth.path``, by :func:`render_frame_moving` (truth corners at their row's
+        time); sheet_in_view is judged at the frame's row-0 pose.
     config : RenderConfig, optional
     rng : seed or Generator, optional
         Brightness and noise of every frame.
@@ -606,6 +760,18 @@ def render_flight(result, out_dir, config: RenderConfig | None = None, rng=None,
     out_dir = Path(out_dir)
     flight = result.flight
     camera = scale_camera(flight.camera, config.resolution_scale)
+    # the true camera (lens, mounting) when the simulator knows one; camera.yaml keeps the nominal
+    true_cam = getattr(result.truth, "camera", None)
+    camera_true = scale_camera(true_cam, config.resolution_scale) if isinstance(true_cam, Camera) else camera
+    path = getattr(result.truth, "path", None)
+    t_capture = getattr(result.truth, "t_capture", None)
+    moving = (path is not None and t_capture is not None
+              and (camera_true.readout_time > 0 or (camera_true.exposure_time or 0.0) > 0))
+    pose_at = None
+    if moving:
+        def pose_at(t):
+            st = path.state(t)
+            return st.R_L_B, st.p_L
     landmarks = _truth_landmarks(result)
     _check_landmarks(landmarks)
     frames = flight.frames
@@ -623,7 +789,10 @@ def render_flight(result, out_dir, config: RenderConfig | None = None, rng=None,
     lines = [",".join(TRUTH_CORNERS_HEADER)]
     paths, n_corners, n_sheets = [], 0, 0
     for i in tqdm(range(n), desc="render", unit="frame", disable=None if progress else True):
-        image, corners = render_frame(camera, landmarks, R_all[i], p_all[i], config, rng)
+        if moving:
+            image, corners = render_frame_moving(camera_true, landmarks, pose_at, float(t_capture[i]), config, rng)
+        else:
+            image, corners = render_frame(camera_true, landmarks, R_all[i], p_all[i], config, rng)
         path = img_dir / files[i]
         ext = path.suffix.lower()
         params = [cv2.IMWRITE_PNG_COMPRESSION, 1] if ext == ".png" else [cv2.IMWRITE_JPEG_QUALITY, config.jpeg_quality]
@@ -633,7 +802,7 @@ def render_flight(result, out_dir, config: RenderConfig | None = None, rng=None,
         write_bytes(path, buf.tobytes())
         paths.append(path)
         for lid in sorted(corners):
-            inside = sheet_in_view(camera, landmarks, lid, R_all[i], p_all[i])
+            inside = sheet_in_view(camera_true, landmarks, lid, R_all[i], p_all[i])
             n_corners += 1
             n_sheets += int(inside)
             lines.append(",".join([str(int(frames.frame[i])), str(lid)]
