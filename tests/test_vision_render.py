@@ -14,9 +14,9 @@ from fgloc.errors import ConfigError, FglocError, VisionError
 from fgloc.flight import Camera, Frames, Landmark, LandmarkMap, read_camera, read_frames
 from fgloc.frames import R_BODY_CAMERA_THESIS, rot_x, rot_y, rot_z
 from fgloc.vision import artwork
-from fgloc.vision.render import (RenderConfig, distort_normalised, load_render_config, ray_map,
-                                 read_truth_corners, render_flight, render_frame, scale_camera, texture_level,
-                                 undistort_normalised)
+from fgloc.vision.render import (RenderConfig, distort_normalised, exposure_offsets, load_render_config, ray_map,
+                                 read_truth_corners, render_flight, render_frame, render_frame_moving, scale_camera,
+                                 texture_level, true_corners_px, undistort_normalised)
 
 DIST = np.array([-0.03, 0.02, 0.0008, -0.0005, 0.0])
 
@@ -294,3 +294,112 @@ def test_render_flight_agrees_with_the_simulator(tmp_path):
             np.testing.assert_allclose(rendered[key], result.truth.corners_px_true[row], atol=1e-5)
             checked += 1
     assert checked > 0
+
+
+# --------------------------------------------------------------------------- a moving camera
+def _moving(speed=(3.0, 0.0, 0.0), yaw_rate=1.0):
+    """pose_at of a camera flying at ``speed`` m/s (L) while yawing at ``yaw_rate`` rad/s,
+    at the tilted pose R_TILT, P_TILT at t = 0."""
+    v = np.asarray(speed, float)
+
+    def pose_at(t):
+        t = np.atleast_1d(np.asarray(t, float))
+        return rot_z(yaw_rate * t) @ R_TILT, P_TILT + t[:, None] * v
+    return pose_at
+
+
+def test_moving_render_without_readout_or_exposure_is_the_still_render():
+    cam = make_camera(0.25)
+    lms = thesis_layout(6)
+    pose_at = _moving()
+    a, ca = render_frame(cam, lms, R_TILT, P_TILT, RenderConfig(), rng=3)
+    b, cb = render_frame_moving(cam, lms, pose_at, 0.0, RenderConfig(), rng=3)
+    np.testing.assert_array_equal(a, b)
+    assert sorted(ca) == sorted(cb) and all(np.allclose(ca[i], cb[i], atol=1e-9) for i in ca)
+    # a still camera with an exposure time: nothing moves, nothing blurs
+    still = lambda t: (np.repeat(R_TILT[None], len(np.atleast_1d(t)), 0), np.repeat(P_TILT[None], len(np.atleast_1d(t)), 0))
+    c, _ = render_frame_moving(replace(cam, exposure_time=0.01), lms, still, 0.0, RenderConfig(), rng=3)
+    np.testing.assert_array_equal(a, c)
+
+
+def test_rolling_shutter_render_puts_corners_at_their_row_time():
+    """A 50 ms readout of a camera moving 3 m/s and yawing 1 rad/s: the detector finds each
+    corner where the projection at that corner's own row time puts it, pixels away from
+    the frame-time (global shutter) projection."""
+    from fgloc.vision.detector import Detector
+
+    cam = replace(make_camera(0.25), readout_time=0.05)
+    lms = thesis_layout(6)
+    pose_at = _moving()
+    image, truth = render_frame_moving(cam, lms, pose_at, 0.0, replace(RenderConfig(), rs_block_rows=1), rng=4)
+    # the truth is the row-time projection, checked here against an independent projection
+    H = cam.image_size[1]
+    for lid, uv in truth.items():
+        for c in range(12):
+            R, p = pose_at(0.05 * uv[c, 1] / H)
+            np.testing.assert_allclose(expected_corners(cam, lms, R[0], p[0])[lid][c], uv[c], atol=1e-6)
+    glob = true_corners_px(cam, lms, R_TILT, P_TILT)
+    assert max(np.abs(glob[i] - truth[i]).max() for i in truth if i in glob) > 5.0   # premise
+    boards = {b.landmark_id: b.corners_px for b in Detector(cam, lms).detect(image).boards}
+    common = sorted(set(boards) & set(truth))
+    assert len(common) >= 2
+    err = np.concatenate([boards[i] - truth[i] for i in common])
+    assert np.sqrt(np.mean(err**2)) < 0.1 and np.abs(err).max() < 0.35
+
+
+def test_exposure_blur_lowers_the_gradient_energy():
+    cam = make_camera(0.25)
+    lms = thesis_layout(6)
+    cfg = replace(RenderConfig(), noise_sigma=0.0, blur_sigma=0.0, gain_range=(1.0, 1.0), offset_range=(0.0, 0.0))
+    pose_at = _moving(speed=(2.0, 0.0, 0.0), yaw_rate=0.0)
+
+    def energy(img):
+        g = img.astype(np.float64)
+        return float(np.sum(cv2.Sobel(g, cv2.CV_64F, 1, 0) ** 2 + cv2.Sobel(g, cv2.CV_64F, 0, 1) ** 2))
+
+    sharp, _ = render_frame_moving(cam, lms, pose_at, 0.0, cfg, rng=0)
+    blurred, _ = render_frame_moving(replace(cam, exposure_time=0.01), lms, pose_at, 0.0, cfg, rng=0)
+    assert len(exposure_offsets(replace(cam, exposure_time=0.01), lms, pose_at, 0.0, cfg)) > 4
+    assert energy(blurred) < 0.8 * energy(sharp)
+    # the blur is along the motion (image x of a camera flying along L x, yawed by R_TILT):
+    # the image stays where it was on average
+    assert abs(float(blurred.mean()) - float(sharp.mean())) < 1.0
+
+
+def test_render_flight_of_a_real_world_agrees_with_the_simulator(tmp_path):
+    """The simulator's rolling-shutter corners through the true lens and mounting equal the
+    renderer's truth corners; camera.yaml keeps the nominal camera; the detector finds the
+    corners in the rendered (rolling shutter, blurred) images where the truth says."""
+    sim = pytest.importorskip("fgloc.sim")
+    from fgloc.vision.detector import Detector
+
+    cfg = sim.load_sim_config()
+    cfg = replace(cfg, camera=replace(cfg.camera, resolution_scale=0.25),
+                  trajectory=replace(cfg.trajectory, kind="hover", hover_time=4.0, climb_time=1.0, altitude=1.5,
+                                     hover_radius=0.5, speed=1.0))
+    world = sim.load_world("real").only("readout_time", "exposure_time", "lens", "mount_error")
+    result = sim.simulate(cfg, seed=2, world=world)
+    det = result.flight.detections
+    keep = sorted(set(int(k) for k in det.frame))[-3:]
+    fr, tr = result.flight.frames, result.truth
+    flight = replace(result.flight, frames=Frames(frame=fr.frame[keep], t=fr.t[keep],
+                                                  file=tuple(fr.file[k] for k in keep)))
+    truth = replace(tr, t=tr.t[keep], t_capture=tr.t_capture[keep], R_L_B=tr.R_L_B[keep], p_L=tr.p_L[keep],
+                    v_L=tr.v_L[keep])
+    report = render_flight(replace(result, flight=flight, truth=truth), tmp_path, RenderConfig(), rng=0,
+                           progress=False)
+    rendered = read_truth_corners(report.truth_corners_csv)
+    detector = Detector(result.flight.camera, result.flight.landmarks)
+    checked, errors = 0, []
+    for i, k in enumerate(keep):
+        boards = {b.landmark_id: b.corners_px for b in detector.detect(
+            cv2.imread(str(report.images[i]), cv2.IMREAD_GRAYSCALE)).boards}
+        for row in np.flatnonzero(det.frame == k):
+            key = (k, int(det.landmark_id[row]))
+            np.testing.assert_allclose(rendered[key], tr.corners_px_true[row], atol=1e-5)
+            checked += 1
+            if key[1] in boards:
+                errors.append(boards[key[1]] - tr.corners_px_true[row])
+    assert checked > 0 and len(errors) > 0
+    assert np.sqrt(np.mean(np.concatenate(errors) ** 2)) < 0.1
+    assert not np.allclose(result.flight.camera.K, tr.camera.K)      # premise: the lens differs

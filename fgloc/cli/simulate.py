@@ -32,9 +32,12 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from fgloc.sim import load_sim_config, load_world, simulate, write_simulation
+    from fgloc.sim.simulate import check_world
+    from fgloc.sim.world import world_path
 
     config = load_sim_config(args.config)
     world = load_world(args.world)
+    check_world(world, config, f"{world_path(args.world)}: world")
     render_config = None
     if args.images:
         from dataclasses import replace

@@ -94,13 +94,17 @@ def make_camera(cfg) -> Camera:
                   t_body_camera=np.asarray(cfg.t_body_camera, float))
 
 
-def _check_world(world: World, config: SimConfig) -> None:
-    if world.readout_time > 1.0 / config.frame_rate:
-        raise ConfigError(f"world {world.name}: readout_time = {world.readout_time!r} s is longer than the "
-                          f"frame interval ({1.0 / config.frame_rate:g} s)")
-    if world.exposure_time is not None and world.exposure_time > 1.0 / config.frame_rate:
-        raise ConfigError(f"world {world.name}: exposure_time = {world.exposure_time!r} s is longer than the "
-                          f"frame interval ({1.0 / config.frame_rate:g} s)")
+def check_world(world: World, config: SimConfig, where: str | None = None) -> None:
+    """A world's times against the simulated camera: the rolling-shutter readout and the
+    exposure must fit in one frame interval.  ConfigError naming ``where`` (the world file)
+    and the key."""
+    where = where or f"world {world.name}"
+    interval = 1.0 / config.frame_rate
+    for key in ("readout_time", "exposure_time"):
+        value = getattr(world, key)
+        if value is not None and value > interval:
+            raise ConfigError(f"{where}.{key}: {value!r} s is longer than the frame interval ({interval:g} s "
+                              f"at frame_rate {config.frame_rate:g} Hz)")
 
 
 def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progress: bool = False) -> SimResult:
@@ -114,7 +118,7 @@ def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progr
     replace the layout's; its pixel sigma, when set, replaces ``detection.pixel_sigma``.
     """
     world = World() if world is None else world
-    _check_world(world, config)
+    check_world(world, config)
     root = np.random.default_rng(seed)
     rng_place, rng_tel, rng_pix = root.spawn(3)
     rngs = world_streams(root)

@@ -763,14 +763,14 @@ def render_flight(result, out_dir, config: RenderConfig | None = None, rng=None,
     # the true camera (lens, mounting) when the simulator knows one; camera.yaml keeps the nominal
     true_cam = getattr(result.truth, "camera", None)
     camera_true = scale_camera(true_cam, config.resolution_scale) if isinstance(true_cam, Camera) else camera
-    path = getattr(result.truth, "path", None)
+    sim_path = getattr(result.truth, "path", None)
     t_capture = getattr(result.truth, "t_capture", None)
-    moving = (path is not None and t_capture is not None
+    moving = (sim_path is not None and t_capture is not None
               and (camera_true.readout_time > 0 or (camera_true.exposure_time or 0.0) > 0))
     pose_at = None
     if moving:
         def pose_at(t):
-            st = path.state(t)
+            st = sim_path.state(t)
             return st.R_L_B, st.p_L
     landmarks = _truth_landmarks(result)
     _check_landmarks(landmarks)
