@@ -44,11 +44,14 @@ world:
   lens:
     K_sigma: [0.5, 0.5, 1.0, 1.0]                     # fx, fy, cx, cy, px
     dist_sigma: [0.001, 0.002, 0.0001, 0.0001, 0.0]   # k1, k2, p1, p2, k3
-  # Corner noise, px (1 sigma per coordinate), also stated by camera.yaml's pixel_sigma.
-  # Measured by evaluation/measure_corner_noise.py: the fgloc detector on frames rendered with
-  # this world's rolling shutter, exposure blur, optical blur and sensor noise, against the
-  # renderer's truth corners (value rounded up).
-  pixel_sigma: 0.1
+  # Corner noise, px (1 sigma per coordinate), also what camera.yaml's pixel_sigma states.
+  # Measured by evaluation/measure_corner_noise.py: the fgloc detector on full-resolution
+  # frames rendered in this world (rolling shutter row by row, 4 ms exposure blur, optical blur
+  # 0.7 px, sensor noise 2 gray levels, render.yaml) against the renderer's truth corners:
+  # per-coordinate RMS 0.019 and 0.020 px (seeds 0 and 1, 16 frames, ~620 corners each; larger
+  # axis 0.021 px), rounded up.  Far below the 0.5 px often assumed: the rendered frames lack
+  # a real lens's defocus, chromatic and compression artefacts, so this is a best case.
+  pixel_sigma: 0.025
   # Gyro noise of the body rates p, q, r in telemetry.csv, rad/s (1 sigma per sample): an
   # MPU-6000/ICM-20602 class gyro after the autopilot's low-pass filter (datasheet noise
   # density ~0.005 deg/s/sqrt(Hz) raw; logged rates carry vibration, ~0.005 rad/s).
