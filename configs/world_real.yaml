@@ -11,8 +11,8 @@ world:
   # has "a maximum expected latency of 0.1 seconds", plus the camera's own capture delay.
   time_offset: 0.12
   # GPS velocity reported late relative to the attitude, s: v_reported(t) = v_true(t - latency).
-  # Common practice for u-blox receivers behind an EKF (ArduPilot's GPS_DELAY default is 0.2 s
-  # for the position; the velocity lags less): half of the thesis's 0.1 s bound.
+  # The receiver's velocity solution is tens of ms older than the IMU attitude it is logged
+  # with (common practice); here half of the thesis's 0.1 s bound (section 3.3.1).
   velocity_latency: 0.05
   # Landmark placement, true map != landmarks.yaml (which declares placement_sigma of the
   # same size).  Thesis section 6.5 assumed a placement error of 5 mm harmless; a tape-measured
@@ -32,8 +32,9 @@ world:
   attitude_drift_amplitude: 0.0
   attitude_drift_period: 120.0
   # Rolling shutter, s from row 0 to the last row (camera.yaml readout_time).  Thesis section
-  # 3.3.3: the Raspicam's OV5647 "implements a rolling shutter"; its full-frame 2592 x 1944
-  # mode reads out at 15 frames/s max, about 0.05 s per frame (OV5647 datasheet timing).
+  # 3.3.3: the Raspicam's OV5647 "implements a rolling shutter"; its full 2592 x 1944 frame
+  # runs at 15 frames/s at most (OV5647 datasheet), so the rows take under 1/15 s to read:
+  # about 0.05 s.
   readout_time: 0.05
   # Exposure, s (camera.yaml exposure_time): the Raspicam's auto-exposure in daylight, a few
   # ms.  The renderer integrates each row over it (motion blur); centred on the row time it

@@ -53,10 +53,12 @@ def _sha(path) -> str:
 
 
 @pytest.mark.parametrize("case", sorted(GOLDEN))
-@pytest.mark.parametrize("world", [None, "ideal"])
+@pytest.mark.parametrize("world", [None, "ideal", "real with every source off"])
 def test_ideal_world_bit_identical_to_the_simulator_before_worlds(case, world, tmp_path):
     cfg, seed, hashes = GOLDEN[case]
-    res = simulate(cfg, seed=seed, world=None if world is None else load_world(world))
+    worlds = {None: None, "ideal": load_world("ideal"), "real with every source off": REAL.without(*SOURCES)}
+    assert worlds[world] is None or worlds[world].is_ideal
+    res = simulate(cfg, seed=seed, world=worlds[world])
     out = write_simulation(res, tmp_path / "f")
     assert {name: _sha(out / name) for name in hashes} == hashes
     assert not (out / REFERENCE_FILE).exists()
@@ -373,6 +375,15 @@ def test_bad_world_file_is_one_line_naming_file_and_key(text, key, tmp_path, cap
     assert not (tmp_path / "x").exists()
 
 
+def test_user_world_file_named_after_the_file(tmp_path):
+    f = tmp_path / "windy_day.yaml"
+    f.write_text("world:\n  time_offset: 0.3\n  readout_time: 0.03\n")
+    w = load_world(f)
+    assert w.name == "windy_day" and w.time_offset == 0.3 and w.readout_time == 0.03 and w.mount_error == 0.0
+    res = simulate(CLEAN, seed=0, world=w)
+    assert res.truth.calibration["world"] == "windy_day" and res.truth.calibration["time_offset"] == 0.3
+
+
 def test_unknown_world_name(capsys):
     with pytest.raises(ConfigError, match="no such"):
         load_world("realistic.yaml")
@@ -389,3 +400,28 @@ def test_cli_real_world(tmp_path, capsys):
     assert (out / REFERENCE_FILE).exists()
     ref = simulate(THESIS, seed=4, world=REAL)
     np.testing.assert_array_equal(f.detections.p_C, ref.flight.detections.p_C)
+
+
+@pytest.mark.slow
+def test_cli_real_world_with_images(tmp_path):
+    """--world real --images: the images are rendered through the true camera with the
+    rolling shutter; the truth corners equal the simulator's noise-free corners, and the
+    noisy corners of detections.csv lie within a few pixel sigmas of them."""
+    from fgloc.vision.render import read_truth_corners
+
+    sim = tmp_path / "sim.yaml"
+    sim.write_text("simulation:\n  trajectory: {kind: hover, climb_time: 2.0, hover_time: 2.0, "
+                   "tail_time: 0.0, accel_time: 0.5, altitude: 2.0, hover_radius: 0.5}\n")
+    ren = tmp_path / "render.yaml"
+    ren.write_text("render:\n  resolution_scale: 0.25\n  supersample: 2\n")
+    out = tmp_path / "out"
+    assert main(["simulate", str(out), "--config", str(sim), "--world", "real", "--images",
+                 "--render-config", str(ren), "--seed", "1"]) == 0
+    f = read_flight(out)
+    assert f.camera.readout_time == 0.05 and tuple(f.camera.image_size) == (648, 486)
+    truth = read_truth_corners(out / "truth_corners.csv")
+    det = f.detections
+    assert len(det.frame) > 0
+    for j in range(len(det.frame)):
+        uv = truth[(int(det.frame[j]), int(det.landmark_id[j]))]
+        assert np.abs(det.corners_px[j] - uv).max() < 6 * REAL.pixel_sigma

@@ -227,7 +227,8 @@ def load_world(name_or_path: str | Path | None = "ideal") -> World:
     unknown = sorted(set(data) - {"world"})
     if unknown:
         raise ConfigError(f"{path}: unknown key '{unknown[0]}' (expected one section: world)")
-    section = data.get("world") or {}
+    section = dict(data.get("world") or {})
+    section.setdefault("name", path.stem)                   # a user's world is named after its file
     return world_from_mapping(section, f"{path}: world")
 
 
