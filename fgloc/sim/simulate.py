@@ -4,6 +4,13 @@ Clocks: the true (telemetry) clock runs from 0; frame k is captured at true time
 and stamped on the camera clock as ``k / frame_rate - time_offset`` (so that, as in
 :mod:`fgloc.align`, a frame stamped ``t`` was taken at telemetry time ``t + time_offset``).
 groundtruth.csv is stamped like frames.csv (camera clock), holding the true pose at capture.
+
+A :class:`fgloc.sim.world.World` adds a real flight's error sources: the world's clock offset
+(added to ``time_offset``; flight.yaml declares none), the velocity latency and attitude bias
+of the telemetry, the true map, lens and mounting the corners are projected through (PnP uses
+camera.yaml's nominal lens, as the real pipeline does), the rolling shutter (each corner at its
+row's time, :mod:`fgloc.sim.rolling_shutter`), the body rates and the reference receiver's
+groundtruth_rtk.csv.  The true constants go to :attr:`SimTruth.calibration` and truth.yaml.
 """
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ Only numpy here.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -32,12 +32,6 @@ BUNDLED_WORLDS = ("ideal", "real")
 
 
 # --------------------------------------------------------------------------- SO(3)
-def skew(w) -> np.ndarray:
-    """[w]x, the cross-product matrix of a 3-vector."""
-    x, y, z = (float(v) for v in np.asarray(w, float).ravel())
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
 def so3_exp(w) -> np.ndarray:
     """Rotation vector (..., 3), rad -> rotation matrix (..., 3, 3) (Rodrigues)."""
     w = np.asarray(w, float)
@@ -151,21 +145,16 @@ class World:
     def without(self, *names: str) -> "World":
         """A copy with the named sources switched off (their ideal value)."""
         ideal = World()
-        return _replace(self, **{n: getattr(ideal, n) for n in names})
+        return replace(self, **{n: getattr(ideal, n) for n in names})
 
     def only(self, *names: str) -> "World":
         """A copy of the ideal world with only the named sources of this one (name kept)."""
-        return _replace(World(name=self.name), **{n: getattr(self, n) for n in names})
+        return replace(World(name=self.name), **{n: getattr(self, n) for n in names})
 
     @property
     def is_ideal(self) -> bool:
         """True when every source is off (the simulator's output is then the ideal flight)."""
         return all(getattr(self, f.name) == getattr(World(), f.name) for f in fields(self) if f.name != "name")
-
-
-def _replace(world: World, **changes) -> World:
-    from dataclasses import replace
-    return replace(world, **changes)
 
 
 #: The error sources (every field but ``name``), for loops over "one source at a time".
