@@ -425,3 +425,16 @@ def test_cli_real_world_with_images(tmp_path):
     for j in range(len(det.frame)):
         uv = truth[(int(det.frame[j]), int(det.landmark_id[j]))]
         assert np.abs(det.corners_px[j] - uv).max() < 6 * REAL.pixel_sigma
+
+
+def test_corner_noise_measurement_pipeline():
+    """evaluation/measure_corner_noise.py on two small frames: every board in view is found
+    and its corners land well inside the stated pixel_sigma's scale of the truth."""
+    import runpy
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "evaluation" / "measure_corner_noise.py"
+    measure = runpy.run_path(str(script))["measure"]
+    err, found, total = measure("real", n_frames=2, seed=0, scale=0.25, progress=False)
+    assert total > 0 and found == total and len(err) == 12 * found
+    assert np.sqrt(np.mean(err**2)) < 0.1
