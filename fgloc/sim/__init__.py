@@ -1,4 +1,4 @@
-"""The simulator (issue 2, item 6): the thesis flight over the thesis layout, measured the
+"""The simulator: the thesis flight over the thesis layout, measured the
 way the real pipeline measures it, in an ideal world or one with a real flight's error sources.
 
 ``load_sim_config(path) -> SimConfig``; ``load_world(name_or_path) -> World``;

@@ -1,4 +1,4 @@
-"""Monte Carlo of the PnP measurement noise (issue 2, item 7; thesis sections 4.3.1, 5.4).
+"""Monte Carlo of the PnP measurement noise (thesis sections 4.3.1, 5.4).
 
 The thesis measured the spread of solvePnP's corner-0 vector with a stationary camera at
 several distances from one landmark, converted it to range / azimuth / elevation and fitted

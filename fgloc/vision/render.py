@@ -1,4 +1,4 @@
-"""Camera frames rendered from the printed artwork (issue 7, item 2).
+"""Camera frames rendered from the printed artwork and the motion of the camera.
 
 For every output pixel the renderer asks where its ray meets the world, the way a camera
 does, rather than warping a picture and hoping the geometry agrees:
@@ -21,6 +21,10 @@ does, rather than warping a picture and hoping the geometry agrees:
    are the right sub-pixel places (measured: OpenCV's finder lands 0.03 px RMS from them).
 4. **Sensor**: per-frame brightness (gain and offset drawn from the config), vignetting,
    Gaussian optical blur, Gaussian sensor noise, rounding to 8 bits.
+5. **Motion** (:func:`render_frame_moving`): a rolling shutter (camera.yaml ``readout_time``)
+   renders each block of rows from the pose at its rows' time, and an exposure
+   (``exposure_time``) averages renders at sub-exposure times centred on it (motion blur);
+   the truth corners are then each at its own row's time.
 
 Conventions: OpenCV's pixel-centre convention everywhere (pixel (0, 0) has its centre at
 (0.0, 0.0)); camera model and mounting as in the flight-format spec section 1
