@@ -56,6 +56,8 @@ smoother:
       estimate_readout: false
       readout_prior_sigma: 0.01  # s, around camera.yaml's readout_time when estimated
       rae_row: centroid      # centroid | corner0: the row whose time an RAE point takes
+      body_rate: auto        # auto | telemetry | poses: what turns the pose over a row's delay (auto: the
+                             # telemetry's p, q, r when it has them, else the neighbour poses' rotation)
     observability: 0.5       # posterior / prior sigma above this: not observed, stays at its prior (warned)
 
   refinement:

@@ -252,3 +252,16 @@ def so3_right_jacobian_inv(w):
                  1.0 / np.where(small, 1.0, th2) - (1.0 + np.cos(th)) / (2.0 * safe * np.sin(safe)))
     W = skew(w)
     return np.eye(3) + 0.5 * W + c * (W @ W)
+
+
+def so3_right_jacobian(w):
+    """``Jr(w)`` (..., 3, 3): ``Exp(w + d) = Exp(w) Exp(Jr(w) d)`` to first order."""
+    w = np.asarray(w, float)
+    th2 = np.sum(w * w, axis=-1)[..., None, None]
+    th = np.sqrt(th2)
+    small = th2 < 1e-10
+    safe = np.where(small, 1.0, th)
+    a = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(safe)) / np.where(small, 1.0, th2))
+    b = np.where(small, 1.0 / 6.0 - th2 / 120.0, (safe - np.sin(safe)) / (np.where(small, 1.0, th2) * safe))
+    W = skew(w)
+    return np.eye(3) - a * W + b * (W @ W)

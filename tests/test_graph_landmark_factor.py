@@ -29,9 +29,9 @@ def scene(rng, c):
 
 
 def evaluate(kind, s, readout, z, jac=True):
-    c = len(s["rho"])
     return F.landmark_error(kind, s["R_k"][None], s["p_k"][None], s["p_a"][None], s["R_a"][None], s["p_b"][None],
-                            s["R_b"][None], np.array([0.4]), s["rho"][None], readout, s["omega"][None],
+                            s["R_b"][None], np.array([0.4]), s["rho"][None], readout,
+                            None if s["omega"] is None else s["omega"][None],
                             s["lm"][None], s["offs"][None], s["M"], R_BODY_CAMERA_THESIS, s["t_bc"],
                             z, camera=(K, DIST), jacobians=jac)
 
@@ -49,10 +49,13 @@ def perturbed(s, name, d):
     return s
 
 
+@pytest.mark.parametrize("rates", ["telemetry", "poses"])
 @pytest.mark.parametrize("kind,c", [("rae", 1), ("corners", 12)])
-def test_landmark_factor_jacobians_match_central_differences(kind, c):
+def test_landmark_factor_jacobians_match_central_differences(kind, c, rates):
     rng = np.random.default_rng(3)
     s = scene(rng, c)
+    if rates == "poses":                      # the body rate from the neighbour poses' rotations
+        s["omega"] = None
     readout = 0.05
     z = np.zeros((1, 3)) if kind == "rae" else np.zeros((1, c, 2))
     e0, J = evaluate(kind, s, readout, z)

@@ -307,7 +307,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         dt_ab = np.zeros(len(det_frame))
     lm_rows = LandmarkRows(kind="corners" if model == "corners" else "rae", k=det_frame, a=a_idx, b=b_idx,
                            dt_ab=dt_ab, row_fraction=np.clip(rows_v, 0.0, H_img) / H_img,
-                           omega_B=omega_B[det_frame], landmark_id=det_id,
+                           omega_B=(omega_B[det_frame] if _rates_from_telemetry(rs.body_rate, tel) else None),
+                           landmark_id=det_id,
                            p_landmark=np.array([lm_by_id[int(i)].position for i in det_id], float),
                            offsets_L=offsets, z=z, rolling_shutter=shutter)
     fs = FactorSet(var, track, att_rows, vel_rows, lm_rows, cam.R_body_camera, cam.t_body_camera, camera_model)
@@ -406,6 +407,13 @@ def _rpy(R_ned_frd):
     from fgloc.frames import matrix_to_euler_zyx
     roll, pitch, yaw = matrix_to_euler_zyx(R_ned_frd)
     return roll, pitch, yaw
+
+
+def _rates_from_telemetry(choice: str, tel) -> bool:
+    """Whether the rolling shutter turns the pose with the telemetry's body rates (``p, q, r``)
+    or with the neighbour poses' rotation (``poses``; ``auto``: the telemetry's when it has
+    them - slerped 10 Hz attitudes are too noisy for it)."""
+    return choice == "telemetry" or (choice == "auto" and tel.rates_frd is not None)
 
 
 def _repeated_ids(det_frame, det_id) -> int:

@@ -137,12 +137,15 @@ class RollingShutterConfig:
     ``readout_time``.  estimate_readout : make the readout a variable ``S(0)`` with a prior of
     ``readout_prior_sigma`` s around camera.yaml's value.  rae_row : the image row whose
     time an RAE point (corner 0 from PnP) takes: ``centroid`` (mean row of its corners) or
-    ``corner0``."""
+    ``corner0``.  body_rate : what turns the pose over a row's delay: ``telemetry`` (its
+    ``p, q, r``), ``poses`` (the neighbour frames' estimated rotations) or ``auto`` (the
+    telemetry's when it has them, else the poses')."""
 
     model: bool = True
     estimate_readout: bool = False
     readout_prior_sigma: float = 0.01
     rae_row: Literal["centroid", "corner0"] = "centroid"
+    body_rate: Literal["auto", "telemetry", "poses"] = "auto"
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,8 @@ class VelocityRows:
 @dataclass
 class LandmarkRows:
     """Landmark factors (see :func:`fgloc.graph.factors.landmark_error`): frame k, neighbours
-    a, b (m,), dt_ab (m,), row_fraction (m, c), omega_B (m, 3), landmark_id (m,), p_landmark
+    a, b (m,), dt_ab (m,), row_fraction (m, c), omega_B (m, 3) the body rate from the telemetry
+    or None (from the neighbour poses), landmark_id (m,), p_landmark
     (m, 3) nominal corner 0, offsets_L (m, c, 3), z (m, 3) or (m, c, 2)."""
 
     kind: str
@@ -72,7 +73,7 @@ class LandmarkRows:
     b: np.ndarray
     dt_ab: np.ndarray
     row_fraction: np.ndarray
-    omega_B: np.ndarray
+    omega_B: np.ndarray | None
     landmark_id: np.ndarray
     p_landmark: np.ndarray
     offsets_L: np.ndarray
@@ -140,7 +141,7 @@ class FactorSet:
     def _landmark(self, Rk, pk, Ra, pa, Rb, pb, rows, p_lm, Mis, ro, jacobians=True):
         lm = self.lm
         return F.landmark_error(lm.kind, Rk, pk, pa, Ra, pb, Rb, lm.dt_ab[rows], lm.row_fraction[rows], ro,
-                                lm.omega_B[rows], p_lm, lm.offsets_L[rows], Mis, self.R_bc, self.t_bc,
+                                None if lm.omega_B is None else lm.omega_B[rows], p_lm, lm.offsets_L[rows], Mis, self.R_bc, self.t_bc,
                                 lm.z[rows], self.camera, jacobians)
 
     def evaluate(self, values) -> dict:

@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
-from fgloc.frames import R_ENU_NED, R_FRD_FLU, euler_zyx_to_matrix, skew, so3_exp, so3_log, so3_right_jacobian_inv
+from fgloc.frames import (R_ENU_NED, R_FRD_FLU, euler_zyx_to_matrix, skew, so3_exp, so3_log, so3_right_jacobian,
+                          so3_right_jacobian_inv)
 from fgloc.models import cartesian_to_rae, rae_jacobian, rae_residual
 
 _EZ = np.array([0.0, 0.0, 1.0])
@@ -189,7 +190,8 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction,
     R_k (m, 3, 3), p_k (m, 3) : pose of the detection's frame; p_a, R_a, p_b, R_b : the
         neighbour poses whose difference over ``dt_ab`` (m,) s is the velocity (dt_ab 0: none).
     row_fraction (m, c) : image row / height of each point; ``readout`` s; omega_B (m, 3) FLU
-        body rate, rad/s.  p_landmark_L (m, 3) corner 0; offsets_L (m, c, 3) each point's
+        body rate, rad/s, or None: the rate of the neighbour poses,
+        ``omega = Log(R_a^T R_b) / dt_ab`` (then the neighbours' rotations enter too).  p_landmark_L (m, 3) corner 0; offsets_L (m, c, 3) each point's
         offset from corner 0 in L (RAE: zeros, c = 1).  M (3, 3) misalignment;
         R_bc (3, 3), t_bc (3,) the nominal mounting.  z : RAE (m, 3) or pixels (m, c, 2).
     camera : for corners, (K, dist) of the plumb_bob model or any object with
@@ -204,7 +206,13 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction,
     v = np.zeros((m, 3))
     v[has_v] = (np.asarray(p_b, float)[has_v] - np.asarray(p_a, float)[has_v]) / dt[has_v, None]
     tau = readout * rho                                                # (m, c) s after the stamp
-    w = np.asarray(omega_B, float)
+    R_a, R_b = np.asarray(R_a, float), np.asarray(R_b, float)
+    if omega_B is None:                                                # the neighbour poses' rate
+        phi = so3_log(np.swapaxes(R_a, -1, -2) @ R_b)
+        w = np.zeros((m, 3))
+        w[has_v] = phi[has_v] / dt[has_v, None]
+    else:
+        w = np.asarray(omega_B, float)
     E = so3_exp(tau[..., None] * w[:, None, :])                        # (m, c, 3, 3) R(tau) = R_k E
     P = np.asarray(p_landmark_L, float)[:, None, :] + np.asarray(offsets_L, float).reshape(m, c, 3)
     y = P - np.asarray(p_k, float)[:, None, :] - tau[..., None] * v[:, None, :]
@@ -234,16 +242,27 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction,
     H_pos = -GuEt
     GuEtRt = GuEt @ np.swapaxes(R_k, -1, -2)[:, None]                  # de / dy (L)
     scale = np.where(has_v, 1.0, 0.0) / np.where(has_v, dt, 1.0)
-    Ha_pos = GuEtRt @ np.asarray(R_a, float)[:, None] * (tau * scale[:, None])[..., None, None]
-    Hb_pos = -GuEtRt @ np.asarray(R_b, float)[:, None] * (tau * scale[:, None])[..., None, None]
+    Ha_pos = GuEtRt @ R_a[:, None] * (tau * scale[:, None])[..., None, None]
+    Hb_pos = -GuEtRt @ R_b[:, None] * (tau * scale[:, None])[..., None, None]
     zeros3 = np.zeros_like(H_rot)
     RtV = np.einsum("mji,mj->mi", R_k, v)                              # R_k^T v
     du_dtau = -np.einsum("mcji,mcj->mci", E, np.cross(w[:, None, :], q) + RtV[:, None, :])
     H_ro = np.einsum("mcij,mcj->mci", Gu, du_dtau) * rho[..., None]
+    Ha_rot = Hb_rot = zeros3
+    if omega_B is None:
+        # u = Exp(-tau w) q: du/dw = tau Exp(-tau w) [q]x Jr(-tau w); w = Log(R_a^T R_b) / dt:
+        # dw/dtheta_b = Jr^-1(phi) / dt, dw/dtheta_a = -Jr^-1(phi) (R_a^T R_b)^T / dt
+        Jr = so3_right_jacobian(-tau[..., None] * w[:, None, :])
+        du_dw = tau[..., None, None] * (np.swapaxes(E, -1, -2) @ skew(q) @ Jr)
+        Jinv = so3_right_jacobian_inv(phi) * scale[:, None, None]
+        Delta = np.swapaxes(R_a, -1, -2) @ R_b
+        Hw = Gu @ du_dw                                                # (m, c, di, 3) de / dw
+        Hb_rot = Hw @ Jinv[:, None]
+        Ha_rot = -Hw @ (Jinv @ np.swapaxes(Delta, -1, -2))[:, None]
     jac = LandmarkJacobians(
         pose=np.concatenate([H_rot, H_pos], -1).reshape(m, d, 6),
-        pose_a=np.concatenate([zeros3, Ha_pos], -1).reshape(m, d, 6),
-        pose_b=np.concatenate([zeros3, Hb_pos], -1).reshape(m, d, 6),
+        pose_a=np.concatenate([Ha_rot, Ha_pos], -1).reshape(m, d, 6),
+        pose_b=np.concatenate([Hb_rot, Hb_pos], -1).reshape(m, d, 6),
         misalignment=(G @ skew(X_C)).reshape(m, d, 3),
         landmark=GuEtRt.reshape(m, d, 3),
         readout=H_ro.reshape(m, d, 1))
