@@ -5,8 +5,10 @@ smoother:
     # thesis: diagonal RAE noise, sigma_R^2 = C R^4 and constant angle sigmas (eq. 4.33-4.34)
     # propagated: each detection's covariance from the corner pixel noise through PnP into
     #   RAE, full 3x3 (first order: sigma^2 (J^T J)^-1 of the 12-corner reprojection)
-    # corners: the 12 corner pixels of every detection as reprojection factors (gtsam Cal3DS2)
-    model: propagated
+    # corners: the 12 corner pixels of every detection as reprojection factors (each at its row's
+    #   time; the lens refinable)
+    # auto: corners when detections.csv has the corner columns, else propagated
+    model: auto
     pixel_sigma: 0.5         # px, 1 sigma; used when camera.yaml has no pixel_sigma
     thesis:                  # the same values as configs/thesis_sim.yaml ukf.measurement
       range_c: 1.5e-8        # eq. 4.33 / 5.3
@@ -51,6 +53,9 @@ smoother:
     misalignment:            # camera misalignment M(0) (spec section 5): mounting error + attitude bias
       estimate: true
       prior_sigma: 0.035     # rad per axis (2 deg)
+    intrinsics:              # the lens K(0) (corners model, plumb_bob): camera.yaml's calibration refined
+      estimate: true
+      prior_sigma: [3.0, 3.0, 3.0, 3.0, 0.01, 0.02, 0.001, 0.001]   # fx, fy, cx, cy px; k1, k2, p1, p2
     rolling_shutter:         # camera.yaml readout_time: each point at its row's time (spec section 1)
       model: true
       estimate_readout: false
@@ -63,6 +68,7 @@ smoother:
   refinement:
     enabled: auto            # auto: whenever calibration is on and landmarks.yaml has placement_sigma
     placement_sigma: 0.005   # m, when landmarks.yaml has none
+    yaw_sigma: 0.01          # rad, each sheet's yaw (corners model)
 
   fixed_lag:
     lag: 2.0                 # s

@@ -46,6 +46,9 @@ def perturbed(s, name, d):
         s["M"] = s["M"] @ so3_exp(d)
     elif name == "landmark":
         s["lm"] = s["lm"] + d
+    elif name == "landmark_yaw":                 # the offsets turn about Z_L
+        c, sn = np.cos(d[0]), np.sin(d[0])
+        s["offs"] = s["offs"] @ np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]]).T
     return s
 
 
@@ -59,7 +62,8 @@ def test_landmark_factor_jacobians_match_central_differences(kind, c, rates):
     readout = 0.05
     z = np.zeros((1, 3)) if kind == "rae" else np.zeros((1, c, 2))
     e0, J = evaluate(kind, s, readout, z)
-    for name, dim in (("pose", 6), ("pose_a", 6), ("pose_b", 6), ("misalignment", 3), ("landmark", 3)):
+    for name, dim in (("pose", 6), ("pose_a", 6), ("pose_b", 6), ("misalignment", 3), ("landmark", 3),
+                      ("landmark_yaw", 1)):
         num = np.empty((e0.shape[1], dim))
         for j in range(dim):
             d = np.zeros(dim)
@@ -70,6 +74,19 @@ def test_landmark_factor_jacobians_match_central_differences(kind, c, rates):
         ana = getattr(J, name)[0]
         scale = max(1.0, np.abs(num).max())
         np.testing.assert_allclose(ana, num, atol=2e-5 * scale, err_msg=name)
+    if kind == "corners":                     # the lens, [fx, fy, cx, cy, k1, k2, p1, p2]
+        k0 = F.intrinsics_vector(K, DIST)
+        num = np.empty((e0.shape[1], 8))
+        for j in range(8):
+            h = 1e-4 if j < 4 else 1e-7
+            cams = [F.with_intrinsics(K, DIST, k0 + sgn * h * np.eye(8)[j]) for sgn in (1, -1)]
+            ep, em = (F.landmark_error(kind, s["R_k"][None], s["p_k"][None], s["p_a"][None], s["R_a"][None],
+                                       s["p_b"][None], s["R_b"][None], np.array([0.4]), s["rho"][None], readout,
+                                       None if s["omega"] is None else s["omega"][None], s["lm"][None],
+                                       s["offs"][None], s["M"], R_BODY_CAMERA_THESIS, s["t_bc"], z, camera=cam,
+                                       jacobians=False)[0] for cam in cams)
+            num[:, j] = (ep - em)[0] / (2 * h)
+        np.testing.assert_allclose(J.intrinsics[0], num, rtol=1e-6, atol=1e-6 * np.abs(num).max())
     num = (evaluate(kind, s, readout + 1e-7, z, False)[0] - evaluate(kind, s, readout - 1e-7, z, False)[0]) / 2e-7
     np.testing.assert_allclose(J.readout[0, :, 0], num[0], atol=2e-5 * max(1.0, np.abs(num).max()))
     assert np.abs(J.pose_a).max() > 0 and np.abs(J.readout).max() > 0      # the premise: the shutter acts

@@ -23,7 +23,7 @@ def register(subparsers) -> None:
                    help="batch Levenberg-Marquardt over the whole flight, or the fixed-lag smoother")
     p.add_argument("--lag", type=float, default=None, metavar="S", help="fixed-lag window in seconds "
                    "(default: fixed_lag.lag of the config)")
-    p.add_argument("--measurement", choices=("thesis", "propagated", "corners"), default=None,
+    p.add_argument("--measurement", choices=("auto", "thesis", "propagated", "corners"), default=None,
                    help="landmark noise model (default: measurement.model of the config)")
     p.add_argument("--no-calibration", action="store_true",
                    help="do not calibrate the flight's constants (time offset, velocity latency, camera "

@@ -32,7 +32,7 @@ from fgloc.graph import noise as N
 from fgloc.graph.config import SmootherConfig
 from fgloc.graph.evaluator import AttitudeRows, FactorSet, LandmarkRows, Variables, VelocityRows
 from fgloc.graph.initialise import InitialEstimate, initialise
-from fgloc.graph.keys import LATENCY, MISALIGNMENT, OFFSET, OLA, READOUT, L, X
+from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, L, X, Y
 from fgloc.measurements import frame_times, group_by_frame
 from fgloc.models import MeasurementNoise, rae_jacobian
 from fgloc.stats import chi2_ppf
@@ -225,6 +225,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                                   and (mode == "batch" or "camera_misalignment" in (start or {}))),
                     readout=cal.enabled and rs.model and rs.estimate_readout,
                     offset0=offset0, readout0=readout0 if (cal.enabled and rs.model) else 0.0)
+    var.intrinsics = (cal.enabled and cal.intrinsics.estimate and _measurement_model(meas_cfg, flight) == "corners"
+                      and cam.distortion_model == "plumb_bob")
     shutter = cal.enabled and rs.model and (readout0 > 0 or var.readout)
     warnings = []
     if cal.enabled and cal.misalignment.estimate and not var.misalignment:
@@ -262,6 +264,10 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         m0 = np.asarray((start or {}).get("camera_misalignment", np.zeros(3)), float)
         values.insert(MISALIGNMENT, gtsam.Rot3.Expmap(m0))
         constants["camera_misalignment"] = CalibrationPrior(MISALIGNMENT, m0, np.full(3, cal.misalignment.prior_sigma))
+    if var.intrinsics:
+        k0 = F.intrinsics_vector(cam.K, cam.dist)
+        values.insert(LENS, k0)
+        constants["intrinsics"] = CalibrationPrior(LENS, k0, np.asarray(cal.intrinsics.prior_sigma, float))
     if var.readout:
         values.insert(READOUT, np.array([readout0]))
         constants["readout_time"] = CalibrationPrior(READOUT, np.array([readout0]), np.array([rs.readout_prior_sigma]))
@@ -272,12 +278,16 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
             p0 = np.asarray(lm_by_id[i].position, float)
             values.insert(L(i), p0)
             priors.append(gtsam.PriorFactorPoint3(L(i), p0, gtsam.noiseModel.Isotropic.Sigma(3, placement)))
+            if _measurement_model(meas_cfg, flight) == "corners":        # the sheet's yaw turns its corners
+                var.yaw_keys[i] = Y(i)
+                values.insert(Y(i), np.array([lm_by_id[i].yaw]))
+                priors.append(F.scalar_prior_factor(Y(i), lm_by_id[i].yaw, config.refinement.yaw_sigma))
 
     # ---- factor rows
     att_rows = AttitudeRows(k=np.arange(n), t=t, A0=A_all, omega0=omega_B)
     vel_rows = VelocityRows(prev=np.arange(n - 1), cur=np.arange(1, n), t_prev=t[:-1], t_cur=t[1:],
                             delta0=deltas.reshape(-1, 3))
-    model = meas_cfg.model
+    model = _measurement_model(meas_cfg, flight)
     corners_own = lmap.corners_own()
     H_img = float(cam.image_size[1])
     if model == "corners":
@@ -310,7 +320,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                            omega_B=(omega_B[det_frame] if _rates_from_telemetry(rs.body_rate, tel) else None),
                            landmark_id=det_id,
                            p_landmark=np.array([lm_by_id[int(i)].position for i in det_id], float),
-                           offsets_L=offsets, z=z, rolling_shutter=shutter)
+                           offsets_L=offsets, z=z, rolling_shutter=shutter,
+                           yaw0=C.landmark_yaws(det_id, lm_by_id), points_own=corners_own)
     fs = FactorSet(var, track, att_rows, vel_rows, lm_rows, cam.R_body_camera, cam.t_body_camera, camera_model)
 
     # ---- motion factors
@@ -407,6 +418,13 @@ def _rpy(R_ned_frd):
     from fgloc.frames import matrix_to_euler_zyx
     roll, pitch, yaw = matrix_to_euler_zyx(R_ned_frd)
     return roll, pitch, yaw
+
+
+def _measurement_model(meas_cfg, flight) -> str:
+    """``measurement.model``, with ``auto``: the corners when detections.csv has them."""
+    if meas_cfg.model != "auto":
+        return meas_cfg.model
+    return "corners" if flight.detections.corners_px is not None else "propagated"
 
 
 def _rates_from_telemetry(choice: str, tel) -> bool:

@@ -27,12 +27,14 @@ class MeasurementConfig:
     """How landmark detections enter the graph.
 
     model : ``thesis`` (diagonal RAE, eq. 4.33-4.34), ``propagated`` (corner pixel noise
-        through PnP into a full 3x3 RAE covariance) or ``corners`` (12 reprojection residuals
-        per detection).
+        through PnP into a full 3x3 RAE covariance), ``corners`` (12 reprojection residuals
+        per detection: the information limit, and the only one that places each corner at
+        its own row's time and can refine the lens) or ``auto`` (corners when detections.csv
+        has the corner columns, else propagated).
     pixel_sigma : corner noise (px, 1 sigma) used when camera.yaml has no ``pixel_sigma``.
     """
 
-    model: Literal["thesis", "propagated", "corners"] = "propagated"
+    model: Literal["auto", "thesis", "propagated", "corners"] = "auto"
     pixel_sigma: float = 0.5
     thesis: ThesisNoiseConfig = field(default_factory=ThesisNoiseConfig)
 
@@ -132,6 +134,17 @@ class MisalignmentConfig:
 
 
 @dataclass(frozen=True)
+class IntrinsicsConfig:
+    """The lens as a variable ``K(0)`` (corners model, plumb_bob lens): [fx, fy, cx, cy] px and
+    [k1, k2, p1, p2], priors of ``prior_sigma`` around camera.yaml's calibration (a
+    checkerboard calibration's own uncertainty is a fraction of these)."""
+
+    estimate: bool = True
+    prior_sigma: tuple[float, float, float, float, float, float, float, float] = (
+        3.0, 3.0, 3.0, 3.0, 0.01, 0.02, 0.001, 0.001)
+
+
+@dataclass(frozen=True)
 class RollingShutterConfig:
     """Rolling shutter (spec section 1) in the landmark factors, from camera.yaml
     ``readout_time``.  estimate_readout : make the readout a variable ``S(0)`` with a prior of
@@ -162,6 +175,7 @@ class CalibrationConfig:
     time_offset: TimeOffsetConfig = field(default_factory=TimeOffsetConfig)
     velocity_latency: LatencyConfig = field(default_factory=LatencyConfig)
     misalignment: MisalignmentConfig = field(default_factory=MisalignmentConfig)
+    intrinsics: IntrinsicsConfig = field(default_factory=IntrinsicsConfig)
     rolling_shutter: RollingShutterConfig = field(default_factory=RollingShutterConfig)
     observability: float = 0.5
 
@@ -171,10 +185,12 @@ class RefinementConfig:
     """Landmarks as variables with priors of ``placement_sigma`` (landmarks.yaml, else this).
 
     enabled : ``auto`` - whenever calibration is on and landmarks.yaml gives a
-    ``placement_sigma``; ``true`` / ``false`` - always / never."""
+    ``placement_sigma``; ``true`` / ``false`` - always / never.  yaw_sigma : rad, the prior
+    of each sheet's yaw (corners model: a sheet turned about its corner 0 moves its corners)."""
 
     enabled: bool | Literal["auto"] = "auto"
     placement_sigma: float = 0.005
+    yaw_sigma: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -273,10 +289,13 @@ class SmootherConfig:
              "calibration.time_offset.search_range / search_step must be at most 1e5 grid points"),
             (self.calibration.velocity_latency.prior_sigma > 0, "calibration.velocity_latency.prior_sigma must be > 0"),
             (self.calibration.misalignment.prior_sigma > 0, "calibration.misalignment.prior_sigma must be > 0"),
+            (all(v > 0 for v in self.calibration.intrinsics.prior_sigma),
+             "calibration.intrinsics.prior_sigma must be > 0"),
             (self.calibration.rolling_shutter.readout_prior_sigma > 0,
              "calibration.rolling_shutter.readout_prior_sigma must be > 0"),
             (0 < self.calibration.observability <= 1, "calibration.observability must lie in (0, 1]"),
             (self.refinement.placement_sigma > 0, "refinement.placement_sigma must be > 0"),
+            (self.refinement.yaw_sigma > 0, "refinement.yaw_sigma must be > 0"),
             (self.fixed_lag.lag > 0, "fixed_lag.lag must be > 0"),
             (self.optimizer.max_iterations > 0, "optimizer.max_iterations must be > 0"),
             (self.optimizer.relative_error_tol >= 0 and self.optimizer.absolute_error_tol >= 0,

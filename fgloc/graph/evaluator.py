@@ -17,8 +17,9 @@ from dataclasses import dataclass, field
 import gtsam
 import numpy as np
 
+from fgloc.frames import rot_z
 from fgloc.graph import factors as F
-from fgloc.graph.keys import LATENCY, MISALIGNMENT, OFFSET, OLA, READOUT, X
+from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, X
 
 
 @dataclass
@@ -32,9 +33,11 @@ class Variables:
     latency: bool = False
     misalignment: bool = False
     readout: bool = False
+    intrinsics: bool = False
     offset0: float = 0.0
     readout0: float = 0.0
     landmark_keys: dict[int, int] = field(default_factory=dict)
+    yaw_keys: dict[int, int] = field(default_factory=dict)
 
 
 @dataclass
@@ -65,7 +68,8 @@ class LandmarkRows:
     """Landmark factors (see :func:`fgloc.graph.factors.landmark_error`): frame k, neighbours
     a, b (m,), dt_ab (m,), row_fraction (m, c), omega_B (m, 3) the body rate from the telemetry
     or None (from the neighbour poses), landmark_id (m,), p_landmark
-    (m, 3) nominal corner 0, offsets_L (m, c, 3), z (m, 3) or (m, c, 2)."""
+    (m, 3) nominal corner 0, offsets_L (m, c, 3) at the nominal yaws ``yaw0`` (m,) of the
+    points ``points_own`` (c, 3) in the landmark's own axes, z (m, 3) or (m, c, 2)."""
 
     kind: str
     k: np.ndarray
@@ -79,6 +83,8 @@ class LandmarkRows:
     offsets_L: np.ndarray
     z: np.ndarray
     rolling_shutter: bool
+    yaw0: np.ndarray | None = None
+    points_own: np.ndarray | None = None
 
 
 class FactorSet:
@@ -112,6 +118,23 @@ class FactorSet:
         ro = float(values.atVector(READOUT)[0]) if v.readout else v.readout0
         return o, T, lat, Mis, ro
 
+    def _camera(self, values):
+        if self.var.intrinsics:
+            return F.with_intrinsics(*self.camera, values.atVector(LENS))
+        return self.camera
+
+    def _offsets(self, values, rows):
+        lm = self.lm
+        keys = self.var.yaw_keys
+        if not keys:
+            return lm.offsets_L[rows]
+        yaw = lm.yaw0[rows].copy()
+        for i, lid in enumerate(lm.landmark_id[rows]):
+            key = keys.get(int(lid))
+            if key is not None:
+                yaw[i] = values.atVector(key)[0]
+        return np.einsum("mij,cj->mci", rot_z(yaw), lm.points_own)
+
     def _landmark_positions(self, values, rows):
         p = self.lm.p_landmark[rows].copy()
         keys = self.var.landmark_keys
@@ -138,11 +161,11 @@ class FactorSet:
             return F.velocity_error(pa, Ra, pb, Rb, o, delta, rate)
         return F.velocity_error(pa, Ra, pb, Rb, o, vr.delta0[rows])
 
-    def _landmark(self, Rk, pk, Ra, pa, Rb, pb, rows, p_lm, Mis, ro, jacobians=True):
+    def _landmark(self, Rk, pk, Ra, pa, Rb, pb, rows, p_lm, offsets, Mis, ro, camera, jacobians=True):
         lm = self.lm
         return F.landmark_error(lm.kind, Rk, pk, pa, Ra, pb, Rb, lm.dt_ab[rows], lm.row_fraction[rows], ro,
-                                None if lm.omega_B is None else lm.omega_B[rows], p_lm, lm.offsets_L[rows], Mis, self.R_bc, self.t_bc,
-                                lm.z[rows], self.camera, jacobians)
+                                None if lm.omega_B is None else lm.omega_B[rows], p_lm, offsets, Mis,
+                                self.R_bc, self.t_bc, lm.z[rows], camera, jacobians)
 
     def evaluate(self, values) -> dict:
         """Every residual and Jacobian at ``values`` (all poses X(0..n-1) present)."""
@@ -163,7 +186,8 @@ class FactorSet:
         rows = np.arange(len(lm.k))
         if len(rows):
             out["lm"] = self._landmark(R_all[lm.k], p_all[lm.k], R_all[lm.a], p_all[lm.a], R_all[lm.b], p_all[lm.b],
-                                       rows, self._landmark_positions(values, rows), Mis, ro)
+                                       rows, self._landmark_positions(values, rows), self._offsets(values, rows), Mis,
+                                       ro, self._camera(values))
         return out
 
     def landmark_residuals(self, values) -> np.ndarray:
@@ -210,7 +234,8 @@ class FactorSet:
             Ra, pa, Rb, pb = Rk, pk, Rk, pk
         _, _, _, Mis, ro = self._scalars(values)
         rows = np.array([i])
-        return self._landmark(Rk, pk, Ra, pa, Rb, pb, rows, self._landmark_positions(values, rows), Mis, ro)
+        return self._landmark(Rk, pk, Ra, pa, Rb, pb, rows, self._landmark_positions(values, rows),
+                              self._offsets(values, rows), Mis, ro, self._camera(values))
 
     # ------------------------------------------------------------------ the CustomFactors
     def attitude_factor(self, i: int, noise):
@@ -265,8 +290,13 @@ class FactorSet:
         key = self.var.landmark_keys.get(int(lm.landmark_id[i]))
         if key is not None:
             slots[key] = ["landmark"]
+        key = self.var.yaw_keys.get(int(lm.landmark_id[i]))
+        if key is not None:
+            slots[key] = ["landmark_yaw"]
         if self.var.readout:
             slots[READOUT] = ["readout"]
+        if self.var.intrinsics:
+            slots[LENS] = ["intrinsics"]
         return [(key, tuple(v)) for key, v in slots.items()]
 
     def landmark_factor(self, i: int, noise):

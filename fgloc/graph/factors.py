@@ -136,10 +136,32 @@ def velocity_between_error(p_prev_L, R_prev, p_cur_L, R_cur, o_la, delta_ned, ra
 
 
 # --------------------------------------------------------------------------- projection
-def project_plumb_bob(X_C, K, dist):
+#: The lens parameters the corner factors can calibrate, in the order of the ``K(0)`` variable.
+INTRINSICS = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")
+
+
+def intrinsics_vector(K, dist) -> np.ndarray:
+    """(8,) [fx, fy, cx, cy, k1, k2, p1, p2] of a camera matrix and OpenCV distortion."""
+    d = np.zeros(4)
+    d[:min(4, len(dist))] = np.asarray(dist, float)[:4]
+    return np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], *d])
+
+
+def with_intrinsics(K, dist, vec):
+    """(K, dist) with :data:`INTRINSICS` replaced by ``vec`` (skew and k3 kept)."""
+    K = np.array(K, float)
+    K[0, 0], K[1, 1], K[0, 2], K[1, 2] = vec[:4]
+    d = np.zeros(5)
+    d[:min(5, len(dist))] = np.asarray(dist, float)[:5]
+    d[:4] = vec[4:8]
+    return K, d
+
+
+def project_plumb_bob(X_C, K, dist, intrinsics_jacobian: bool = False):
     """OpenCV pinhole + (k1, k2, p1, p2, k3) distortion, with its Jacobian.
 
-    X_C (..., 3) points in C -> (uv (..., 2) pixels, d uv / d X_C (..., 2, 3))."""
+    X_C (..., 3) points in C -> (uv (..., 2) pixels, d uv / d X_C (..., 2, 3)[, d uv / d
+    :data:`INTRINSICS` (..., 2, 8)])."""
     X_C = np.asarray(X_C, float)
     d = np.zeros(5)
     d[: min(5, len(dist))] = np.asarray(dist, float)[:5]
@@ -163,7 +185,17 @@ def project_plumb_bob(X_C, K, dist):
     N = np.zeros(X_C.shape[:-1] + (2, 3))                              # d (x, y) / d X_C
     N[..., 0, 0], N[..., 0, 2] = iz, -x * iz
     N[..., 1, 1], N[..., 1, 2] = iz, -y * iz
-    return uv, D @ N
+    if not intrinsics_jacobian:
+        return uv, D @ N
+    # d (xd, yd) / d (k1, k2, p1, p2), then through K
+    dxd = np.stack([x * r2, x * r2 * r2, 2 * x * y, r2 + 2 * x * x], -1)
+    dyd = np.stack([y * r2, y * r2 * r2, r2 + 2 * y * y, 2 * x * y], -1)
+    Hk = np.zeros(X_C.shape[:-1] + (2, 8))
+    Hk[..., 0, 0], Hk[..., 0, 2] = xd, 1.0
+    Hk[..., 1, 1], Hk[..., 1, 3] = yd, 1.0
+    Hk[..., 0, 4:] = fx * dxd + s * dyd
+    Hk[..., 1, 4:] = fy * dyd
+    return uv, D @ N, Hk
 
 
 # --------------------------------------------------------------------------- landmarks
@@ -171,7 +203,9 @@ def project_plumb_bob(X_C, K, dist):
 class LandmarkJacobians:
     """Jacobians of m landmark factors' residuals (m, d) w.r.t. each of their variables:
     pose k, neighbour poses a and b (the rolling shutter's velocity; zero without it), the
-    misalignment (3), the landmark's corner 0 (3), the readout time (1)."""
+    misalignment (3), the landmark's corner 0 (3), its yaw about Z_L (1: the points' offsets
+    from corner 0 turn with it), the readout time (1) and, for corners
+    through the plumb_bob lens, its :data:`INTRINSICS` (8)."""
 
     pose: np.ndarray
     pose_a: np.ndarray
@@ -179,6 +213,8 @@ class LandmarkJacobians:
     misalignment: np.ndarray
     landmark: np.ndarray
     readout: np.ndarray
+    landmark_yaw: np.ndarray | None = None
+    intrinsics: np.ndarray | None = None
 
 
 def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction, readout: float, omega_B,
@@ -214,7 +250,8 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction,
     else:
         w = np.asarray(omega_B, float)
     E = so3_exp(tau[..., None] * w[:, None, :])                        # (m, c, 3, 3) R(tau) = R_k E
-    P = np.asarray(p_landmark_L, float)[:, None, :] + np.asarray(offsets_L, float).reshape(m, c, 3)
+    offs = np.asarray(offsets_L, float).reshape(m, c, 3)
+    P = np.asarray(p_landmark_L, float)[:, None, :] + offs
     y = P - np.asarray(p_k, float)[:, None, :] - tau[..., None] * v[:, None, :]
     q = np.einsum("mji,mcj->mci", R_k, y)                              # R_k^T y
     u = np.einsum("mcji,mcj->mci", E, q)                               # body vector at the row's time
@@ -227,10 +264,11 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction,
             return e, None
         G = (rae_jacobian(w_N) @ R_bc)[:, None]                        # (m, 1, 3, 3) de / dX_C
     else:
+        Hk = None
         if hasattr(camera, "project_with_jacobian"):
             uv, G = camera.project_with_jacobian(X_C.reshape(-1, 3))
         else:
-            uv, G = project_plumb_bob(X_C.reshape(-1, 3), *camera)
+            uv, G, Hk = project_plumb_bob(X_C.reshape(-1, 3), *camera, intrinsics_jacobian=True)
         e = (uv.reshape(m, c, 2) - np.asarray(z, float).reshape(m, c, 2)).reshape(m, 2 * c)
         if not jacobians:
             return e, None
@@ -264,8 +302,10 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction,
         pose_a=np.concatenate([Ha_rot, Ha_pos], -1).reshape(m, d, 6),
         pose_b=np.concatenate([Hb_rot, Hb_pos], -1).reshape(m, d, 6),
         misalignment=(G @ skew(X_C)).reshape(m, d, 3),
+        landmark_yaw=np.einsum("mcij,mcj->mci", GuEtRt, np.cross(_EZ, offs)).reshape(m, d, 1),
         landmark=GuEtRt.reshape(m, d, 3),
-        readout=H_ro.reshape(m, d, 1))
+        readout=H_ro.reshape(m, d, 1),
+        intrinsics=None if kind == "rae" or Hk is None else Hk.reshape(m, d, len(INTRINSICS)))
     return e, jac
 
 

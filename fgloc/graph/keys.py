@@ -2,17 +2,19 @@
 
 ``X(k)``: body pose wTb (R_L_B, p_L) of the k-th estimated frame, a ``gtsam.Pose3``;
 ``L(j)``: corner 0 of landmark id j in L, a ``gtsam.Point3`` (landmark refinement only);
+``Y(j)``: the yaw of landmark id j about Z_L, a 1-vector (rad; refinement, corners model);
 ``O(0)``: the landmark alignment angle O_LA, a 1-vector (rad);
 ``T(0)``: the camera - telemetry time offset, a 1-vector (s);
 ``D(0)``: the GPS velocity latency apart from the attitude, a 1-vector (s);
 ``M(0)``: the camera misalignment, a ``gtsam.Rot3`` (spec section 5);
-``S(0)``: the rolling shutter's readout time, a 1-vector (s).
+``S(0)``: the rolling shutter's readout time, a 1-vector (s);
+``K(0)``: the lens, [fx, fy, cx, cy, k1, k2, p1, p2] (``factors.INTRINSICS``), an 8-vector.
 """
 from __future__ import annotations
 
-from gtsam.symbol_shorthand import D, L, M, O, S, T, X
+from gtsam.symbol_shorthand import D, K, L, M, O, S, T, X, Y
 
-__all__ = ["X", "L", "O", "T", "OLA", "OFFSET", "LATENCY", "MISALIGNMENT", "READOUT"]
+__all__ = ["X", "L", "Y", "O", "T", "OLA", "OFFSET", "LATENCY", "MISALIGNMENT", "READOUT", "LENS"]
 
 #: The single O_LA variable.
 OLA = O(0)
@@ -24,3 +26,5 @@ LATENCY = D(0)
 MISALIGNMENT = M(0)
 #: The readout-time variable.
 READOUT = S(0)
+#: The lens intrinsics variable.
+LENS = K(0)

@@ -31,7 +31,8 @@ from fgloc.graph import noise as N
 from fgloc.graph.build import LandmarkFactor, Problem, build_problem
 from fgloc.graph.config import OptimizerConfig, SmootherConfig, load_smoother_config
 from fgloc.graph import calibration as C
-from fgloc.graph.keys import LATENCY, MISALIGNMENT, OFFSET, OLA, READOUT, X
+from fgloc.graph import factors as F
+from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, X
 from fgloc.trajectory import Trajectory
 
 
@@ -335,15 +336,25 @@ def _calibration(prob: Problem, values, marginal) -> dict:
     if var.readout:
         out["readout_time"] = float(values.atVector(READOUT)[0])
         out["readout_time_sigma"] = float(sig(READOUT)[0])
+    if var.intrinsics:
+        k, k0 = values.atVector(LENS), prob.constants["intrinsics"].mean
+        out["intrinsics"] = dict(zip(F.INTRINSICS, (float(v) for v in k)))
+        out["intrinsics_change"] = dict(zip(F.INTRINSICS, (float(v) for v in k - k0)))
+        out["intrinsics_sigma"] = dict(zip(F.INTRINSICS, (float(v) for v in sig(LENS))))
     if var.landmark_keys:
         out["landmark_offsets"] = {str(i): [float(v) for v in values.atPoint3(key) - prob.initial.atPoint3(key)]
                                    for i, key in var.landmark_keys.items()}
         out["landmark_offsets_sigma"] = {str(i): [float(v) for v in sig(key)]
                                          for i, key in var.landmark_keys.items()}
+    if var.yaw_keys:
+        out["landmark_yaw_offsets"] = {str(i): float(values.atVector(key)[0] - prob.initial.atVector(key)[0])
+                                       for i, key in var.yaw_keys.items()}
+        out["landmark_yaw_offsets_sigma"] = {str(i): float(sig(key)[0]) for i, key in var.yaw_keys.items()}
     return out
 
 
-_LABELS = {"camera_misalignment": (" about camera x", " about camera y", " about camera z")}
+_LABELS = {"camera_misalignment": (" about camera x", " about camera y", " about camera z"),
+           "intrinsics": tuple(f" {name}" for name in F.INTRINSICS)}
 
 
 def _calibration_warnings(info: dict) -> list[str]:
@@ -405,8 +416,8 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     update_s = np.zeros(n)
     frame_s = np.zeros(n)
     fallbacks = [0]
-    globals_ = [k for k in (OLA, OFFSET, LATENCY, MISALIGNMENT, READOUT) if prob.initial.exists(k)]
-    globals_ += list(prob.landmark_keys.values())
+    globals_ = [k for k in (OLA, OFFSET, LATENCY, MISALIGNMENT, READOUT, LENS) if prob.initial.exists(k)]
+    globals_ += list(prob.landmark_keys.values()) + list(prob.variables.yaw_keys.values())
 
     def marginal(key):
         try:
