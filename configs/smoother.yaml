@@ -61,8 +61,10 @@ smoother:
       estimate_readout: false
       readout_prior_sigma: 0.01  # s, around camera.yaml's readout_time when estimated
       rae_row: centroid      # centroid | corner0: the row whose time an RAE point takes
-      body_rate: auto        # auto | telemetry | poses: what turns the pose over a row's delay (auto: the
-                             # telemetry's p, q, r when it has them, else the neighbour poses' rotation)
+      body_rate: poses       # poses | telemetry | auto: what turns the pose over a row's delay: the quadratic
+                             # through the neighbour poses' rotations (more accurate than a logged gyro's
+                             # p, q, r at a few mrad/s of noise), the telemetry's p, q, r, or auto (those
+                             # when the telemetry has them)
     observability: 0.5       # posterior / prior sigma above this: not observed, stays at its prior (warned)
 
   refinement:
@@ -91,6 +93,7 @@ smoother:
     lambda_initial: 1.0e-5     # damping lambda I; x factor on a rejected step, / factor on an accepted one
     lambda_factor: 10.0
     lambda_upper_bound: 1.0e+5  # LM gives up when lambda reaches this (GTSAM's default)
+    warm_start_pixel_sigma: 0.5  # px: tighter corner noise is first solved at this noise (a warm start)
 
   initialisation:
     cluster_radius: 0.25     # m, per-detection position hypotheses closer than this agree

@@ -30,7 +30,7 @@ def scene(rng, c):
 
 def evaluate(kind, s, readout, z, jac=True):
     return F.landmark_error(kind, s["R_k"][None], s["p_k"][None], s["p_a"][None], s["R_a"][None], s["p_b"][None],
-                            s["R_b"][None], np.array([0.4]), s["rho"][None], readout,
+                            s["R_b"][None], np.array([[0.2, 0.25]]), s["rho"][None], readout,
                             None if s["omega"] is None else s["omega"][None],
                             s["lm"][None], s["offs"][None], s["M"], R_BODY_CAMERA_THESIS, s["t_bc"],
                             z, camera=(K, DIST), jacobians=jac)
@@ -81,7 +81,8 @@ def test_landmark_factor_jacobians_match_central_differences(kind, c, rates):
             h = 1e-4 if j < 4 else 1e-7
             cams = [F.with_intrinsics(K, DIST, k0 + sgn * h * np.eye(8)[j]) for sgn in (1, -1)]
             ep, em = (F.landmark_error(kind, s["R_k"][None], s["p_k"][None], s["p_a"][None], s["R_a"][None],
-                                       s["p_b"][None], s["R_b"][None], np.array([0.4]), s["rho"][None], readout,
+                                       s["p_b"][None], s["R_b"][None], np.array([[0.2, 0.25]]), s["rho"][None],
+                                       readout,
                                        None if s["omega"] is None else s["omega"][None], s["lm"][None],
                                        s["offs"][None], s["M"], R_BODY_CAMERA_THESIS, s["t_bc"], z, camera=cam,
                                        jacobians=False)[0] for cam in cams)

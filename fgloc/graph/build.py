@@ -147,11 +147,13 @@ def _calibration_start(flight, config, per_det, track, t_all, frames_all, src, s
 
 
 def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress: bool = False,
-                  start: dict | None = None) -> Problem:
+                  start: dict | None = None, pixel_sigma: float | None = None,
+                  coarse: tuple[float, float] | None = None) -> Problem:
     """Turn ``flight`` into a :class:`Problem` (see module doc).
 
     ``start``: calibration results of an earlier run (summary.json ``calibration``) to start
-    from instead of searching.  Bad input: no landmark ever seen -> :class:`EstimationError`;
+    from instead of searching; ``coarse``: (offset, latency) of a coarse search already made;
+    ``pixel_sigma``: corner noise to use instead of camera.yaml's (px).  Bad input: no landmark ever seen -> :class:`EstimationError`;
     frames outside the telemetry span are left out and counted (``frames_outside_telemetry``);
     detections of ids missing from landmarks.yaml are skipped and counted
     (``unknown_id_detections``, ``unknown_ids``); a telemetry gap longer than
@@ -185,7 +187,10 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         per_det = (np.concatenate([np.full(len(m.landmark_id), m.frame) for m in known]),
                    np.concatenate([m.landmark_id for m in known]),
                    np.concatenate([m.corners_px for m in known]))
-    offset0, latency0, coarse = _calibration_start(flight, config, per_det, track, t_all, frames_all, src, start)
+    if coarse is not None:
+        (offset0, latency0), coarse = coarse, None
+    else:
+        offset0, latency0, coarse = _calibration_start(flight, config, per_det, track, t_all, frames_all, src, start)
 
     inside = (t_all + offset0 >= t_tel[0] - 1e-9) & (t_all + offset0 <= t_tel[-1] + 1e-9)
     frames, t = frames_all[inside], t_all[inside]
@@ -311,12 +316,12 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         backward = mode != "batch"                       # fixed-lag: the next frame is not there yet
         a_idx = np.maximum(det_frame - 1, 0)
         b_idx = det_frame if backward else np.minimum(det_frame + 1, n - 1)
-        dt_ab = t[b_idx] - t[a_idx]
+        h_ab = np.column_stack([t[det_frame] - t[a_idx], t[b_idx] - t[det_frame]])   # 0: no such neighbour
     else:
         a_idx = b_idx = det_frame
-        dt_ab = np.zeros(len(det_frame))
+        h_ab = np.zeros((len(det_frame), 2))
     lm_rows = LandmarkRows(kind="corners" if model == "corners" else "rae", k=det_frame, a=a_idx, b=b_idx,
-                           dt_ab=dt_ab, row_fraction=np.clip(rows_v, 0.0, H_img) / H_img,
+                           h_ab=h_ab, row_fraction=np.clip(rows_v, 0.0, H_img) / H_img,
                            omega_B=(omega_B[det_frame] if _rates_from_telemetry(rs.body_rate, tel) else None),
                            landmark_id=det_id,
                            p_landmark=np.array([lm_by_id[int(i)].position for i in det_id], float),
@@ -356,7 +361,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         motion[k].append(fs.velocity_factor(k - 1, gtsam.noiseModel.Diagonal.Sigmas(sig)))
 
     # ---- landmark factors
-    pixel_sigma = float(cam.pixel_sigma) if cam.pixel_sigma else meas_cfg.pixel_sigma
+    if pixel_sigma is None:
+        pixel_sigma = float(cam.pixel_sigma) if cam.pixel_sigma else meas_cfg.pixel_sigma
     dof = 2 * len(corners_own) if model == "corners" else 3
     cov_all = _landmark_covariances(model, cam, meas_cfg, init, det_frame, det_id, det_v, z, lm_by_id,
                                     corners_own, pixel_sigma)
@@ -402,6 +408,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         "rolling_shutter_modelled": bool(shutter),
         "landmarks_refined": bool(refine),
         "build_s": time.perf_counter() - t_start,
+        "time_offset_start": (float(offset0), float(latency0)),
     }
     if coarse is not None:
         info["time_offset_coarse"] = {"offset": coarse.offset, "attitude_cue": coarse.attitude_cue,

@@ -150,15 +150,15 @@ class RollingShutterConfig:
     ``readout_time``.  estimate_readout : make the readout a variable ``S(0)`` with a prior of
     ``readout_prior_sigma`` s around camera.yaml's value.  rae_row : the image row whose
     time an RAE point (corner 0 from PnP) takes: ``centroid`` (mean row of its corners) or
-    ``corner0``.  body_rate : what turns the pose over a row's delay: ``telemetry`` (its
-    ``p, q, r``), ``poses`` (the neighbour frames' estimated rotations) or ``auto`` (the
-    telemetry's when it has them, else the poses')."""
+    ``corner0``.  body_rate : what turns the pose over a row's delay: ``poses`` (the quadratic
+    through the neighbour frames' estimated rotations; more accurate than a logged gyro),
+    ``telemetry`` (its ``p, q, r``) or ``auto`` (the telemetry's when it has them)."""
 
     model: bool = True
     estimate_readout: bool = False
     readout_prior_sigma: float = 0.01
     rae_row: Literal["centroid", "corner0"] = "centroid"
-    body_rate: Literal["auto", "telemetry", "poses"] = "auto"
+    body_rate: Literal["auto", "telemetry", "poses"] = "poses"
 
 
 @dataclass(frozen=True)
@@ -220,6 +220,8 @@ class OptimizerConfig:
         cost before and after each iteration.  lambda_initial, lambda_factor,
         lambda_upper_bound : damping ``lambda I``, multiplied by the factor after a rejected
         step and divided after an accepted one; at the upper bound LM gives up.
+    warm_start_pixel_sigma : px; a flight whose corner noise is below it is first solved with
+        this noise, and that solution starts the real solve (null: never).
     """
 
     backend: Literal["python", "gtsam"] = "python"
@@ -229,6 +231,7 @@ class OptimizerConfig:
     lambda_initial: float = 1.0e-5
     lambda_factor: float = 10.0
     lambda_upper_bound: float = 1.0e5
+    warm_start_pixel_sigma: float | None = 0.5
 
 
 @dataclass(frozen=True)

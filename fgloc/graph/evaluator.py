@@ -66,7 +66,7 @@ class VelocityRows:
 @dataclass
 class LandmarkRows:
     """Landmark factors (see :func:`fgloc.graph.factors.landmark_error`): frame k, neighbours
-    a, b (m,), dt_ab (m,), row_fraction (m, c), omega_B (m, 3) the body rate from the telemetry
+    a, b (m,), h_ab (m, 2) seconds from the neighbours to frame k (0: none), row_fraction (m, c), omega_B (m, 3) the body rate from the telemetry
     or None (from the neighbour poses), landmark_id (m,), p_landmark
     (m, 3) nominal corner 0, offsets_L (m, c, 3) at the nominal yaws ``yaw0`` (m,) of the
     points ``points_own`` (c, 3) in the landmark's own axes, z (m, 3) or (m, c, 2)."""
@@ -75,7 +75,7 @@ class LandmarkRows:
     k: np.ndarray
     a: np.ndarray
     b: np.ndarray
-    dt_ab: np.ndarray
+    h_ab: np.ndarray
     row_fraction: np.ndarray
     omega_B: np.ndarray | None
     landmark_id: np.ndarray
@@ -163,7 +163,7 @@ class FactorSet:
 
     def _landmark(self, Rk, pk, Ra, pa, Rb, pb, rows, p_lm, offsets, Mis, ro, camera, jacobians=True):
         lm = self.lm
-        return F.landmark_error(lm.kind, Rk, pk, pa, Ra, pb, Rb, lm.dt_ab[rows], lm.row_fraction[rows], ro,
+        return F.landmark_error(lm.kind, Rk, pk, pa, Ra, pb, Rb, lm.h_ab[rows], lm.row_fraction[rows], ro,
                                 None if lm.omega_B is None else lm.omega_B[rows], p_lm, offsets, Mis,
                                 self.R_bc, self.t_bc, lm.z[rows], camera, jacobians)
 

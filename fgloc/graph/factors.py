@@ -217,19 +217,41 @@ class LandmarkJacobians:
     intrinsics: np.ndarray | None = None
 
 
-def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction, readout: float, omega_B,
+def shutter_weights(h_a, h_b, tau):
+    """Weights (c_a, c_b) (m, c) and their tau-derivatives of the motion over a row's delay:
+    ``x(tau) - x_k = c_a (x_a - x_k) + c_b (x_b - x_k)`` for the neighbour frames at -h_a and
+    +h_b seconds (m,; 0: that neighbour is absent), tau (m, c) s.  Both present: the quadratic
+    through the three (Lagrange); one: the straight line to it; none: no motion."""
+    ha = np.asarray(h_a, float)[:, None]
+    hb = np.asarray(h_b, float)[:, None]
+    both = (ha > 0) & (hb > 0)
+    only_b = (ha <= 0) & (hb > 0)
+    only_a = (ha > 0) & (hb <= 0)
+    H = np.where(both, ha + hb, 1.0)
+    sa, sb = np.where(ha > 0, ha, 1.0), np.where(hb > 0, hb, 1.0)
+    c_a = np.where(both, tau * (tau - hb) / (sa * H), np.where(only_a, -tau / sa, 0.0))
+    c_b = np.where(both, tau * (tau + ha) / (sb * H), np.where(only_b, tau / sb, 0.0))
+    d_a = np.where(both, (2 * tau - hb) / (sa * H), np.where(only_a, -1.0 / sa, 0.0)) * np.ones_like(tau)
+    d_b = np.where(both, (2 * tau + ha) / (sb * H), np.where(only_b, 1.0 / sb, 0.0)) * np.ones_like(tau)
+    return c_a, c_b, d_a, d_b
+
+
+def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, h_ab, row_fraction, readout: float, omega_B,
                    p_landmark_L, offsets_L, M, R_bc, t_bc, z, camera=None, jacobians: bool = True):
     """Residuals (m, d) of m landmark factors and their Jacobians (see module doc).
 
     kind : ``"rae"`` (d = 3: the RAE of corner 0, eq. 4.22-4.27, angles wrapped) or
         ``"corners"`` (d = 2c: the c corner pixels).
     R_k (m, 3, 3), p_k (m, 3) : pose of the detection's frame; p_a, R_a, p_b, R_b : the
-        neighbour poses whose difference over ``dt_ab`` (m,) s is the velocity (dt_ab 0: none).
-    row_fraction (m, c) : image row / height of each point; ``readout`` s; omega_B (m, 3) FLU
-        body rate, rad/s, or None: the rate of the neighbour poses,
-        ``omega = Log(R_a^T R_b) / dt_ab`` (then the neighbours' rotations enter too).  p_landmark_L (m, 3) corner 0; offsets_L (m, c, 3) each point's
-        offset from corner 0 in L (RAE: zeros, c = 1).  M (3, 3) misalignment;
-        R_bc (3, 3), t_bc (3,) the nominal mounting.  z : RAE (m, 3) or pixels (m, c, 2).
+        neighbour frames' poses, ``h_ab`` (m, 2) seconds before and after it (0: absent).  The
+        pose at a row's delay tau follows the quadratic through the three poses
+        (:func:`shutter_weights`): ``p(tau) = p_k + c_a (p_a - p_k) + c_b (p_b - p_k)`` and
+        ``R(tau) = R_k Exp(c_a Log(R_k^T R_a) + c_b Log(R_k^T R_b))``, or, with ``omega_B``
+        (m, 3) the telemetry's FLU body rate, ``R(tau) = R_k Exp(tau omega_B)``.
+    row_fraction (m, c) : image row / height of each point; ``readout`` s.  p_landmark_L
+        (m, 3) corner 0; offsets_L (m, c, 3) each point's offset from corner 0 in L (RAE:
+        zeros, c = 1).  M (3, 3) misalignment; R_bc (3, 3), t_bc (3,) the nominal mounting.
+        z : RAE (m, 3) or pixels (m, c, 2).
     camera : for corners, (K, dist) of the plumb_bob model or any object with
         ``project_with_jacobian(X_C) -> (uv, J)``.
     """
@@ -237,22 +259,24 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction,
     m = len(R_k)
     rho = np.asarray(row_fraction, float).reshape(m, -1)
     c = rho.shape[1]
-    dt = np.asarray(dt_ab, float)
-    has_v = dt > 0
-    v = np.zeros((m, 3))
-    v[has_v] = (np.asarray(p_b, float)[has_v] - np.asarray(p_a, float)[has_v]) / dt[has_v, None]
+    h = np.asarray(h_ab, float).reshape(m, 2)
     tau = readout * rho                                                # (m, c) s after the stamp
+    c_a, c_b, d_a, d_b = shutter_weights(h[:, 0], h[:, 1], tau)
+    p_k = np.asarray(p_k, float)
     R_a, R_b = np.asarray(R_a, float), np.asarray(R_b, float)
-    if omega_B is None:                                                # the neighbour poses' rate
-        phi = so3_log(np.swapaxes(R_a, -1, -2) @ R_b)
-        w = np.zeros((m, 3))
-        w[has_v] = phi[has_v] / dt[has_v, None]
+    dpa, dpb = np.asarray(p_a, float) - p_k, np.asarray(p_b, float) - p_k
+    shift = c_a[..., None] * dpa[:, None] + c_b[..., None] * dpb[:, None]         # p(tau) - p_k
+    if omega_B is None:                                                # the neighbour poses' rotation
+        phi_a = so3_log(np.swapaxes(R_k, -1, -2) @ R_a)
+        phi_b = so3_log(np.swapaxes(R_k, -1, -2) @ R_b)
+        phi = c_a[..., None] * phi_a[:, None] + c_b[..., None] * phi_b[:, None]
     else:
         w = np.asarray(omega_B, float)
-    E = so3_exp(tau[..., None] * w[:, None, :])                        # (m, c, 3, 3) R(tau) = R_k E
+        phi = tau[..., None] * w[:, None, :]
+    E = so3_exp(phi)                                                   # (m, c, 3, 3) R(tau) = R_k E
     offs = np.asarray(offsets_L, float).reshape(m, c, 3)
     P = np.asarray(p_landmark_L, float)[:, None, :] + offs
-    y = P - np.asarray(p_k, float)[:, None, :] - tau[..., None] * v[:, None, :]
+    y = P - p_k[:, None, :] - shift
     q = np.einsum("mji,mcj->mci", R_k, y)                              # R_k^T y
     u = np.einsum("mcji,mcj->mci", E, q)                               # body vector at the row's time
     Rm = np.asarray(R_bc, float) @ np.asarray(M, float)
@@ -263,6 +287,7 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction,
         if not jacobians:
             return e, None
         G = (rae_jacobian(w_N) @ R_bc)[:, None]                        # (m, 1, 3, 3) de / dX_C
+        Hk = None
     else:
         Hk = None
         if hasattr(camera, "project_with_jacobian"):
@@ -275,28 +300,32 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction,
         G = G.reshape(m, c, 2, 3)
     d = e.shape[1]
     Gu = G @ Rm.T                                                      # de / du
-    GuEt = Gu @ np.swapaxes(E, -1, -2)                                 # de / dq
-    H_rot = GuEt @ skew(q)
-    H_pos = -GuEt
+    Et = np.swapaxes(E, -1, -2)
+    GuEt = Gu @ Et                                                     # de / dq
     GuEtRt = GuEt @ np.swapaxes(R_k, -1, -2)[:, None]                  # de / dy (L)
-    scale = np.where(has_v, 1.0, 0.0) / np.where(has_v, dt, 1.0)
-    Ha_pos = GuEtRt @ R_a[:, None] * (tau * scale[:, None])[..., None, None]
-    Hb_pos = -GuEtRt @ R_b[:, None] * (tau * scale[:, None])[..., None, None]
+    # translation: y = P - p_k - c_a (p_a - p_k) - c_b (p_b - p_k); dp = R dp_local
+    H_pos = -GuEt * (1.0 - c_a - c_b)[..., None, None]
+    Ha_pos = -(GuEtRt @ R_a[:, None]) * c_a[..., None, None]
+    Hb_pos = -(GuEtRt @ R_b[:, None]) * c_b[..., None, None]
+    # rotation: u = Exp(phi)^T R_k^T y, du/dphi = E^T [q]x Jr(-phi)
+    H_rot = GuEt @ skew(q)
+    Hphi = GuEt @ skew(q) @ so3_right_jacobian(-phi)                   # de / dphi
+    dydtau = -(d_a[..., None] * dpa[:, None] + d_b[..., None] * dpb[:, None])
+    du_dtau = np.einsum("mcij,mcj->mci", Et, np.einsum("mji,mcj->mci", R_k, dydtau))
     zeros3 = np.zeros_like(H_rot)
-    RtV = np.einsum("mji,mj->mi", R_k, v)                              # R_k^T v
-    du_dtau = -np.einsum("mcji,mcj->mci", E, np.cross(w[:, None, :], q) + RtV[:, None, :])
-    H_ro = np.einsum("mcij,mcj->mci", Gu, du_dtau) * rho[..., None]
     Ha_rot = Hb_rot = zeros3
     if omega_B is None:
-        # u = Exp(-tau w) q: du/dw = tau Exp(-tau w) [q]x Jr(-tau w); w = Log(R_a^T R_b) / dt:
-        # dw/dtheta_b = Jr^-1(phi) / dt, dw/dtheta_a = -Jr^-1(phi) (R_a^T R_b)^T / dt
-        Jr = so3_right_jacobian(-tau[..., None] * w[:, None, :])
-        du_dw = tau[..., None, None] * (np.swapaxes(E, -1, -2) @ skew(q) @ Jr)
-        Jinv = so3_right_jacobian_inv(phi) * scale[:, None, None]
-        Delta = np.swapaxes(R_a, -1, -2) @ R_b
-        Hw = Gu @ du_dw                                                # (m, c, di, 3) de / dw
-        Hb_rot = Hw @ Jinv[:, None]
-        Ha_rot = -Hw @ (Jinv @ np.swapaxes(Delta, -1, -2))[:, None]
+        # phi_x = Log(R_k^T R_x): d/dtheta_x = Jr^-1(phi_x), d/dtheta_k = -Jr^-1(phi_x) (R_k^T R_x)^T
+        Ja, Jb = so3_right_jacobian_inv(phi_a), so3_right_jacobian_inv(phi_b)
+        Da, Db = np.swapaxes(R_k, -1, -2) @ R_a, np.swapaxes(R_k, -1, -2) @ R_b
+        Ha_rot = (Hphi @ Ja[:, None]) * c_a[..., None, None]
+        Hb_rot = (Hphi @ Jb[:, None]) * c_b[..., None, None]
+        H_rot = H_rot - (Hphi @ (Ja @ np.swapaxes(Da, -1, -2))[:, None]) * c_a[..., None, None] \
+            - (Hphi @ (Jb @ np.swapaxes(Db, -1, -2))[:, None]) * c_b[..., None, None]
+        dphi = d_a[..., None] * phi_a[:, None] + d_b[..., None] * phi_b[:, None]
+    else:
+        dphi = np.broadcast_to(w[:, None, :], phi.shape)
+    H_ro = (np.einsum("mcij,mcj->mci", Gu, du_dtau) + np.einsum("mcij,mcj->mci", Hphi, dphi)) * rho[..., None]
     jac = LandmarkJacobians(
         pose=np.concatenate([H_rot, H_pos], -1).reshape(m, d, 6),
         pose_a=np.concatenate([Ha_rot, Ha_pos], -1).reshape(m, d, 6),
@@ -305,7 +334,7 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, dt_ab, row_fraction,
         landmark_yaw=np.einsum("mcij,mcj->mci", GuEtRt, np.cross(_EZ, offs)).reshape(m, d, 1),
         landmark=GuEtRt.reshape(m, d, 3),
         readout=H_ro.reshape(m, d, 1),
-        intrinsics=None if kind == "rae" or Hk is None else Hk.reshape(m, d, len(INTRINSICS)))
+        intrinsics=None if Hk is None else Hk.reshape(m, d, len(INTRINSICS)))
     return e, jac
 
 
@@ -313,7 +342,7 @@ def rae_error(R_L_B, p_L, p_landmark_L, z_rae, jacobians: bool = True):
     """One RAE factor without calibration: ``(e (3,), H_pose (3, 6), H_landmark (3, 3))``."""
     one = np.zeros((1, 3))
     e, J = landmark_error("rae", np.asarray(R_L_B, float)[None], np.asarray(p_L, float)[None], one, np.eye(3)[None],
-                          one, np.eye(3)[None], np.zeros(1), np.zeros((1, 1)), 0.0, one,
+                          one, np.eye(3)[None], np.zeros((1, 2)), np.zeros((1, 1)), 0.0, one,
                           np.asarray(p_landmark_L, float)[None], np.zeros((1, 1, 3)), np.eye(3), np.eye(3),
                           np.zeros(3), np.asarray(z_rae, float)[None], jacobians=jacobians)
     if not jacobians:

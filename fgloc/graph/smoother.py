@@ -233,18 +233,20 @@ def _graph(prob: Problem, rejected: set, pinned: dict | None = None) -> gtsam.No
     return g
 
 
-def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
-    t0 = time.perf_counter()
+def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, start=None):
+    """Levenberg-Marquardt from ``start`` (default the problem's initial values), then the
+    chi-square gate and re-solves.  Returns (values, graph, rejected rows, iterations, stops)."""
+    start = prob.initial if start is None else start
     rejected: set = set()
     graph = _graph(prob, rejected)
-    with _Prepared(prob, prob.initial):
-        cost0 = graph.error(prob.initial)
+    with _Prepared(prob, start):
+        cost0 = graph.error(start)
     if not np.isfinite(cost0):
         raise EstimationError(f"smoother: the cost at the initial values is {cost0} - non-finite numbers in "
                               "the detections or telemetry?")
     stats: dict = {}
-    values, iters = optimise(prob, graph, prob.initial, cfg, progress, stats)
-    solves, iterations, stops = 1, [iters], [stats.get("stop")]
+    values, iters = optimise(prob, graph, start, cfg, progress, stats)
+    iterations, stops = [iters], [stats.get("stop")]
     rows = {lf.index: lf for lfs in prob.landmarks for lf in lfs}
     for _ in range(cfg.robust.gate_iterations):
         d2 = _d2_all(prob, values)
@@ -255,9 +257,15 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
         graph = _graph(prob, rejected)
         stats = {}
         values, iters = optimise(prob, graph, values, cfg, progress, stats)
-        solves += 1
         iterations.append(iters)
         stops.append(stats.get("stop"))
+    return values, graph, rejected, iterations, stops
+
+
+def _batch(prob: Problem, cfg: SmootherConfig, progress: bool, start=None):
+    t0 = time.perf_counter()
+    values, graph, rejected, iterations, stops = _solve_gated(prob, cfg, progress, start)
+    solves = len(iterations)
     marg = _marginals(prob, graph, values)
     pinned = _unobserved(prob, marg, cfg.calibration.observability)
     if pinned:                                 # what the flight cannot see stays at its prior
@@ -293,6 +301,23 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     info["calibration"] = _calibration(prob, values, marg.marginalCovariance)
     info["calibration_pinned"] = {name: [bool(b) for b in mask] for name, mask in pinned.items()}
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
+
+
+def _warm_start(flight, cfg: SmootherConfig, prob: Problem, progress: bool, calibration):
+    """Start values for a problem whose landmark noise is much tighter than
+    ``optimizer.warm_start_pixel_sigma``: the solution of the same graph with that noise.
+    From the initial values the model errors a calibration removes (rolling shutter,
+    misalignment, map) are hundreds of such sigmas, where the robust kernel would switch
+    every landmark off; the looser solve brings them within a few.  None when not needed."""
+    ws = cfg.optimizer.warm_start_pixel_sigma
+    if not ws or prob.info["pixel_sigma"] >= ws:
+        return None
+    loose = build_problem(flight, cfg, "batch", progress, start=calibration, pixel_sigma=ws,
+                          coarse=prob.info.get("time_offset_start"))
+    values = _solve_gated(loose, cfg, progress)[0]
+    start = gtsam.Values(prob.initial)
+    start.update(values)
+    return start
 
 
 def _marginals(prob: Problem, graph, values) -> gtsam.Marginals:
@@ -586,7 +611,8 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     try:
         prob = build_problem(flight, cfg, mode, progress, start=calibration)
         if mode == "batch":
-            R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress)
+            R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress,
+                                                                _warm_start(flight, cfg, prob, progress, calibration))
         else:
             R, p, pos_cov, att_sig, o_la, o_sig, extra = _fixed_lag(prob, cfg, lag, progress)
     finally:
