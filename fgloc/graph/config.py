@@ -136,10 +136,12 @@ class MisalignmentConfig:
 @dataclass(frozen=True)
 class IntrinsicsConfig:
     """The lens as a variable ``K(0)`` (corners model, plumb_bob lens): [fx, fy, cx, cy] px and
-    [k1, k2, p1, p2], priors of ``prior_sigma`` around camera.yaml's calibration (a
-    checkerboard calibration's own uncertainty is a fraction of these)."""
+    [k1, k2, p1, p2], priors of ``prior_sigma`` around camera.yaml's calibration.  Off by
+    default: on near-level flights over a flat layout cx, cy trade with the misalignment and
+    fx, fy with the altitude, and refining the distortion alone did not improve the
+    trajectory in the real-world benchmark."""
 
-    estimate: bool = True
+    estimate: bool = False
     prior_sigma: tuple[float, float, float, float, float, float, float, float] = (
         3.0, 3.0, 3.0, 3.0, 0.01, 0.02, 0.001, 0.001)
 
