@@ -47,6 +47,7 @@ smoother:
                              # an undeclared camera clock can be off by far more)
       search_step: 0.005     # s
       prior_sigma: 0.05      # s, around the coarse estimate
+      rate_window: 0.5       # s either side: the telemetry rate / velocity averaged for a shift's effect
     velocity_latency:        # GPS velocity late relative to the attitude, variable D(0); off: on gentle
       estimate: false        # flights a shift of noisy velocity samples is confounded with their noise
       prior_sigma: 0.1       # s

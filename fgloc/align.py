@@ -178,3 +178,20 @@ class TelemetryTrack:
         else:
             w = self._omega_frd_interval[j]
         return R, w
+
+    def smoothed_velocity(self, tq, window: float) -> np.ndarray:
+        """Mean NED velocity (n, 3) over ``tq +- window`` s (the exact mean of the interpolant)."""
+        tq = np.atleast_1d(np.asarray(tq, float))
+        return (self.antiderivative(tq + window) - self.antiderivative(tq - window)) / (2.0 * window)
+
+    def smoothed_rate(self, tq, window: float) -> np.ndarray:
+        """FRD body rate (n, 3) over ``tq +- window`` s: the telemetry's own ``p, q, r``
+        averaged over the window when it has them, else ``Log(R(t - w)^T R(t + w)) / 2w`` of
+        the slerped attitude."""
+        tq = np.atleast_1d(np.asarray(tq, float))
+        if self.rates_frd is not None:
+            grid = tq[:, None] + np.linspace(-window, window, 9)[None, :]
+            return self.attitude(grid.ravel())[1].reshape(len(tq), 9, 3).mean(axis=1)
+        R0, _ = self.attitude(tq - window)
+        R1, _ = self.attitude(tq + window)
+        return so3_log(np.einsum("nji,njk->nik", R0, R1)) / (2.0 * window)

@@ -229,7 +229,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                     misalignment=(cal.enabled and cal.misalignment.estimate
                                   and (mode == "batch" or "camera_misalignment" in (start or {}))),
                     readout=cal.enabled and rs.model and rs.estimate_readout,
-                    offset0=offset0, readout0=readout0 if (cal.enabled and rs.model) else 0.0)
+                    offset0=offset0, latency0=latency0, readout0=readout0 if (cal.enabled and rs.model) else 0.0)
     var.intrinsics = (cal.enabled and cal.intrinsics.estimate and _measurement_model(meas_cfg, flight) == "corners"
                       and cam.distortion_model == "plumb_bob")
     shutter = cal.enabled and rs.model and (readout0 > 0 or var.readout)
@@ -260,7 +260,10 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     constants: dict[str, CalibrationPrior] = {}
     if var.offset:
         values.insert(OFFSET, np.array([offset0]))
-        constants["time_offset"] = CalibrationPrior(OFFSET, np.array([offset0]), np.array([cal.time_offset.prior_sigma]))
+        found = coarse is None or coarse.attitude_cue is not None or coarse.velocity_cue is not None
+        sigma_T = cal.time_offset.prior_sigma if found else max(cal.time_offset.prior_sigma,
+                                                                 0.5 * cal.time_offset.search_range)
+        constants["time_offset"] = CalibrationPrior(OFFSET, np.array([offset0]), np.array([sigma_T]))
     if var.latency:
         values.insert(LATENCY, np.array([latency0]))
         constants["velocity_latency"] = CalibrationPrior(LATENCY, np.array([latency0]),
@@ -289,9 +292,14 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                 priors.append(F.scalar_prior_factor(Y(i), lm_by_id[i].yaw, config.refinement.yaw_sigma))
 
     # ---- factor rows
-    att_rows = AttitudeRows(k=np.arange(n), t=t, A0=A_all, omega0=omega_B)
+    W = cal.time_offset.rate_window
+    att_rows = AttitudeRows(k=np.arange(n), t=t, A0=A_all,
+                            omega0=F.frd_to_flu_rate(track.smoothed_rate(t + offset0, W)))
+    s0 = offset0 + latency0
     vel_rows = VelocityRows(prev=np.arange(n - 1), cur=np.arange(1, n), t_prev=t[:-1], t_cur=t[1:],
-                            delta0=deltas.reshape(-1, 3))
+                            delta0=deltas.reshape(-1, 3),
+                            rate0=(track.smoothed_velocity(t[1:] + s0, W)
+                                   - track.smoothed_velocity(t[:-1] + s0, W)).reshape(-1, 3))
     model = _measurement_model(meas_cfg, flight)
     corners_own = lmap.corners_own()
     H_img = float(cam.image_size[1])

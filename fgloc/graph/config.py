@@ -103,13 +103,16 @@ class TimeOffsetConfig:
     estimate : find it from scratch and refine it in the graph.  search_range : seconds
         either side of flight.yaml's ``time_offset`` the coarse search covers (vision attitude
         against telemetry attitude); search_step : its grid step, s.  prior_sigma : s, the
-        prior around the coarse estimate in the graph.
+        prior around the coarse estimate in the graph.  rate_window : s either side over
+        which the telemetry's body rate and velocity are averaged for the effect of a shift
+        (the raw samples' noise would pose as motion).
     """
 
     estimate: bool = True
     search_range: float = 2.0
     search_step: float = 0.005
     prior_sigma: float = 0.05
+    rate_window: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -290,6 +293,7 @@ class SmootherConfig:
             (self.calibration.time_offset.prior_sigma > 0, "calibration.time_offset.prior_sigma must be > 0"),
             (self.calibration.time_offset.search_range >= 0, "calibration.time_offset.search_range must be >= 0"),
             (self.calibration.time_offset.search_step > 0, "calibration.time_offset.search_step must be > 0"),
+            (self.calibration.time_offset.rate_window > 0, "calibration.time_offset.rate_window must be > 0"),
             (self.calibration.time_offset.search_range / self.calibration.time_offset.search_step <= 1e5,
              "calibration.time_offset.search_range / search_step must be at most 1e5 grid points"),
             (self.calibration.velocity_latency.prior_sigma > 0, "calibration.velocity_latency.prior_sigma must be > 0"),

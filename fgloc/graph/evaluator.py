@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import gtsam
 import numpy as np
 
-from fgloc.frames import rot_z
+from fgloc.frames import rot_z, so3_exp
 from fgloc.graph import factors as F
 from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, X
 
@@ -35,6 +35,7 @@ class Variables:
     readout: bool = False
     intrinsics: bool = False
     offset0: float = 0.0
+    latency0: float = 0.0
     readout0: float = 0.0
     landmark_keys: dict[int, int] = field(default_factory=dict)
     yaw_keys: dict[int, int] = field(default_factory=dict)
@@ -43,7 +44,7 @@ class Variables:
 @dataclass
 class AttitudeRows:
     """Attitude priors: frame index k (m,), frame time t (m,, camera clock), A0 (m, 3, 3) the
-    autopilot's A at ``t + offset0``, omega0 (m, 3) its FLU body rate."""
+    autopilot's A at ``t + offset0``, omega0 (m, 3) its FLU body rate there, smoothed."""
 
     k: np.ndarray
     t: np.ndarray
@@ -53,14 +54,16 @@ class AttitudeRows:
 
 @dataclass
 class VelocityRows:
-    """Velocity-between factors from frame ``prev`` to ``cur`` (m,), times t_prev, t_cur and
-    the telemetry displacement delta0 (m, 3) at ``offset0``."""
+    """Velocity-between factors from frame ``prev`` to ``cur`` (m,), times t_prev, t_cur, the
+    telemetry displacement delta0 (m, 3) at ``offset0 + latency0`` and rate0 (m, 3) its
+    derivative by a shift, from the smoothed velocity."""
 
     prev: np.ndarray
     cur: np.ndarray
     t_prev: np.ndarray
     t_cur: np.ndarray
     delta0: np.ndarray
+    rate0: np.ndarray | None = None
 
 
 @dataclass
@@ -146,19 +149,26 @@ class FactorSet:
         return p
 
     # ------------------------------------------------------------------ evaluation
+    # A time shift d of the telemetry moves the autopilot attitude by its body rate and the
+    # velocity integral by the velocity change over the interval.  Both are taken from the
+    # telemetry smoothed over a window (AttitudeRows.omega0, VelocityRows.rate0): from the raw
+    # samples, the noise between two samples would pose as motion and make the shift look
+    # observable on a flight that does not show it.  The shift enters linearised about the
+    # start (offset0, latency0), which the coarse search puts within a few tens of ms.
     def _attitude(self, R, rows, o, T):
         a = self.att
         if self.var.offset:
-            R_ned_frd, w_frd = self.track.attitude(a.t[rows] + T)
-            return F.attitude_error(R, o, F.autopilot_A(R_ned_frd), F.frd_to_flu_rate(w_frd))
+            d = T - self.var.offset0
+            A = a.A0[rows] @ so3_exp(d * a.omega0[rows])                # A(t + T) = A(t + T0) Exp(omega d)
+            return F.attitude_error(R, o, A, a.omega0[rows])
         return F.attitude_error(R, o, a.A0[rows])
 
     def _velocity(self, pa, Ra, pb, Rb, rows, o, T, lat):
         vr = self.vel
         if self.var.offset or self.var.latency:
-            s = T + lat
-            delta, rate = self.track.displacement(vr.t_prev[rows] + s, vr.t_cur[rows] + s)
-            return F.velocity_error(pa, Ra, pb, Rb, o, delta, rate)
+            d = T + lat - self.var.offset0 - self.var.latency0
+            rate = vr.rate0[rows]
+            return F.velocity_error(pa, Ra, pb, Rb, o, vr.delta0[rows] + d * rate, rate)
         return F.velocity_error(pa, Ra, pb, Rb, o, vr.delta0[rows])
 
     def _landmark(self, Rk, pk, Ra, pa, Rb, pb, rows, p_lm, offsets, Mis, ro, camera, jacobians=True):
