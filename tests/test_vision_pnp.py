@@ -64,3 +64,42 @@ def test_lm_refinement_beats_ippe_on_noisy_corners():
 def test_bad_method_rejected():
     with pytest.raises(ValueError, match="method"):
         solve_pnp(np.zeros((12, 2)), OBJ, K, DIST, "epnp")
+
+
+# --------------------------------------------------------------------------- equidistant lens
+FISHEYE = np.array([-0.02, 0.015, -0.006, 0.001])
+K_WIDE = np.array([[700.0, 0.0, 960.0], [0.0, 700.0, 540.0], [0.0, 0.0, 1.0]])
+
+
+@pytest.mark.parametrize("method", ["iterative", "ippe"])
+def test_equidistant_pose_recovered_exactly(method):
+    import cv2
+    R_C_O = rot_z(0.4) @ rot_x(0.3) @ rot_y(-0.2)
+    t_C = np.array([-0.9, 0.5, 1.3])                 # ~45 degrees off axis, where a fisheye bends most
+    uv = project_landmark(R_C_O, t_C, OBJ, K_WIDE, FISHEYE, "equidistant")
+    ref, _ = cv2.fisheye.projectPoints((OBJ @ R_C_O.T + t_C).reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K_WIDE, FISHEYE)
+    np.testing.assert_allclose(uv, ref.reshape(-1, 2), atol=1e-8)
+    res = solve_pnp(uv, OBJ, K_WIDE, FISHEYE, method, model="equidistant")
+    np.testing.assert_allclose(res.t_C, t_C, atol=1e-8)
+    np.testing.assert_allclose(res.R_C_O, R_C_O, atol=1e-8)
+    assert res.rms_px < 1e-6
+    # the same pixels read as a plumb_bob lens give a wrong pose: the model matters
+    wrong = solve_pnp(uv, OBJ, K_WIDE, np.r_[FISHEYE, 0.0], method)
+    assert wrong is None or np.linalg.norm(wrong.t_C - t_C) > 1e-3
+
+
+def test_equidistant_refine_is_maximum_likelihood():
+    """Under pixel noise the refined pose has the smallest pixel residual of any pose: its
+    residual beats IPPE's on the undistorted rays, and the pose scatter is like plumb_bob's."""
+    rng = np.random.default_rng(4)
+    R_C_O = rot_x(0.2)
+    t_C = np.array([0.6, -0.4, 1.5])
+    uv = project_landmark(R_C_O, t_C, OBJ, K_WIDE, FISHEYE, "equidistant")
+    errs = []
+    for _ in range(40):
+        noisy = uv + rng.normal(0, 0.3, uv.shape)
+        ml = solve_pnp(noisy, OBJ, K_WIDE, FISHEYE, "iterative", model="equidistant")
+        ippe = solve_pnp(noisy, OBJ, K_WIDE, FISHEYE, "ippe", model="equidistant")
+        assert ml.rms_px <= ippe.rms_px + 1e-12
+        errs.append(np.linalg.norm(ml.t_C - t_C))
+    assert np.median(errs) < 0.01

@@ -13,6 +13,7 @@ from typing import Literal
 
 import numpy as np
 
+from fgloc.camera import check_lens
 from fgloc.config import config_path, from_mapping, load_yaml
 from fgloc.errors import ConfigError
 
@@ -83,17 +84,19 @@ class CameraConfig:
     """The Raspicam v1.3 (thesis section 3.3.3) as a pinhole camera with OpenCV distortion.
 
     ``f_px = focal_length_mm / pixel_size_um * 1000 * resolution_scale`` (3.6 mm / 1.4 um =
-    2571.4 px); the image is ``image_size * resolution_scale`` (same field of view).  ``dist`` is k1, k2, p1, p2, k3.
+    2571.4 px); the image is ``image_size * resolution_scale`` (same field of view).  ``dist`` is k1, k2, p1, p2, k3
+    for ``distortion_model: plumb_bob``, k1..k4 for ``equidistant`` (a fisheye, spec v2).
     """
 
     image_size: tuple[int, int] = (2592, 1944)
     focal_length_mm: float = 3.6
     pixel_size_um: float = 1.4
     resolution_scale: float = 1.0
-    dist: tuple[float, float, float, float, float] = (-0.03, 0.02, 0.0, 0.0, 0.0)
+    dist: tuple[float, ...] = (-0.03, 0.02, 0.0, 0.0, 0.0)
     R_body_camera: tuple[tuple[float, float, float], tuple[float, float, float],
                          tuple[float, float, float]] = _THESIS_MOUNT
     t_body_camera: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    distortion_model: str = "plumb_bob"
 
     @property
     def size_px(self) -> tuple[int, int]:
@@ -219,6 +222,10 @@ def validate_sim_config(cfg: SimConfig, where: str = "simulation") -> SimConfig:
             raise ConfigError(f"{where}.{key}: expected {expected}")
     if not math.isclose(float(np.linalg.det(np.asarray(cfg.camera.R_body_camera))), 1.0, abs_tol=1e-6):
         raise ConfigError(f"{where}.camera.R_body_camera: expected a rotation matrix (det +1)")
+    try:
+        check_lens(cfg.camera.dist, cfg.camera.distortion_model)
+    except ValueError as e:
+        raise ConfigError(f"{where}.camera.{e}") from None
     return cfg
 
 

@@ -68,11 +68,12 @@ def pnp_noise_study(camera, object_points, distances, pixel_sigma: float, n: int
     rows = []
     for d in distances:
         R_C_O, t_C = landmark_pose_below(float(d), centre, tilt)
-        uv_true = project_landmark(R_C_O, t_C, obj, camera.K, camera.dist)
+        uv_true = project_landmark(R_C_O, t_C, obj, camera.K, camera.dist, camera.distortion_model)
         rae_true = cartesian_to_rae(camera_to_body(t_C, camera.R_body_camera, camera.t_body_camera))
         rae = []
         for _ in range(n):
-            res = solve_pnp(uv_true + rng.normal(0.0, pixel_sigma, uv_true.shape), obj, camera.K, camera.dist, method)
+            res = solve_pnp(uv_true + rng.normal(0.0, pixel_sigma, uv_true.shape), obj, camera.K, camera.dist, method,
+                            camera.distortion_model)
             if res is not None:
                 rae.append(cartesian_to_rae(camera_to_body(res.t_C, camera.R_body_camera, camera.t_body_camera)))
         rae = np.asarray(rae)

@@ -13,10 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fgloc import camera as camera_model
 from fgloc.flight import Camera, LandmarkMap, Telemetry
 from fgloc.frames import autopilot_from_R_L_B, body_to_camera, l_to_ned, wrap_angle
 from fgloc.sim.layouts import sheet_outline_L, sheet_outlines_L
-from fgloc.vision.pnp import pinhole_project, project_points, solve_pnp
+from fgloc.vision.pnp import pinhole_project, solve_pnp
 
 
 def points_in_camera(points_L, R_L_B, p_L, camera: Camera) -> np.ndarray:
@@ -48,7 +49,7 @@ def sheet_visible(camera: Camera, landmarks: LandmarkMap, landmark_id: int, R_L_
     sheet_C = points_in_camera(sheet_outline_L(landmarks, landmark_id), R_L_B, p_L, camera)
     if np.any(sheet_C[:, 2] < min_depth):
         return False
-    if not np.all(in_image(pinhole_project(sheet_C, camera.K), camera.image_size, border_px)):
+    if not np.all(in_image(_outline_px(pinhole_project(sheet_C, camera.K), camera), camera.image_size, border_px)):
         return False
     return inner_corners_in_image(camera, landmarks.corners_L(landmark_id), R_L_B, p_L)
 
@@ -57,7 +58,18 @@ def inner_corners_in_image(camera: Camera, corners_L, R_L_B, p_L) -> bool:
     """True when a board's inner corners (n, 3) in L, projected with the camera's distortion,
     all land in the image (the last test of :func:`sheet_visible`)."""
     corners_C = points_in_camera(corners_L, R_L_B, p_L, camera)
-    return bool(np.all(in_image(project_points(corners_C, camera.K, camera.dist), camera.image_size)))
+    return bool(np.all(in_image(camera_model.project(corners_C, camera), camera.image_size)))
+
+
+def _outline_px(uv_pinhole, camera: Camera) -> np.ndarray:
+    """Sheet corners (..., 2) in pinhole pixels -> the pixels the visibility rule tests: the
+    pinhole ones for plumb_bob (a polynomial folds far off-axis points back into the image),
+    the distorted ones for the equidistant lens (monotonic up to 90 degrees off axis)."""
+    if camera.distortion_model == "plumb_bob":
+        return uv_pinhole
+    shape = np.shape(uv_pinhole)
+    with np.errstate(invalid="ignore"):
+        return camera_model.distort_pixels(np.reshape(uv_pinhole, (-1, 2)), camera).reshape(shape)
 
 
 def sheets_in_pinhole_view(camera: Camera, sheets_L, R_L_B, p_L, min_depth: float = 0.1,
@@ -82,7 +94,7 @@ def sheets_in_pinhole_view(camera: Camera, sheets_L, R_L_B, p_L, min_depth: floa
     z = v_C[..., 2]
     ok = np.all(z >= min_depth, axis=2)
     with np.errstate(divide="ignore", invalid="ignore"):
-        uv = v_C[..., :2] / z[..., None] @ K[:2, :2].T + K[:2, 2]
+        uv = _outline_px(v_C[..., :2] / z[..., None] @ K[:2, :2].T + K[:2, 2], camera)
     inside = in_image(np.nan_to_num(uv.reshape(-1, 2), nan=-1e9), camera.image_size, border_px).reshape(z.shape)
     return ok & np.all(inside, axis=2)
 
@@ -136,9 +148,9 @@ def measure_landmark(camera: Camera, landmarks_true: LandmarkMap, landmark_id: i
     coordinate and solve PnP against the board's own geometry.  None when PnP fails."""
     rng = np.random.default_rng(rng)
     corners_C = points_in_camera(landmarks_true.corners_L(landmark_id), R_L_B, p_L, camera)
-    uv_true = project_points(corners_C, camera.K, camera.dist)
+    uv_true = camera_model.project(corners_C, camera)
     uv = uv_true + rng.normal(0.0, pixel_sigma, uv_true.shape) if pixel_sigma > 0 else uv_true.copy()
-    res = solve_pnp(uv, landmarks_true.corners_own(), camera.K, camera.dist, method)
+    res = solve_pnp(uv, landmarks_true.corners_own(), camera.K, camera.dist, method, camera.distortion_model)
     if res is None:
         return None
     return LandmarkMeasurement(landmark_id=int(landmark_id), p_C=res.t_C, corners_px=uv,

@@ -68,7 +68,7 @@ def make_camera(cfg) -> Camera:
     """The :class:`fgloc.flight.Camera` of a :class:`fgloc.sim.config.CameraConfig`."""
     return Camera(image_size=cfg.size_px, K=cfg.K, dist=np.asarray(cfg.dist, float),
                   R_body_camera=np.asarray(cfg.R_body_camera, float),
-                  t_body_camera=np.asarray(cfg.t_body_camera, float))
+                  t_body_camera=np.asarray(cfg.t_body_camera, float), distortion_model=cfg.distortion_model)
 
 
 def simulate(config: SimConfig, seed: int = 0, progress: bool = False) -> SimResult:

@@ -35,9 +35,10 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from fgloc import camera as camera_model
 from fgloc.errors import ConfigError, VisionError
 from fgloc.vision import artwork
-from fgloc.vision.pnp import project_landmark, project_points, solve_pnp
+from fgloc.vision.pnp import project_landmark, solve_pnp
 
 #: Rejection reasons, in the order they are reported.
 REJECT_REASONS = ("partial", "too_small", "low_contrast", "ambiguous")
@@ -490,7 +491,7 @@ class Detector:
         self.geom = board_geometry(landmarks)
         self.known_ids = {int(lm.id) for lm in landmarks.landmarks}
         self.K = np.asarray(camera.K, float)
-        self.dist = np.asarray(camera.dist, float)
+        self.dist, self.model = camera_model.lens(camera)
 
     # ------------------------------------------------------------------ public
     def detect(self, image: np.ndarray) -> FrameDetections:
@@ -565,7 +566,9 @@ class Detector:
         if np.linalg.norm(corners - ordered, axis=1).max() > cfg.max_subpix_shift * side:
             raise _Reject("ambiguous")
         # plane check in undistorted pixels: 12 corners of one flat board
-        und = cv2.undistortPoints(corners.reshape(-1, 1, 2), self.K, self.dist, P=self.K).reshape(-1, 2)
+        und = camera_model.undistort_pixels(corners, self.camera)
+        if not np.all(np.isfinite(und)):
+            raise _Reject("ambiguous")
         Hg, _ = cv2.findHomography(_grid_points(geom["inner"]), und, 0)
         if Hg is None:
             raise _Reject("ambiguous")
@@ -573,7 +576,7 @@ class Detector:
             raise _Reject("ambiguous")
         # board colours from the refined geometry
         sq = _apply_h(Hg, geom["squares_grid"])
-        sq = _distort(sq, self.K, self.dist)
+        sq = camera_model.distort_pixels(sq, self.camera)
         v = _box_mean(gray, sq, cfg.colour_box * side)
         if np.isnan(v).any():
             # an outer square off the image: the board is cut (and a NaN black/white level
@@ -587,7 +590,7 @@ class Detector:
         if wht.min() - blk.max() <= 0:
             raise _Reject("ambiguous")
         # PnP with the calibration's distortion -> corner 0 in C
-        pose = solve_pnp(corners, geom["obj"], self.K, self.dist)
+        pose = solve_pnp(corners, geom["obj"], self.K, self.dist, model=self.model)
         if pose is None:
             raise _Reject("ambiguous")
         R_C_M, p_C, rms = pose.R_C_O, pose.t_C, pose.rms_px
@@ -596,7 +599,7 @@ class Detector:
                               float(side), float(contrast), float(rms))
 
     def _project(self, R_C_M, p_C, pts_M):
-        return project_landmark(R_C_M, p_C, np.asarray(pts_M, float).reshape(-1, 3), self.K, self.dist)
+        return project_landmark(R_C_M, p_C, np.asarray(pts_M, float).reshape(-1, 3), self.K, self.dist, self.model)
 
     def _read_id(self, gray, R_C_M, p_C, black, white, side) -> int:
         """Thesis section 5.3: each circle's centre compared with the board's black/white
@@ -643,15 +646,6 @@ def _near_border(pts: np.ndarray, shape, margin: float) -> bool:
     h, w = shape[:2]
     return bool(np.any(pts[:, 0] < margin) or np.any(pts[:, 1] < margin)
                 or np.any(pts[:, 0] > w - 1 - margin) or np.any(pts[:, 1] > h - 1 - margin))
-
-
-def _distort(pts_und: np.ndarray, K: np.ndarray, dist: np.ndarray) -> np.ndarray:
-    """Undistorted pixel coordinates (n, 2) -> distorted: back to rays on the normalised
-    plane z = 1 (``K^-1``), then :func:`fgloc.vision.pnp.project_points`."""
-    if not np.any(dist):
-        return pts_und
-    rays = np.column_stack([pts_und, np.ones(len(pts_und))]) @ np.linalg.inv(K).T
-    return project_points(rays, K, dist)
 
 
 def detect_frame(image: np.ndarray, camera, landmarks, config: DetectorConfig | None = None) -> FrameDetections:

@@ -40,11 +40,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from fgloc import camera as camera_model
 from fgloc.config import config_path, load_section
 from fgloc.errors import ConfigError, VisionError
 from fgloc.flight import Camera, LandmarkMap
 from fgloc.frames import rot_z
-from fgloc.vision import artwork, pnp
+from fgloc.vision import artwork
 
 N_CORNERS = 12
 
@@ -135,49 +136,21 @@ def scale_camera(camera: Camera, scale: float) -> Camera:
 
 
 # --------------------------------------------------------------------------- distortion
-def distort_normalised(xy: np.ndarray, dist) -> np.ndarray:
-    """OpenCV's 5-coefficient distortion of normalised coordinates (..., 2) -> (..., 2)."""
-    k1, k2, p1, p2, k3 = (float(v) for v in np.asarray(dist, float).ravel()[:5])
-    x, y = xy[..., 0], xy[..., 1]
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-    return np.stack([xd, yd], axis=-1)
+def distort_normalised(xy: np.ndarray, dist, model: str = "plumb_bob") -> np.ndarray:
+    """The lens's distortion of normalised coordinates (..., 2) -> (..., 2)
+    (:func:`fgloc.camera.distort_normalised`)."""
+    return camera_model.distort_normalised(xy, dist, model)
 
 
-def _distortion_jacobian(xy: np.ndarray, dist) -> np.ndarray:
-    """(..., 2, 2) d distort / d (x, y)."""
-    k1, k2, p1, p2, k3 = (float(v) for v in np.asarray(dist, float).ravel()[:5])
-    x, y = xy[..., 0], xy[..., 1]
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    dradial = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)          # d radial / d r2
-    J = np.empty(xy.shape[:-1] + (2, 2))
-    J[..., 0, 0] = radial + x * dradial * 2 * x + 2 * p1 * y + p2 * 6 * x
-    J[..., 0, 1] = x * dradial * 2 * y + 2 * p1 * x + p2 * 2 * y
-    J[..., 1, 0] = y * dradial * 2 * x + p1 * 2 * x + 2 * p2 * y
-    J[..., 1, 1] = radial + y * dradial * 2 * y + p1 * 6 * y + 2 * p2 * x
-    return J
-
-
-def undistort_normalised(xy_d: np.ndarray, dist, initial: np.ndarray | None = None, iterations: int = 4) -> np.ndarray:
-    """Invert :func:`distort_normalised` by Newton steps, (..., 2) -> (..., 2)."""
-    xy_d = np.asarray(xy_d, float)
-    xy = xy_d.copy() if initial is None else np.asarray(initial, float).copy()
-    for _ in range(iterations):
-        r = distort_normalised(xy, dist) - xy_d
-        J = _distortion_jacobian(xy, dist)
-        det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
-        dx = (J[..., 1, 1] * r[..., 0] - J[..., 0, 1] * r[..., 1]) / det
-        dy = (-J[..., 1, 0] * r[..., 0] + J[..., 0, 0] * r[..., 1]) / det
-        xy[..., 0] -= dx
-        xy[..., 1] -= dy
-    return xy
+def undistort_normalised(xy_d: np.ndarray, dist, initial: np.ndarray | None = None, iterations: int = 4,
+                         model: str = "plumb_bob") -> np.ndarray:
+    """Invert :func:`distort_normalised` (:func:`fgloc.camera.undistort_normalised`; Newton
+    steps to convergence, ``iterations`` is kept for callers and not needed)."""
+    return camera_model.undistort_normalised(xy_d, dist, model, initial)
 
 
 @functools.lru_cache(maxsize=2)
-def _ray_map_cached(size: tuple[int, int], K_key: bytes, dist_key: bytes) -> np.ndarray:
+def _ray_map_cached(size: tuple[int, int], K_key: bytes, dist_key: bytes, model: str = "plumb_bob") -> np.ndarray:
     w, h = size
     K = np.frombuffer(K_key).reshape(3, 3)
     dist = np.frombuffer(dist_key)
@@ -194,10 +167,14 @@ def _ray_map_cached(size: tuple[int, int], K_key: bytes, dist_key: bytes) -> np.
         if zero:
             out[v0:v0 + len(v)] = xy_d
             continue
-        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-12)
-        guess = cv2.undistortPoints(np.stack([U, V], -1).reshape(-1, 1, 2), K, dist, criteria=crit)
-        xy = undistort_normalised(xy_d, dist, guess.reshape(xy_d.shape), iterations=3)
-        resid_px = np.abs(distort_normalised(xy, dist) - xy_d).max() * max(K[0, 0], K[1, 1])
+        guess = None
+        if model == "plumb_bob":
+            crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-12)
+            guess = cv2.undistortPoints(np.stack([U, V], -1).reshape(-1, 1, 2), K, dist, criteria=crit)
+            guess = guess.reshape(xy_d.shape)
+        xy = camera_model.undistort_normalised(xy_d, dist, model, guess)
+        with np.errstate(invalid="ignore"):
+            resid_px = np.abs(camera_model.distort_normalised(xy, dist, model) - xy_d).max() * max(K[0, 0], K[1, 1])
         if not resid_px < 1e-4:
             raise VisionError(f"camera.yaml: dist {dist.tolist()} cannot be inverted over the image "
                               f"(residual {resid_px:.3g} px); the renderer needs a monotonic distortion")
@@ -207,8 +184,11 @@ def _ray_map_cached(size: tuple[int, int], K_key: bytes, dist_key: bytes) -> np.
 
 
 def _dist5(camera: Camera) -> np.ndarray:
-    """The camera's k1, k2, p1, p2, k3 (zero-padded); higher OpenCV models are refused."""
+    """The camera's k1, k2, p1, p2, k3 (zero-padded); higher OpenCV models are refused.
+    The equidistant lens's k1..k4 as they are."""
     d = np.array(camera.dist, np.float64).ravel()
+    if camera.distortion_model != "plumb_bob":
+        return np.ascontiguousarray(camera_model.lens(camera)[0])
     if len(d) > 5 and np.any(d[5:] != 0):
         raise VisionError(f"camera.yaml: dist has {len(d)} coefficients; the renderer models "
                           f"OpenCV's 5-coefficient distortion (k1, k2, p1, p2, k3)")
@@ -220,26 +200,28 @@ def ray_map(camera: Camera) -> np.ndarray:
     of every distorted pixel; cached per camera."""
     K = np.ascontiguousarray(np.array(camera.K, np.float64))
     dist = _dist5(camera)
-    return _ray_map_cached(tuple(int(v) for v in camera.image_size), K.tobytes(), dist.tobytes())
+    return _ray_map_cached(tuple(int(v) for v in camera.image_size), K.tobytes(), dist.tobytes(),
+                           camera.distortion_model)
 
 
 def ray_bounds(camera: Camera) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) (2,) the range of normalised ray coordinates covered by the image."""
     K = np.ascontiguousarray(np.array(camera.K, np.float64))
     dist = _dist5(camera)
-    return _ray_bounds_cached(tuple(int(v) for v in camera.image_size), K.tobytes(), dist.tobytes())
+    return _ray_bounds_cached(tuple(int(v) for v in camera.image_size), K.tobytes(), dist.tobytes(),
+                              camera.distortion_model)
 
 
 @functools.lru_cache(maxsize=2)
-def _ray_bounds_cached(size, K_key, dist_key):
-    flat = _ray_map_cached(size, K_key, dist_key).reshape(-1, 2)
+def _ray_bounds_cached(size, K_key, dist_key, model="plumb_bob"):
+    flat = _ray_map_cached(size, K_key, dist_key, model).reshape(-1, 2)
     return flat.min(0), flat.max(0)
 
 
 def project_points(camera: Camera, X_C: np.ndarray) -> np.ndarray:
-    """(n, 3) points in the camera frame C -> (n, 2) distorted pixels (``cv2.projectPoints``
-    via :func:`fgloc.vision.pnp.project_points`)."""
-    return pnp.project_points(np.asarray(X_C, float).reshape(-1, 3), camera.K, camera.dist)
+    """(n, 3) points in the camera frame C -> (n, 2) distorted pixels
+    (:func:`fgloc.camera.project`)."""
+    return camera_model.project(np.asarray(X_C, float).reshape(-1, 3), camera)
 
 
 # --------------------------------------------------------------------------- textures
@@ -363,7 +345,7 @@ def _sheet_bbox(camera, landmarks, lm_yaw, lm_pos, R_C_L, p_cam):
         np.c_[nlo[0] + t * (nhi[0] - nlo[0]), np.full_like(t, nhi[1])],
         np.c_[np.full_like(t, nlo[0]), nlo[1] + t * (nhi[1] - nlo[1])],
         np.c_[np.full_like(t, nhi[0]), nlo[1] + t * (nhi[1] - nlo[1])]])
-    uv = distort_normalised(edge, _dist5(camera)) @ np.asarray(camera.K, float)[:2, :2].T + np.asarray(camera.K, float)[:2, 2]
+    uv = camera_model.normalised_to_pixels(distort_normalised(edge, _dist5(camera), camera.distortion_model), camera.K)
     u0, v0 = np.floor(uv.min(0)).astype(int) - 2
     u1, v1 = np.ceil(uv.max(0)).astype(int) + 2
     u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, w - 1), min(v1, h - 1)
