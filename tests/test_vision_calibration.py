@@ -27,7 +27,7 @@ def result(photos):
     return calibrate_images(str(photos[0].parent / "left*.jpg"), (9, 6), 0.025, progress=False)
 
 
-def _direct_calibration(files):
+def _direct_calibration(files, flags=0):
     """The OpenCV tutorial, written out here independently."""
     obj = np.zeros((54, 3), np.float32)
     obj[:, :2] = np.mgrid[0:9, 0:6].T.reshape(-1, 2) * 0.025
@@ -40,12 +40,13 @@ def _direct_calibration(files):
                                  (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001))
             objpoints.append(obj)
             imgpoints.append(c)
-    return cv2.calibrateCameraExtended(objpoints, imgpoints, gray.shape[::-1], None, None)
+    return cv2.calibrateCameraExtended(objpoints, imgpoints, gray.shape[::-1], None, None, flags=flags)
 
 
 def test_matches_opencv_direct_and_published(result, photos):
-    rms, K, dist, _r, _t, _si, _se, per_view = _direct_calibration(photos)
+    rms, K, dist, _r, _t, _si, _se, per_view = _direct_calibration(photos, cv2.CALIB_FIX_K3)
     cam = result.camera
+    assert cam.dist[4] == 0.0 and not result.fit_k3          # k3 off by default
     assert cam.image_size == (640, 480)
     assert len(result.views) == 13 and not result.not_found and not result.skipped
     assert result.rms == pytest.approx(rms, abs=0.01)
@@ -60,6 +61,57 @@ def test_matches_opencv_direct_and_published(result, photos):
     # left02 is the worst view (the board at the image edge)
     worst = max(result.views, key=lambda v: v[1])
     assert worst[0].name == "left02.jpg"
+    assert set(result.outliers) <= {p for p, e in result.views if e > 2 * np.median(per_view)}
+
+
+def test_fit_k3_matches_opencv_default(photos):
+    res = calibrate_images(str(photos[0].parent / "left*.jpg"), (9, 6), 0.025, progress=False, fit_k3=True)
+    rms, K, dist, *_ = _direct_calibration(photos)
+    assert res.fit_k3 and res.rms == pytest.approx(rms, abs=0.01)
+    np.testing.assert_allclose(res.camera.dist, dist.ravel()[:5], atol=0.02)
+    np.testing.assert_allclose(res.camera.K, K, rtol=2e-3, atol=0.5)
+
+
+def test_equidistant_model_matches_cv2_fisheye(photos, tmp_path):
+    res = calibrate_images(str(photos[0].parent / "left*.jpg"), (9, 6), 0.025, progress=False, model="equidistant")
+    cam = res.camera
+    assert cam.distortion_model == "equidistant" and cam.dist.shape == (4,)
+    # independent: cv2.fisheye.calibrate on corners found by the tutorial code above
+    obj = np.zeros((54, 1, 3), np.float64)
+    obj[:, 0, :2] = np.mgrid[0:9, 0:6].T.reshape(-1, 2) * 0.025
+    imgs = [c.reshape(-1, 1, 2).astype(np.float64) for c in res.corners]
+    rms, K, D, _r, _t = cv2.fisheye.calibrate([obj] * len(imgs), imgs, (640, 480), None, None,
+                                             flags=cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW,
+                                             criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12))
+    np.testing.assert_allclose(cam.K, K, rtol=1e-6)
+    np.testing.assert_allclose(cam.dist, D.ravel(), rtol=1e-4)
+    # per-view RMS recomputed with OpenCV's fisheye projection
+    assert 0.1 < res.rms < 1.0
+    path = write_calibration(res, tmp_path / "fish.yaml")
+    assert read_camera(path).distortion_model == "equidistant"
+
+
+def test_outlier_view_is_named(photos, tmp_path):
+    """A view whose corners were moved by 3 px (as a bad detection would) stands out."""
+    res = calibrate_images(str(photos[0].parent / "left*.jpg"), (9, 6), 0.025, progress=False)
+    assert photos[6].name not in {p.name for p in res.outliers}
+    from fgloc.vision import calibration as cal
+    real_find = cal.find_board
+
+    def shaky(gray, pattern):
+        c = real_find(gray, pattern)
+        if c is not None and abs(float(gray.mean()) - shaky.target) < 1e-9:
+            c = c + np.random.default_rng(0).normal(0, 3.0, c.shape).astype(np.float32)
+        return c
+    shaky.target = float(cv2.imread(str(photos[6]), cv2.IMREAD_GRAYSCALE).mean())
+    cal.find_board = shaky
+    try:
+        bad = calibrate_images(str(photos[0].parent / "left*.jpg"), (9, 6), 0.025, progress=False)
+    finally:
+        cal.find_board = real_find
+    assert photos[6].name in {p.name for p in bad.outliers}
+    lines = report_lines(bad)
+    assert any(photos[6].name in line and "outlier" in line for line in lines)
 
 
 def test_writes_the_spec_camera_yaml_with_the_report(result, tmp_path):
@@ -116,3 +168,5 @@ def test_cli_with_a_quoted_glob(photos, tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "RMS reprojection error" in printed and "left05.jpg" in printed
     assert read_camera(out).image_size == (640, 480)
+    fig = tmp_path / "camera.png"
+    assert fig.stat().st_size > 10_000 and fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,9 +1,11 @@
-"""Camera calibration from chessboard photos (thesis section 5.1; issue 7, item 6).
+"""Camera calibration from chessboard photos (thesis section 5.1).
 
 OpenCV's method (Zhang): ``cv2.findChessboardCorners`` + ``cv2.cornerSubPix`` on every image,
-then ``cv2.calibrateCamera`` for K and the 5 distortion coefficients k1, k2, p1, p2, k3.  The
-result is the spec's camera.yaml (section 2) with the overall RMS and each view's
-reprojection error written as YAML comments beside it.
+then ``cv2.calibrateCamera`` for K and the distortion k1, k2, p1, p2 (k3 only when asked:
+narrow lenses do not need it, it trades against k1 and k2, and GTSAM's Cal3DS2 has no k3),
+or ``cv2.fisheye.calibrate`` for the equidistant lens (k1..k4).  The result is the spec's
+camera.yaml (section 2) with the overall RMS and each view's reprojection error written as
+YAML comments beside it; views whose error stands out are named as outliers.
 
 Images that cannot be read, that differ in size from the first readable one, or in which the
 board is not found are skipped with a warning and listed in the result; when fewer than
@@ -20,6 +22,7 @@ from typing import Iterable
 import cv2
 import numpy as np
 
+from fgloc import camera as camera_model
 from fgloc.atomic import atomic_path
 from fgloc.errors import VisionError
 from fgloc.flight import Camera, write_camera
@@ -28,6 +31,9 @@ from fgloc.frames import R_BODY_CAMERA_THESIS
 log = logging.getLogger(__name__)
 
 MIN_VIEWS = 3          #: fewest usable views calibrateCamera is asked to work with
+MODELS = ("plumb_bob", "equidistant")
+#: A view is an outlier when its RMS reprojection error exceeds this many times the median view's.
+OUTLIER_FACTOR = 2.0
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)   # OpenCV tutorial
 
 
@@ -41,6 +47,10 @@ class CalibrationResult:
     not_found : tuple of paths where the board was not found
     skipped : tuple of (path, reason) for unreadable or wrongly sized images
     pattern : (columns, rows) of inner corners; square : square size, metres
+    corners : per used view, (n, 2) the corners found, pixels
+    residuals : per used view, (n, 2) reprojected minus found, pixels
+    outliers : the views whose RMS exceeds ``OUTLIER_FACTOR`` times the median view's
+    fit_k3 : whether k3 was estimated (plumb_bob)
     """
 
     camera: Camera
@@ -50,6 +60,10 @@ class CalibrationResult:
     skipped: tuple[tuple[Path, str], ...]
     pattern: tuple[int, int]
     square: float
+    corners: tuple[np.ndarray, ...] = ()
+    residuals: tuple[np.ndarray, ...] = ()
+    outliers: tuple[Path, ...] = ()
+    fit_k3: bool = False
 
 
 def expand_images(sources: str | Path | Iterable[str | Path]) -> list[Path]:
@@ -119,7 +133,8 @@ def _read_gray(path: Path) -> tuple[np.ndarray | None, str]:
 
 
 def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float = 0.025, progress: bool = True,
-                     R_body_camera=R_BODY_CAMERA_THESIS, t_body_camera=(0.0, 0.0, 0.0)) -> CalibrationResult:
+                     R_body_camera=R_BODY_CAMERA_THESIS, t_body_camera=(0.0, 0.0, 0.0), model: str = "plumb_bob",
+                     fit_k3: bool = False) -> CalibrationResult:
     """Calibrate a camera from photos of a chessboard.
 
     Parameters
@@ -132,6 +147,8 @@ def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float =
         Square edge, metres (gives the extrinsics their scale; K does not depend on it).
     progress : bool
         tqdm bar over the images on stderr.
+    model : ``"plumb_bob"`` (k1, k2, p1, p2[, k3]) or ``"equidistant"`` (fisheye, k1..k4).
+    fit_k3 : plumb_bob only: also estimate k3 (for wide lenses; off by default).
 
     Returns
     -------
@@ -140,6 +157,8 @@ def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float =
     from tqdm import tqdm
 
     pattern = (int(pattern[0]), int(pattern[1]))
+    if model not in MODELS:
+        raise VisionError(f"--model: expected one of {', '.join(MODELS)}, got {model!r}")
     if not (square > 0 and np.isfinite(square)):
         raise VisionError(f"--square: expected a positive size in metres, got {square!r}")
     paths = expand_images(sources)
@@ -172,17 +191,37 @@ def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float =
             f"calibration needs at least {MIN_VIEWS} images showing the {pattern[0]}x{pattern[1]} board; "
             f"got {len(used)} of {len(paths)} ({len(not_found)} without the board, {len(skipped)} unreadable "
             f"or of another size)")
-    object_points = [obj.reshape(-1, 1, 3)] * len(used)
-    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(object_points, image_points, size, None, None)
-    views = []
+    if model == "equidistant":
+        flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+        crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
+        try:
+            rms, K, dist, rvecs, tvecs = cv2.fisheye.calibrate(
+                [obj.reshape(-1, 1, 3).astype(np.float64)] * len(used),
+                [ip.astype(np.float64) for ip in image_points], size, None, None, flags=flags, criteria=crit)
+        except cv2.error as exc:
+            raise VisionError(f"the equidistant (fisheye) calibration did not converge on these {len(used)} views "
+                              f"({str(exc).strip().splitlines()[-1][:100]})") from None
+        dist = np.asarray(dist, float).ravel()[:4].copy()
+    else:
+        flags = 0 if fit_k3 else cv2.CALIB_FIX_K3
+        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera([obj.reshape(-1, 1, 3)] * len(used), image_points, size,
+                                                         None, None, flags=flags)
+        dist = np.asarray(dist, float).ravel()[:5].copy()
+    camera = Camera(image_size=(int(size[0]), int(size[1])), K=np.asarray(K, float), dist=dist,
+                    R_body_camera=np.asarray(R_body_camera, float), t_body_camera=np.asarray(t_body_camera, float),
+                    distortion_model=model)
+    views, corners, residuals = [], [], []
     for path, ip, rv, tv in zip(used, image_points, rvecs, tvecs):
-        proj, _ = cv2.projectPoints(obj, rv, tv, K, dist)
-        err = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - ip.reshape(-1, 2)) ** 2, axis=1))))
-        views.append((path, err))
-    camera = Camera(image_size=(int(size[0]), int(size[1])), K=np.asarray(K, float),
-                    dist=np.asarray(dist, float).ravel()[:5].copy(), R_body_camera=np.asarray(R_body_camera, float),
-                    t_body_camera=np.asarray(t_body_camera, float))
-    return CalibrationResult(camera, float(rms), tuple(views), tuple(not_found), tuple(skipped), pattern, float(square))
+        R, _ = cv2.Rodrigues(np.asarray(rv, float))
+        proj = camera_model.project(obj.astype(float) @ R.T + np.asarray(tv, float).ravel(), camera)
+        res = proj - ip.reshape(-1, 2)
+        views.append((path, float(np.sqrt(np.mean(np.sum(res ** 2, axis=1))))))
+        corners.append(ip.reshape(-1, 2).astype(float))
+        residuals.append(res)
+    med = float(np.median([e for _, e in views]))
+    outliers = tuple(p for p, e in views if e > OUTLIER_FACTOR * med)
+    return CalibrationResult(camera, float(rms), tuple(views), tuple(not_found), tuple(skipped), pattern, float(square),
+                             tuple(corners), tuple(residuals), outliers, bool(fit_k3 and model == "plumb_bob"))
 
 
 def report_lines(result: CalibrationResult) -> list[str]:
@@ -194,14 +233,21 @@ def report_lines(result: CalibrationResult) -> list[str]:
         f"{result.square * 1000:g} mm squares), image size {c.image_size[0]}x{c.image_size[1]}",
         f"RMS reprojection error: {result.rms:.4f} px",
         f"fx {K[0, 0]:.3f}  fy {K[1, 1]:.3f}  cx {K[0, 2]:.3f}  cy {K[1, 2]:.3f}",
-        "dist (k1 k2 p1 p2 k3): " + " ".join(f"{v:.6g}" for v in c.dist),
+        (f"lens {c.distortion_model}, dist (k1 k2 k3 k4): " if c.distortion_model == "equidistant" else
+         f"lens plumb_bob ({'k3 fitted' if result.fit_k3 else 'k3 fixed at 0'}), dist (k1 k2 p1 p2 k3): ")
+        + " ".join(f"{v:.6g}" for v in c.dist),
         "per-view RMS reprojection error (px):",
     ]
-    lines += [f"  {p.name}: {e:.4f}" for p, e in result.views]
+    out = set(result.outliers)
+    lines += [f"  {p.name}: {e:.4f}" + (f"  <- outlier (> {OUTLIER_FACTOR:g} x the median view)" if p in out else "")
+              for p, e in result.views]
     for p in result.not_found:
         lines.append(f"  {p.name}: board not found, skipped")
     for p, why in result.skipped:
         lines.append(f"  {p.name}: skipped ({why})")
+    if result.outliers:
+        lines.append("outlier views (check them, or leave them out and calibrate again): "
+                     + ", ".join(p.name for p in result.outliers))
     return lines
 
 
