@@ -235,7 +235,9 @@ def test_pdf_reads_in_an_independent_parser(landmark_id):
     ops = Counter(op for _, op in pypdf.generic.ContentStream(page.get_contents(), reader).operations)
     ones = bin(landmark_id).count("1")
     assert ops[b"re"] == 10
-    assert ops[b"m"] == 4 + (4 - ones) and ops[b"c"] == 4 * ops[b"m"]
+    marks = len(artwork.print_marks(landmark_id))
+    assert ops[b"m"] == 4 + (4 - ones) + marks and ops[b"c"] == 4 * (ops[b"m"] - marks)
+    assert ops[b"l"] == marks and ops[b"S"] == 1
     assert ops[b"f"] == 1 + ones and ops[b"f*"] == 4 - ones
     assert str(landmark_id) in reader.metadata.title
 
@@ -290,3 +292,39 @@ def test_layout_sheet_draws_each_sheet_to_scale():
     assert ax.get_aspect() == 1.0
     labels = [t.get_text() for t in ax.texts]
     assert any(t.startswith("id 2\n(0.00, 1.00)") for t in labels) and any(t.startswith("id 5") for t in labels)
+
+
+def _read_seven_segment(ink, x0, y0, ppm):
+    """Digits read back from the raster: a segment is on when its midpoint is inked."""
+    w, h = artwork.DIGIT_SIZE_MM
+    mids = {"a": (0.5, 0), "b": (1, 0.25), "c": (1, 0.75), "d": (0.5, 1), "e": (0, 0.75), "f": (0, 0.25), "g": (0.5, 0.5)}
+    table = {"".join(sorted(v)): k for k, v in {"0": "abcdef", "1": "bc", "2": "abdeg", "3": "abcdg", "4": "bcfg",
+                                                 "5": "acdfg", "6": "acdefg", "7": "abc", "8": "abcdefg",
+                                                 "9": "abcdfg"}.items()}
+    out = ""
+    for i in range(3):
+        x = x0 + i * (w + 1.5)
+        on = "".join(sorted(s for s, (a, b) in mids.items()
+                            if ink[round((y0 + b * h) * ppm - 0.5), round((x + a * w) * ppm - 0.5)] > 0.3))
+        if not on:
+            break
+        out += table[on]
+    return out
+
+
+@pytest.mark.parametrize("landmark_id", [0, 7, 12])
+def test_print_marks_id_digits_and_scale_bar(landmark_id):
+    dpi = 600
+    ppm = dpi / 25.4
+    ink = 1.0 - artwork.landmark_image(landmark_id, dpi) / 255.0
+    top = artwork.MARK_TOP_MM
+    assert _read_seven_segment(ink, 8.5 + 1.0, top, ppm) == str(landmark_id)
+    # the scale bar: a line along y = top + 2 mm, ink from 150 to 250 mm (ticks at both ends)
+    row = ink[round((top + 2.0) * ppm - 0.5)]
+    inked = np.flatnonzero(row > 0.5) / ppm
+    bar = inked[(inked > 140) & (inked < 252)]
+    assert bar.min() == pytest.approx(150.0, abs=0.5) and bar.max() == pytest.approx(250.0, abs=0.5)
+    assert _read_seven_segment(ink, 253.0, top, ppm) == "100"
+    # print marks only: the renderer's texture (the spec's design) has none
+    cov = artwork.ink_coverage(landmark_id, 100)
+    assert cov[int(411 * 100 / 25.4):].max() == 0.0

@@ -23,6 +23,10 @@ point at ``x`` mm is at pixel coordinate ``u = x * dpi / 25.4 - 0.5``.  Square e
 anti-aliased by their exact pixel-area coverage; circle edges by the signed distance of the
 pixel centre (exact to well below 1/255 for 40 mm circles at any printable dpi).
 
+Print marks (not part of the spec's design, so neither the renderer's texture nor the
+detector sees them): the id in 7-segment digits and a 100 mm scale bar in the bottom margin,
+below the ID row, drawn in the PDF and the PNG so a print can be checked with a ruler.
+
 Only numpy and zlib are used here: the PNG and PDF writers are small and hand-written (the
 PNG carries a pHYs chunk so it prints at true scale).
 """
@@ -144,6 +148,42 @@ def design(landmark_id: int) -> SheetDesign:
     return SheetDesign(int(landmark_id), SHEET_MM, np.array(squares, float), circles, inner_corners_mm())
 
 
+# --------------------------------------------------------------------------- print marks
+MARK_STROKE_MM = 0.6                 #: line width of the print marks, mm
+MARK_TOP_MM = 413.5                  #: top of the digits, mm from the sheet's top edge (ID row ends at 410)
+DIGIT_SIZE_MM = (2.5, 4.0)           #: width, height of one 7-segment digit
+SCALE_BAR_MM = (150.0, 250.0)        #: x from, to of the 100 mm scale bar
+_SEGMENTS = {"a": ((0, 0), (1, 0)), "b": ((1, 0), (1, 0.5)), "c": ((1, 0.5), (1, 1)), "d": ((0, 1), (1, 1)),
+             "e": ((0, 0.5), (0, 1)), "f": ((0, 0), (0, 0.5)), "g": ((0, 0.5), (1, 0.5))}
+SEVEN_SEGMENT = {"0": "abcdef", "1": "bc", "2": "abged", "3": "abgcd", "4": "fgbc", "5": "afgcd", "6": "afgedc",
+                 "7": "abc", "8": "abcdefg", "9": "abcdfg"}
+
+
+def _digits(text: str, x0: float, y0: float) -> list[tuple[float, float, float, float]]:
+    w, h = DIGIT_SIZE_MM
+    out = []
+    for i, ch in enumerate(text):
+        x = x0 + i * (w + 1.5)
+        for seg in SEVEN_SEGMENT[ch]:
+            (a, b), (c, d) = _SEGMENTS[seg]
+            out.append((x + a * w, y0 + b * h, x + c * w, y0 + d * h))
+    return out
+
+
+def print_marks(landmark_id: int) -> np.ndarray:
+    """(n, 4) strokes ``x0, y0, x1, y1`` in sheet mm: the id in digits at the bottom left and a
+    100 mm scale bar (end and middle ticks, labelled 100) at the bottom."""
+    landmark_id = _check_id(landmark_id)
+    y_mid = MARK_TOP_MM + DIGIT_SIZE_MM[1] / 2
+    x0, x1 = SCALE_BAR_MM
+    strokes = _digits(str(landmark_id), BOARD_ORIGIN_MM[0] + 1.0, MARK_TOP_MM)
+    strokes += [(x0, y_mid, x1, y_mid), (x0, MARK_TOP_MM, x0, MARK_TOP_MM + DIGIT_SIZE_MM[1]),
+                (x1, MARK_TOP_MM, x1, MARK_TOP_MM + DIGIT_SIZE_MM[1]),
+                (0.5 * (x0 + x1), MARK_TOP_MM + 1.0, 0.5 * (x0 + x1), MARK_TOP_MM + DIGIT_SIZE_MM[1] - 1.0)]
+    strokes += _digits(str(int(round(x1 - x0))), x1 + 3.0, MARK_TOP_MM)
+    return np.asarray(strokes, float)
+
+
 # --------------------------------------------------------------------------- sheet <-> own axes
 def sheet_to_own(xy_mm, square_size: float = SQUARE_MM / 1000.0) -> np.ndarray:
     """Sheet mm (..., 2) -> the landmark's own axes (..., 2), metres.
@@ -236,7 +276,17 @@ def landmark_image(landmark_id: int, dpi: float = 300) -> np.ndarray:
     at sheet ``((u + 0.5), (v + 0.5)) * 25.4 / dpi`` mm.
     """
     ink = ink_coverage(landmark_id, dpi)
-    return np.rint(255.0 * (1.0 - ink)).astype(np.uint8)
+    img = np.rint(255.0 * (1.0 - ink)).astype(np.uint8)
+    import cv2                                        # anti-aliased lines for the print marks
+
+    ppm = dpi / MM_PER_INCH
+    shift = 4
+    width = max(1, int(round(MARK_STROKE_MM * ppm)))
+    for x0, y0, x1, y1 in print_marks(landmark_id):
+        p0 = tuple(int(round((v * ppm - 0.5) * 2 ** shift)) for v in (x0, y0))
+        p1 = tuple(int(round((v * ppm - 0.5) * 2 ** shift)) for v in (x1, y1))
+        cv2.line(img, p0, p1, 0, width, cv2.LINE_AA, shift)
+    return img
 
 
 # --------------------------------------------------------------------------- PNG
@@ -300,6 +350,10 @@ def page_content(art: SheetDesign) -> str:
         else:                                    # ring: outer and inner circle, even-odd fill
             ops.append(_circle_path(c.cx, c.cy, c.r_inner))
             ops.append("f*")
+    ops.append(f"{MARK_STROKE_MM:.3f} w 1 J 0 G")      # print marks: id digits and scale bar, stroked
+    for x0, y0, x1, y1 in print_marks(art.landmark_id):
+        ops.append(f"{x0:.4f} {y0:.4f} m {x1:.4f} {y1:.4f} l")
+    ops.append("S")
     ops.append("Q")
     return "\n".join(ops) + "\n"
 

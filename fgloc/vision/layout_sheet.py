@@ -1,10 +1,11 @@
 """A layout sheet of a landmarks.yaml: every sheet drawn to scale in the L frame, with its id
-and position (issue 7, item 1).  A plot, so matplotlib (Agg) lives here.
+and position.  A plot, so matplotlib (Agg) lives here.
 
 Each landmark is drawn from :func:`fgloc.vision.artwork.design` (board squares and ID
 circles, so the sheet's orientation is visible), placed by its ``position`` (corner 0, marked
 red) and ``yaw``; axes in metres with equal aspect, so distances can be measured off the
-page, plus a 1 m scale bar.
+page, plus a 1 m scale bar.  ``page="A4"`` or ``"A3"`` makes the figure that paper size
+(portrait or landscape, whichever fits the layout better) for printing.
 """
 from __future__ import annotations
 
@@ -23,8 +24,13 @@ def _to_L(xy_own: np.ndarray, yaw: float, position) -> np.ndarray:
     return np.asarray(xy_own, float) @ R.T + np.asarray(position, float)[:2]
 
 
-def layout_figure(landmarks: LandmarkMap, title: str | None = None):
-    """The matplotlib Figure of the layout (Agg; caller saves or closes it)."""
+#: Paper sizes, portrait width x height in inches (ISO 216).
+PAGES = {"A4": (210.0 / 25.4, 297.0 / 25.4), "A3": (297.0 / 25.4, 420.0 / 25.4)}
+
+
+def layout_figure(landmarks: LandmarkMap, title: str | None = None, page: str | None = None):
+    """The matplotlib Figure of the layout (Agg; caller saves or closes it); ``page`` "A4" or
+    "A3" sizes it to that paper."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -37,8 +43,14 @@ def layout_figure(landmarks: LandmarkMap, title: str | None = None):
     allpts = np.concatenate(outlines) if outlines else np.zeros((1, 2))
     lo, hi = allpts.min(0) - 0.3, allpts.max(0) + 0.3
     span = hi - lo
-    width_in = 8.0
-    height_in = float(np.clip(width_in * span[1] / span[0], 4.0, 30.0))
+    if page is not None:
+        if page not in PAGES:
+            raise ValueError(f"page: expected one of {', '.join(PAGES)}, got {page!r}")
+        pw, ph = PAGES[page]
+        width_in, height_in = (pw, ph) if span[1] >= span[0] else (ph, pw)
+    else:
+        width_in = 8.0
+        height_in = float(np.clip(width_in * span[1] / span[0], 4.0, 30.0))
     fig = Figure(figsize=(width_in, height_in))
     ax = fig.add_subplot(1, 1, 1)
     t = np.linspace(0, 2 * np.pi, 48, endpoint=False)
@@ -78,11 +90,11 @@ def layout_figure(landmarks: LandmarkMap, title: str | None = None):
 
 
 def write_layout_sheet(landmarks: LandmarkMap, out_dir, stem: str = "layout", title: str | None = None,
-                       dpi: int = 150) -> list[Path]:
+                       dpi: int = 150, page: str | None = None) -> list[Path]:
     """Write ``<stem>.png`` and ``<stem>.pdf`` of :func:`layout_figure` into ``out_dir``
-    atomically; returns both paths."""
+    atomically (on ``page`` paper when given); returns both paths."""
     out_dir = Path(out_dir)
-    fig = layout_figure(landmarks, title)
+    fig = layout_figure(landmarks, title, page)
     paths = []
     for ext in ("png", "pdf"):
         path = out_dir / f"{stem}.{ext}"
