@@ -71,6 +71,18 @@ def thesis_camera(path: str | Path | None = None) -> Camera:
     return make_camera(load_sim_config(path).camera)
 
 
+def plan_camera(landmarks_path, camera_path=None) -> tuple[Camera, str]:
+    """The camera to plan with, and where it came from: ``camera_path`` when given, else the
+    flight's camera.yaml beside the landmarks.yaml, else :func:`thesis_camera`."""
+    from fgloc.flight import read_camera
+    if camera_path is not None:
+        return read_camera(camera_path), str(camera_path)
+    beside = Path(landmarks_path).with_name("camera.yaml")
+    if beside.is_file():
+        return read_camera(beside), str(beside)
+    return thesis_camera(), "the thesis camera"
+
+
 def level_attitude(yaw: float, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
     """R_L_B (3, 3) of a body with heading ``yaw`` (rad, body x from X_L about Z_L) rolled
     and pitched by small angles (rad, Z-Y-X)."""

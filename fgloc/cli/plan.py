@@ -18,7 +18,8 @@ def register(subparsers) -> None:
     p.add_argument("--path", type=Path, default=None,
                    help="a planned path: TUM (t x y z qx qy qz qw) or a CSV with header t,x,y,z[,qx,qy,qz,qw] "
                         "(without attitude: level, heading along the direction of travel)")
-    p.add_argument("--camera", type=Path, default=None, help="camera.yaml (default: the thesis camera)")
+    p.add_argument("--camera", type=Path, default=None,
+                   help="camera.yaml (default: the one beside landmarks.yaml, else the thesis camera)")
     p.add_argument("--yaw", type=float, default=None, help="heading of body x from X_L for the map, degrees "
                                                           "(default: plan.yaml yaw_deg, along +Y_L)")
     p.add_argument("--config", default=None, help="YAML with a 'plan:' section (default: the bundled plan.yaml)")
@@ -31,8 +32,8 @@ def run(args) -> int:
 
     from fgloc.atomic import write_text
     from fgloc.errors import FglocError
-    from fgloc.flight import read_camera, read_landmarks
-    from fgloc.plan import load_plan_config, plan_landmarks, thesis_camera
+    from fgloc.flight import read_landmarks
+    from fgloc.plan import load_plan_config, plan_camera, plan_landmarks
     from fgloc.sweep.plots import plot_coverage
 
     if not (math.isfinite(args.altitude) and args.altitude > 0):
@@ -41,7 +42,8 @@ def run(args) -> int:
     landmarks = read_landmarks(args.landmarks)
     if not landmarks.landmarks:
         raise FglocError(f"{args.landmarks}: no landmarks listed")
-    camera = read_camera(args.camera) if args.camera else thesis_camera()
+    camera, camera_source = plan_camera(args.landmarks, args.camera)
+    print(f"camera: {camera_source}")
     path = None
     if args.path is not None:
         from fgloc.evaluation.trajectory_files import read_poses
