@@ -1,0 +1,52 @@
+"""``fgloc import-reference SRC --flight FLIGHT (--survey FILE | --origin LAT,LON,H --o-la RAD)
+[--lever-arm X,Y,Z] [--gps N] [--fixed-only] [--out FILE]``: an RTK track (RTKLIB .pos, or a
+DataFlash log's GPS / GPS2) -> FLIGHT/groundtruth.csv: the body origin in L on the camera
+clock, rows without an RTK fixed solution marked (column ``fixed``)."""
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+
+def _triple(text, what):
+    from fgloc.errors import FglocError
+    try:
+        v = [float(x) for x in str(text).split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise FglocError(f"{what}: expected three comma-separated numbers, got {text!r}")
+    return v
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("import-reference", help="an RTK track -> groundtruth.csv in L",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("src", type=Path, help="RTKLIB .pos file or DataFlash .bin log")
+    p.add_argument("--flight", type=Path, required=True, help="the flight folder (flight.yaml time_origin_unix)")
+    p.add_argument("--survey", type=Path, default=None, help="landmark survey in lat/lon (fgloc landmarks layout --survey)")
+    p.add_argument("--origin", default=None, help="L's origin: lat,lon (degrees),height (m)")
+    p.add_argument("--o-la", type=float, default=None, help="landmark alignment angle O_LA, rad")
+    p.add_argument("--lever-arm", default=None, help="antenna in the body frame B (FLU), x,y,z metres")
+    p.add_argument("--gps", type=int, default=None, help="DataFlash: GPS instance 1 or 2 (default: most RTK fixes)")
+    p.add_argument("--fixed-only", action="store_true", help="drop rows without an RTK fixed solution")
+    p.add_argument("--out", type=Path, default=None, help="file to write (default FLIGHT/groundtruth.csv)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from fgloc.reference import import_reference
+
+    origin = None
+    if args.origin is not None:
+        lat, lon, h = _triple(args.origin, "--origin")
+        origin = [math.radians(lat), math.radians(lon), h]
+    lever = _triple(args.lever_arm, "--lever-arm") if args.lever_arm else None
+    path, ref = import_reference(args.src, args.flight, origin, args.o_la, args.survey, lever,
+                                 None if args.gps is None else args.gps - 1, args.fixed_only, args.out)
+    print(f"{args.src} -> {path}: {len(ref.t)} rows, {int(ref.fixed.sum())} RTK fixed, "
+          f"t {ref.t[0]:.3f}..{ref.t[-1]:.3f} s")
+    for line in ref.notes:
+        print(f"  {line}")
+    return 0
