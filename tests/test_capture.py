@@ -50,6 +50,25 @@ def test_exif_real_sequence_and_time_zone():
         assert exif_time(_shared(name)) is not None
 
 
+def test_import_real_exif_sequence_and_real_log_without_triggers(tmp_path, capsys):
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in ("DSCN0010.jpg", "DSCN0012.jpg", "DSCN0021.jpg"):
+        (src / name).write_bytes(_shared(name).read_bytes())
+    out = tmp_path / "fl"
+    assert main(["import-images", str(src), "--out", str(out), "--utc-offset", "+02:00"]) == 0
+    fr = read_frames(out / "frames.csv")
+    np.testing.assert_allclose(fr.t, [0.0, 70.0, 581.0])
+    assert read_flight_meta(out / "flight.yaml").time_origin_unix == _utc(2008, 10, 22, 14, 28, 39)
+    log = SHARED_DATA / "mavlink" / "test.BIN"
+    if not log.is_file():
+        pytest.skip(f"shared data {log} not present")
+    capsys.readouterr()
+    assert main(["import-images", str(src), "--out", str(out), "--times", "trigger", "--log", str(log), "--force"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "test.BIN: no camera trigger messages" in err
+
+
 def _jpeg(path, stamp=None, subsec=None, offset=None, value=0):
     im = Image.fromarray(np.full((12, 16, 3), value, np.uint8))
     ex = Image.Exif()

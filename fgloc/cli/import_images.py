@@ -1,4 +1,4 @@
-"""``fgloc import-images SRC --out FLIGHT [--times exif|trigger|pts|video] [--pts FILE] [--log LOG]``:
+"""``fgloc import-images SRC --out FLIGHT [--times exif|trigger|video|pts FILE] [--log LOG] [--utc-offset +HH:MM]``:
 a folder of images, or a video, -> FLIGHT/images and FLIGHT/frames.csv, with the capture
 times on the camera clock (spec v2) and flight.yaml's time_origin_unix / time_offset when
 the sources give them.
