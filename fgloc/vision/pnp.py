@@ -28,14 +28,9 @@ def pinhole_project(p_C, K) -> np.ndarray:
 
 
 def project_points(p_C, K, dist, model: str = "plumb_bob") -> np.ndarray:
-    """Points (n, 3) in the camera frame C -> distorted pixels (n, 2): ``cv2.projectPoints``
-    with the identity pose for plumb_bob, :func:`fgloc.camera.project` otherwise."""
-    if model != "plumb_bob":
-        return camera_model.project(p_C, camera_model.Lens(K, dist, model))
-    p_C = np.ascontiguousarray(np.asarray(p_C, float).reshape(-1, 1, 3))
-    uv, _ = cv2.projectPoints(p_C, np.zeros(3), np.zeros(3), np.asarray(K, float),
-                              np.asarray(dist, float).ravel())
-    return uv.reshape(-1, 2)
+    """Points (n, 3) in the camera frame C -> distorted pixels (n, 2)
+    (:func:`fgloc.camera.project`; equal to ``cv2.projectPoints`` for plumb_bob)."""
+    return camera_model.project(p_C, camera_model.Lens(K, dist, model))
 
 
 def project_landmark(R_C_O, t_C, object_points, K, dist, model: str = "plumb_bob") -> np.ndarray:
