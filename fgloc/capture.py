@@ -31,6 +31,7 @@ from fgloc.errors import FglocError, VisionError
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 VIDEO_SUFFIXES = (".mp4", ".h264", ".264", ".mkv", ".avi", ".mov", ".mjpeg")
+RAW_STREAM_SUFFIXES = (".h264", ".264", ".mjpeg")     #: elementary streams: no container, no timestamps
 TIME_SOURCES = ("exif", "trigger", "pts", "video")
 
 _EXIF_IFD = 0x8769
@@ -469,6 +470,9 @@ def import_images(src, out, times: str | None = None, pts=None, log=None, utc_of
         raise FglocError(f"--times video: {src} is a folder, not a video")
     if is_video and times == "exif":
         raise FglocError(f"--times exif: {src} is a video; video frames carry no EXIF (use its own times or pts)")
+    if is_video and times == "video" and src.suffix.lower() in RAW_STREAM_SUFFIXES:
+        raise FglocError(f"{src}: a raw {src.suffix} stream carries no per-frame timestamps; "
+                         "give them with --times pts FILE (libcamera-vid / raspivid --save-pts)")
     frames_csv = out / "frames.csv"
     if frames_csv.exists() and not force:
         raise FglocError(f"{frames_csv}: already exists (use --force to replace it)")
@@ -487,6 +491,7 @@ def import_images(src, out, times: str | None = None, pts=None, log=None, utc_of
                                (f"times from the video's own timestamps ({src.name})",))
     else:
         paths = list_images(src)
+        check_image_sizes(paths, progress)
         if times == "exif":
             cap = exif_capture_times(paths, utc_offset, progress)
         elif times == "pts":
@@ -520,6 +525,27 @@ def import_images(src, out, times: str | None = None, pts=None, log=None, utc_of
     write_frames(frames, frames_csv)
     write_flight_meta(meta, meta_path)
     return ImageImport(out, frames, meta, tuple(notes))
+
+
+def check_image_sizes(paths, progress: bool = False) -> tuple[int, int]:
+    """The (width, height) all images share; VisionError naming an unreadable image or the
+    first one whose size differs from the first image's."""
+    from PIL import Image, UnidentifiedImageError
+    from tqdm import tqdm
+
+    size = first = None
+    for p in tqdm(list(paths), desc="check", unit="image", disable=not progress):
+        try:
+            with Image.open(p) as im:
+                s = im.size
+        except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
+            raise VisionError(f"{p}: cannot be read as an image ({exc})") from None
+        if size is None:
+            size, first = s, Path(p).name
+        elif s != size:
+            raise VisionError(f"{p}: {s[0]}x{s[1]} pixels, but {first} is {size[0]}x{size[1]}; "
+                              "the images of one flight come from one camera")
+    return size
 
 
 def _copy_images(paths, images_dir: Path, progress: bool) -> None:

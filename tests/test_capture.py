@@ -65,8 +65,8 @@ def test_import_real_exif_sequence_and_real_log_without_triggers(tmp_path, capsy
         pytest.skip(f"shared data {log} not present")
     capsys.readouterr()
     assert main(["import-images", str(src), "--out", str(out), "--times", "trigger", "--log", str(log), "--force"]) == 1
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "test.BIN: no camera trigger messages" in err
+    err = capsys.readouterr().err.strip().splitlines()[-1]          # after the progress bars
+    assert err.startswith("fgloc: error: ") and "test.BIN: no camera trigger messages" in err
 
 
 def _jpeg(path, stamp=None, subsec=None, offset=None, value=0):
@@ -95,12 +95,16 @@ def test_images_without_exif_times_are_named(tmp_path):
     src = tmp_path / "src"
     src.mkdir()
     _jpeg(src / "ok.jpg", "2024:05:01 10:00:00")
-    cv2.imwrite(str(src / "plain.png"), np.zeros((8, 8), np.uint8))
+    cv2.imwrite(str(src / "plain.png"), np.zeros((12, 16), np.uint8))
     _jpeg(src / "blank.jpg", "    :  :     :  :  ")                 # what some cameras write when unset
     with pytest.raises(VisionError, match=r"2 of 3 images have no EXIF capture time.*blank\.jpg, plain\.png"):
         import_images(src, tmp_path / "fl")
     (src / "fake.jpg").write_bytes(b"not a jpeg")
     with pytest.raises(VisionError, match="fake.jpg: cannot be read as an image"):
+        import_images(src, tmp_path / "fl")
+    (src / "fake.jpg").unlink()
+    cv2.imwrite(str(src / "plain.png"), np.zeros((9, 8), np.uint8))       # another size than the JPEGs
+    with pytest.raises(VisionError, match=r"plain.png: 8x9 pixels, but blank.jpg is 16x12"):
         import_images(src, tmp_path / "fl")
 
 
@@ -247,7 +251,11 @@ def test_truncated_video_is_one_line(tmp_path, capsys):
     bad = tmp_path / "cut.mp4"
     bad.write_bytes(data[: len(data) // 2])
     assert main(["import-images", str(bad), "--out", str(tmp_path / "fl")]) == 1
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "cut.mp4" in err and "truncated" in err
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("fgloc: error: ") and "cut.mp4" in err and "truncated" in err
     with pytest.raises(VisionError, match="file not found"):
         video_frames(tmp_path / "none.mp4", tmp_path / "x")
+    raw = tmp_path / "cam.h264"
+    raw.write_bytes(data)
+    assert main(["import-images", str(raw), "--out", str(tmp_path / "fl2")]) == 1
+    assert "no per-frame timestamps" in capsys.readouterr().err

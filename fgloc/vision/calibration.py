@@ -245,6 +245,9 @@ def report_lines(result: CalibrationResult) -> list[str]:
         lines.append(f"  {p.name}: board not found, skipped")
     for p, why in result.skipped:
         lines.append(f"  {p.name}: skipped ({why})")
+    if result.fit_k3:
+        lines.append("note: k3 was fitted; the smoother's 'corners' measurements (GTSAM Cal3DS2) model "
+                     "k1, k2, p1, p2 only")
     if result.outliers:
         lines.append("outlier views (check them, or leave them out and calibrate again): "
                      + ", ".join(p.name for p in result.outliers))
