@@ -105,3 +105,19 @@ def test_distortion_jacobian_is_the_derivative_of_distortion():
             num = (cam.distort_normalised(xy + d, lens.dist, lens.distortion_model)
                    - cam.distort_normalised(xy - d, lens.dist, lens.distortion_model)) / (2 * h)
             np.testing.assert_allclose(J[:, :, a], num, atol=1e-7)
+
+
+def test_agrees_with_gtsam_calibrations():
+    """GTSAM's Cal3DS2 (k1, k2, p1, p2) and Cal3Fisheye (k1..k4) model the same lenses."""
+    import gtsam
+
+    P = _points(40, seed=9, half_angle=1.0)
+    fish = Lens(K, FISHEYE, "equidistant")
+    cal = gtsam.Cal3Fisheye(K[0, 0], K[1, 1], 0.0, K[0, 2], K[1, 2], *FISHEYE)
+    ref = np.array([cal.uncalibrate(np.array([x / z, y / z])) for x, y, z in P])
+    np.testing.assert_allclose(cam.project(P, fish), ref, atol=1e-8)
+    plumb = Lens(K, PLUMB[4])
+    cal = gtsam.Cal3DS2(K[0, 0], K[1, 1], 0.0, K[0, 2], K[1, 2], *PLUMB[4])
+    P = _points(40, seed=9)
+    ref = np.array([cal.uncalibrate(np.array([x / z, y / z])) for x, y, z in P])
+    np.testing.assert_allclose(cam.project(P, plumb), ref, atol=1e-8)
