@@ -39,3 +39,15 @@ def test_equidistant_flight_smooths_like_plumb_bob():
     rm_b = _rmse(smooth(b.flight, cfg, progress=False), b.truth)
     assert rm_b < 0.01
     assert rm_b < 1.3 * rm_a + 1e-3
+
+
+def test_sim_config_lens_is_checked():
+    from fgloc.errors import ConfigError
+    from fgloc.sim import sim_config_from_mapping
+
+    cfg = sim_config_from_mapping({"camera": {"distortion_model": "equidistant", "dist": list(FISHEYE)}})
+    assert cfg.camera.distortion_model == "equidistant"
+    with pytest.raises(ConfigError, match=r"simulation.camera.dist: the equidistant model takes \(4,\)"):
+        sim_config_from_mapping({"camera": {"distortion_model": "equidistant"}})      # the default 5 values
+    with pytest.raises(ConfigError, match="simulation.camera.distortion_model"):
+        sim_config_from_mapping({"camera": {"distortion_model": "omni"}})

@@ -3,6 +3,7 @@ written byte by byte, pts files and videos written with OpenCV, and the bad inpu
 from __future__ import annotations
 
 import calendar
+import time
 from pathlib import Path
 
 import cv2
@@ -259,3 +260,21 @@ def test_truncated_video_is_one_line(tmp_path, capsys):
     raw.write_bytes(data)
     assert main(["import-images", str(raw), "--out", str(tmp_path / "fl2")]) == 1
     assert "no per-frame timestamps" in capsys.readouterr().err
+
+
+def test_exif_times_with_a_log_give_the_time_offset(tmp_path):
+    """Camera clock (EXIF, with its zone) against the log's GPS clock: t_log = t_cam + offset."""
+    log = _log_with_triggers(tmp_path / "g.bin", [], n_cycles=200)       # GPS week 2300, 345600 s + t
+    gps_epoch = calendar.timegm((1980, 1, 6, 0, 0, 0, 0, 0, 0))
+    unix_at_log_zero = gps_epoch + 2300 * 7 * 86400 + 345600.0 - 18.0
+    first = unix_at_log_zero + 5.0                                      # first photo at log time 5 s
+    st = time.gmtime(first)
+    src = tmp_path / "src"
+    src.mkdir()
+    for k in range(3):
+        stamp = f"{st.tm_year:04d}:{st.tm_mon:02d}:{st.tm_mday:02d} {st.tm_hour:02d}:{st.tm_min:02d}:{st.tm_sec + k:02d}"
+        _jpeg(src / f"p{k}.jpg", stamp, "0", "+00:00")
+    res = import_images(src, tmp_path / "fl", log=log)
+    assert res.meta.time_origin_unix == first
+    assert res.meta.time_offset == pytest.approx(5.0, abs=0.01)
+    assert read_flight_meta(tmp_path / "fl" / "flight.yaml").time_offset == pytest.approx(5.0, abs=0.01)
