@@ -349,7 +349,10 @@ def trigger_capture_times(paths, log_path, image_t=None, config=None) -> Capture
     if cam.t is None:
         raise VisionError(f"{log_path}: the camera triggers carry Unix times only and the log has no clock "
                           "(SYSTEM_TIME or GPS) to put them on the autopilot's clock")
-    match = match_triggers(cam.t, len(paths), image_t)
+    try:
+        match = match_triggers(cam.t, len(paths), image_t)
+    except VisionError as exc:
+        raise VisionError(f"{log_path}: {cam.source} triggers: {exc}") from None
     names = [Path(p).name for p in paths]
     notes = [f"{len(paths)} images matched to {len(cam.t)} {cam.source} messages of {Path(log_path).name}"]
     if match.interpolated.any():

@@ -176,6 +176,15 @@ def test_trigger_times_become_frame_times(tmp_path):
     assert abs(meta.time_origin_unix - (gps_epoch - 18.0)) < 0.05   # Unix time of t = 0, GPS - leap s
 
 
+def test_unmatched_trigger_count_names_the_log(tmp_path, capsys):
+    log = _log_with_triggers(tmp_path / "few.bin", 2.0 + 0.5 * np.arange(5))
+    src = _pngs(tmp_path / "src", 3)                                   # 3 images, 5 triggers, no image times
+    assert main(["import-images", str(src), "--out", str(tmp_path / "fl"), "--times", "trigger", "--log", str(log)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("fgloc: error: ") and "few.bin: CAM triggers: 3 images but 5 camera triggers" in err
+    assert not (tmp_path / "fl" / "frames.csv").exists()
+
+
 def test_dropped_trigger_is_interpolated_from_the_gap():
     g = np.r_[0.0, 0.5, 1.0, 2.0, 2.5]                               # the trigger at 1.5 s is missing
     m = match_triggers(g, 6)
