@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from fgloc.vision.pnp import project_points
+from fgloc import camera as camera_model
 
 #: Stop when no corner moved more than this between iterations (pixels).
 TOLERANCE_PX = 1e-9
@@ -53,7 +53,7 @@ def rolling_shutter_project(points_L, pose_at: Callable, t_frame: float, camera,
     def at(dt):
         R, p = pose_at(t_frame + dt)
         p_C = points_in_camera_at(X, R, p, camera.R_body_camera, camera.t_body_camera)
-        return project_points(p_C, camera.K, camera.dist), p_C
+        return camera_model.project(p_C, camera), p_C
 
     dt = np.zeros(n)
     uv, p_C = at(dt)
