@@ -25,13 +25,15 @@ CLEAN = SHORT.replace(detection__pixel_sigma=0.0, telemetry__velocity_sigma=(0.0
                       telemetry__attitude_sigma=(0.0, 0.0, 0.0))
 REAL = load_world("real")
 
-# sha256 of the files the simulator wrote before worlds existed (fgloc at commit 9922d62), for
-# the thesis flight with seed 3 and for a lawnmower over a grid with placement error and a
-# declared-config clock offset, seed 5.
+# sha256 of the files the simulator wrote before worlds existed, for the thesis flight with
+# seed 3 and for a lawnmower over a grid with placement error and a declared-config clock
+# offset, seed 5.  The detections.csv files are those of the camera module's projection
+# (fgloc.camera in place of cv2.projectPoints; the files differ from the earlier ones by at most
+# 4e-7 px or m, through PnP's iterations).
 GOLDEN = {
     "thesis_seed3": (THESIS, 3, {
         "telemetry.csv": "0cd7746b3d3d1bd05282ce4f3f9420c61891c84f9e2ad139d0bfc23bb06bbdc2",
-        "detections.csv": "c6f4fcfbde665fb1a78d2a994d50a8c33af2223f890f8705f4ec1ca82f56465a",
+        "detections.csv": "961046847617427f9f52ac623b41e97dda62fac1cc679972ada9f7c77481a8c2",
         "groundtruth.csv": "fe2b8ae3a4d549742febd039319d94943eadc4f681744b2bdaba5529a5948a01",
         "frames.csv": "263e5d28c65fb09b70ace0ac156de121753467e38c3ec08a6de4b861c803b965",
         "camera.yaml": "3ae2c069abd512220647918cdf9606ec3ea5b5425fda763e13105171d0d7986a",
@@ -40,7 +42,7 @@ GOLDEN = {
                                        layout__placement_error_sigma=0.004, layout__placement_yaw_sigma=0.005,
                                        time_offset=0.07), 5, {
         "telemetry.csv": "8fafbf4570fb0d620c811c86ed93a45b54412c739b4970743127eeadee386b81",
-        "detections.csv": "389305e37d1dd385f4e56e9f3f1087141bfa19f66c4b90e6412e2556733b278f",
+        "detections.csv": "d93f734c35b32abb0865dba66e8a7a7d47707385e7c7f26e8bcf1ee189f797ed",
         "groundtruth.csv": "35f17b8ce12207f3cbcc4725d8ad49767bf815aa14ddfde833f0ecd17b767e49",
         "frames.csv": "b0cfeb858c1eb4ac4bb45d794ad1c35a91411300d19720da8644615376a548a9",
         "camera.yaml": "3ae2c069abd512220647918cdf9606ec3ea5b5425fda763e13105171d0d7986a",

@@ -231,7 +231,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                     readout=cal.enabled and rs.model and rs.estimate_readout,
                     offset0=offset0, latency0=latency0, readout0=readout0 if (cal.enabled and rs.model) else 0.0)
     var.intrinsics = (cal.enabled and cal.intrinsics.estimate and _measurement_model(meas_cfg, flight) == "corners"
-                      and cam.distortion_model == "plumb_bob")
+                      and cam.distortion_model == "plumb_bob" and not np.any(np.asarray(cam.dist)[5:]))
     shutter = cal.enabled and rs.model and (readout0 > 0 or var.readout)
     warnings = []
     if cal.enabled and cal.misalignment.estimate and not var.misalignment:
@@ -456,19 +456,25 @@ def _repeated_ids(det_frame, det_id) -> int:
     return int(np.sum(counts[inv] > 1))
 
 
+class _LensProjection:
+    """What the corner factors project with for a lens other than plumb_bob: ``fgloc.camera``."""
+
+    def __init__(self, camera):
+        self.camera = camera
+
+    def project_with_jacobian(self, X_C):
+        from fgloc import camera as camera_model
+        return camera_model.project(X_C, self.camera), camera_model.project_jacobian(X_C, self.camera)
+
+
 def _corner_camera(cam, src):
-    """What the corner factors project with: (K, dist) of the plumb_bob model."""
+    """What the corner factors project with: (K, dist) of the plumb_bob model (analytic, with
+    the lens Jacobian), else the camera module's projection of the flight's lens."""
     dist = np.asarray(cam.dist, float)
     if cam.distortion_model != "plumb_bob":
-        try:
-            from fgloc.camera import CameraModel                 # both lens models
-        except ImportError:
-            raise EstimationError(f"{src}: measurement model 'corners' supports the plumb_bob lens here; "
-                                  f"camera.yaml has {cam.distortion_model!r} - use 'propagated'") from None
-        return CameraModel(cam)
+        return _LensProjection(cam)
     if len(dist) > 5 and np.any(dist[5:] != 0):
-        raise EstimationError(f"{src}: measurement model 'corners' uses k1, k2, p1, p2, k3; camera.yaml has "
-                              f"rational or thin-prism terms {list(cam.dist)} - use 'propagated'")
+        return _LensProjection(cam)
     return (np.asarray(cam.K, float), dist[:5])
 
 

@@ -265,7 +265,8 @@ def draw_world(world: World, K, dist, rngs: dict, pixel_scale: float = 1.0) -> W
     K_true[1, 1] += dK[1]
     K_true[0, 2] += dK[2]
     K_true[1, 2] += dK[3]
-    d = np.r_[np.asarray(dist, float).ravel(), np.zeros(5)][:5]
+    d = np.asarray(dist, float).ravel()                   # plumb_bob (5 or more) or equidistant (4)
+    dd = dd[:len(d)] if len(d) < 5 else np.r_[dd, np.zeros(len(d) - 5)]
     return WorldDraw(mount_error=mu, attitude_bias=beta, K_true=K_true, dist_true=d + dd, rngs=rngs)
 
 
