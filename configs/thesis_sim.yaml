@@ -89,7 +89,13 @@ ukf:
     min_o_la_sigma: 0.001      # rad
   velocity: interval_mean    # position advance: exact integral of the telemetry velocity between frames
                              # (eq. 4.13 literally, delta * v(t_k): `frame`)
-  innovation_gate: null      # no outlier gating, as in the thesis (e.g. 16.27 = chi2(3) 99.9 %)
+  innovation_gate: null      # no outlier gating, as in the thesis (e.g. 16.27 = chi2(3) 99.9 %; fgloc ukf --gate)
+  nis_window: 20             # warn when the mean NIS of 20 updates leaves its chi2(60)/20 99.9 % band
+  nis_warn_factor: 3.0       #   by more than this factor (a warning, not a change of the estimate)
+  defects:                   # what the thesis's implementation most likely did; all off = the thesis as stated
+    azimuth_eq_4_26: false   # azimuth as eq. 4.26 literally (no quadrant: jumps by pi below the camera)
+    reuse_sigma_points: false  # first update of each frame reuses g's sigma points (no eq. 6.25 re-draw, Qp lost)
+    attitude_lag_frames: 0   # autopilot attitude (eq. 4.14) taken this many frames late
   # --- noise (derived by the simulator's helper; evaluation/derive_noise.py)
   process:                   # eq. 4.17-4.20; the same noise the simulator adds (section 6.4)
     velocity_sigma: [0.05, 0.05, 0.05]        # m/s per L axis (0.05 m/s in N, E, D)

@@ -36,6 +36,31 @@ class InitialCovariance:
 
 
 @dataclass(frozen=True)
+class ThesisDefects:
+    """What the thesis's own implementation most likely did where it departs from its text or
+    from correct geometry; each off by default (the faithful, geometrically correct filter).
+
+    Switched on one at a time or together (``configs/thesis_as_implemented.yaml``) they show
+    which of them reproduce the thesis's Table 6.2 (``evaluation/thesis_defects.py``).
+
+    azimuth_eq_4_26 : azimuth as eq. 4.26 literally, ``pi/2 - arctan(z_B / -y_B)``: no
+        quadrant, it jumps by pi where y_B changes sign (straight below the camera) — in the
+        measurements and in the filter's predicted measurements alike.
+    reuse_sigma_points : the first measurement update of each frame reuses the sigma points
+        propagated through g (filterpy's and many implementations' shortcut) instead of
+        re-drawing them from the predicted mean and covariance (Table 6.1 step 5, eq. 6.25):
+        the additive Qp (eq. 4.19-4.20) is then missing from that update's S and cross-covariance.
+    attitude_lag_frames : the autopilot attitude (eq. 4.14) taken this many camera frames late
+        (the sample of frame k - n used at frame k; 0 = on time): telemetry paired with the
+        previous image.
+    """
+
+    azimuth_eq_4_26: bool = False
+    reuse_sigma_points: bool = False
+    attitude_lag_frames: int = 0
+
+
+@dataclass(frozen=True)
 class UkfConfig:
     """The thesis filter (Table 6.1, section 6.3).
 
@@ -50,8 +75,18 @@ class UkfConfig:
         (piecewise-linear) telemetry velocity between the two frames; ``"frame"`` is eq. 4.13
         literally, ``delta * v(t_k)``.  They agree when the velocity is constant over the
         step; telemetry is not aligned with frames, so the integral is the default.
+        Eq. 4.13 literally is one of the thesis defects (:class:`ThesisDefects`), kept here.
     innovation_gate : squared Mahalanobis distance above which a landmark update is skipped
-        (e.g. 16.27 = chi2(3) at 99.9 %); ``null`` = no gating, as in the thesis.
+        (e.g. 16.27 = chi2(3) at 99.9 %); ``null`` = no gating, as in the thesis.  With a gate
+        the start frame must also pass it (a frame whose landmarks disagree, e.g. a misread
+        id, is not used to start; one landmark may be left out).
+    nis_window : innovation-consistency check: the normalised innovation squared (NIS) of
+        the updates is averaged over windows of this many updates and compared with its
+        chi-square band; the run warns when it is far outside (see ``nis_warn_factor``).
+    nis_warn_factor : warn when a window's mean NIS exceeds ``factor x`` the upper 99.9 %
+        band of chi2(3 n)/n, or falls below the lower band / factor.
+    defects : :class:`ThesisDefects`, all off by default.  The C R^4 range noise (eq. 4.33)
+        is already at the thesis's C (``measurement.range_c: 1.5e-8``, eq. 5.3).
     """
 
     process: ProcessNoise
@@ -63,6 +98,9 @@ class UkfConfig:
     initial_covariance: InitialCovariance = field(default_factory=InitialCovariance)
     velocity: Literal["interval_mean", "frame"] = "interval_mean"
     innovation_gate: float | None = None
+    nis_window: int = 20
+    nis_warn_factor: float = 3.0
+    defects: ThesisDefects = field(default_factory=ThesisDefects)
 
     def __post_init__(self):
         def bad(key, expected, got):
@@ -78,6 +116,12 @@ class UkfConfig:
                 bad(f"initial_covariance.{key}", "a number > 0", getattr(self.initial_covariance, key))
         if self.innovation_gate is not None and not self.innovation_gate > 0:
             bad("innovation_gate", "null or a number > 0", self.innovation_gate)
+        if self.nis_window < 1:
+            bad("nis_window", "an integer >= 1", self.nis_window)
+        if not self.nis_warn_factor >= 1:
+            bad("nis_warn_factor", "a number >= 1", self.nis_warn_factor)
+        if self.defects.attitude_lag_frames < 0:
+            bad("defects.attitude_lag_frames", "an integer >= 0", self.defects.attitude_lag_frames)
         pr, me = self.process, self.measurement
         for key, vals in (("velocity_sigma", pr.velocity_sigma), ("attitude_sigma", pr.attitude_sigma),
                           ("o_la_sigma", (pr.o_la_sigma,))):
@@ -91,11 +135,19 @@ class UkfConfig:
 
 
 DEFAULT_CONFIG = "thesis_sim.yaml"
+#: Named presets: bundled config files with a ``ukf:`` (and ``simulation:``) section.
+PRESETS = {"thesis_as_stated": "thesis_sim.yaml", "thesis_as_implemented": "thesis_as_implemented.yaml"}
 
 
 def load_ukf_config(path: str | Path | None = None) -> UkfConfig:
     """The ``ukf:`` section of ``path`` (default: the bundled ``configs/thesis_sim.yaml``),
-    strictly: unknown or malformed keys raise :class:`fgloc.errors.ConfigError`."""
+    strictly: unknown or malformed keys raise :class:`fgloc.errors.ConfigError`.
+
+    ``path`` may also name a preset (:data:`PRESETS`): ``"thesis_as_stated"`` (the default
+    config) or ``"thesis_as_implemented"`` (the thesis defects that reproduce Table 6.2).
+    """
+    if isinstance(path, str) and path in PRESETS:
+        path = PRESETS[path]
     p = config_path(DEFAULT_CONFIG if path is None else path)
     try:
         return load_section(UkfConfig, p, "ukf")

@@ -43,6 +43,7 @@ order.  Only numpy (and tqdm for the progress bar) here.
 """
 from __future__ import annotations
 
+import dataclasses as dc
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -54,8 +55,8 @@ from fgloc.errors import EstimationError
 from fgloc.frames import R_L_B_from_autopilot, wrap_angle
 from fgloc.measurements import frame_times, group_by_frame
 from fgloc.models import (IX_OLA, RAE_ANGLES, STATE_ANGLES, STATE_DIM, attitude_from_autopilot,
-                          attitude_matrix, measurement_model, measurement_noise, motion_model,
-                          process_noise, rae_to_cartesian, state_residual)
+                          attitude_matrix, cartesian_to_rae, landmark_in_body, measurement_model,
+                          measurement_noise, motion_model, process_noise, rae_to_cartesian, state_residual)
 from fgloc.trajectory import Trajectory
 from ukf_baseline.config import UkfConfig
 from ukf_baseline.sigma_points import ScaledSigmaPoints
@@ -148,6 +149,47 @@ def initial_covariance(rae: np.ndarray, p_landmark_L: np.ndarray, rpy_ned: np.nd
     return 0.5 * (P0 + P0.T)
 
 
+def chi2_quantile(p: float, dof: float) -> float:
+    """Wilson-Hilferty approximation of the chi-square quantile (relative error < 1 % for
+    dof >= 3 at the 0.1 % / 99.9 % points used here); numpy only."""
+    z = {0.001: -3.090232, 0.999: 3.090232}[p]
+    c = 2.0 / (9.0 * dof)
+    return float(dof * max(1.0 - c + z * np.sqrt(c), 0.0) ** 3)
+
+
+def nis_check(innovations: list[dict[str, Any]], config: UkfConfig) -> dict[str, Any]:
+    """Innovation consistency: the NIS (``y^T S^-1 y``, chi2(3) for a consistent filter) of the
+    applied updates, averaged over consecutive windows of ``config.nis_window`` updates.
+
+    A window whose mean is above ``nis_warn_factor`` x the 99.9 % point of chi2(3 n)/n (or below
+    the 0.1 % point / factor) counts as outside; any such window gives one warning line (the
+    worst window named).  Returns ``{"mean", "windows", "windows_outside", "warnings"}``.
+    """
+    d2 = np.array([i["mahalanobis"] for i in innovations if i["applied"]], float)
+    frames = [i["frame"] for i in innovations if i["applied"]]
+    out: dict[str, Any] = {"mean": float(d2.mean()) if len(d2) else None, "windows": 0,
+                           "windows_outside": 0, "warnings": []}
+    if len(d2) == 0:
+        return out
+    w = min(int(config.nis_window), len(d2))
+    starts = range(0, len(d2) - w + 1, w)
+    means = np.array([d2[i:i + w].mean() for i in starts])
+    dof = 3.0 * w
+    hi, lo = chi2_quantile(0.999, dof) / w, chi2_quantile(0.001, dof) / w
+    f = config.nis_warn_factor
+    outside = (means > f * hi) | (means < lo / f)
+    out["windows"], out["windows_outside"] = int(len(means)), int(outside.sum())
+    if outside.any():
+        j = int(np.argmax(np.abs(np.log(np.maximum(means, 1e-300) / 3.0)) * outside))
+        i0 = list(starts)[j]
+        out["warnings"].append(
+            f"ukf: inconsistent innovations: {int(outside.sum())} of {len(means)} windows of {w} updates have a "
+            f"mean NIS outside {lo / f:.2g}..{f * hi:.3g} (chi2(3) 99.9 % band, x{f:g}); worst {means[j]:.3g} at "
+            f"frames {frames[i0]}-{frames[i0 + w - 1]} (3 expected): wrong landmark ids, outliers or noise "
+            f"settings; an innovation gate (innovation_gate, fgloc ukf --gate) rejects outliers")
+    return out
+
+
 @dataclass(frozen=True)
 class UkfRun:
     """Everything :func:`run_ukf_detailed` computed, per camera frame (n frames).
@@ -167,10 +209,32 @@ class UkfRun:
     innovations: list[dict[str, Any]] = field(default_factory=list)
 
 
+def azimuth_eq_4_26(v_B: np.ndarray) -> np.ndarray:
+    """Eq. 4.26 literally: ``alpha = pi/2 - arctan(z_B / -y_B)`` for body vector(s) (..., 3).
+
+    No quadrant: equal to :func:`fgloc.models.cartesian_to_rae`'s ``atan2(y_B, -z_B)`` for
+    y_B > 0 and to it plus pi for y_B < 0 — a jump of pi straight below the camera.  Only the
+    thesis-defect switch ``defects.azimuth_eq_4_26`` uses it.
+    """
+    v = np.asarray(v_B, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.pi / 2 - np.arctan(v[..., 2] / -v[..., 1])            # eq. 4.26
+
+
+def measurement_model_eq_4_26(x, p_landmark_L):
+    """:func:`fgloc.models.measurement_model` with the azimuth of eq. 4.26 taken literally."""
+    x = np.asarray(x, dtype=float)
+    v_B = landmark_in_body(x[..., 0:3], attitude_matrix(x), p_landmark_L)   # eq. 4.22-4.23
+    rae = cartesian_to_rae(v_B)
+    rae[..., 1] = azimuth_eq_4_26(v_B)
+    return rae
+
+
 def _make_filter(config: UkfConfig) -> UnscentedKalmanFilter:
     points = ScaledSigmaPoints(STATE_DIM, config.alpha, config.beta, config.kappa, sqrt_method=psd_sqrt)
+    hx = measurement_model_eq_4_26 if config.defects.azimuth_eq_4_26 else measurement_model
     return UnscentedKalmanFilter(
-        dim_x=STATE_DIM, dim_z=3, fx=motion_model, hx=measurement_model, points=points,
+        dim_x=STATE_DIM, dim_z=3, fx=motion_model, hx=hx, points=points,
         x_mean_fn=angle_aware_mean(STATE_ANGLES), z_mean_fn=angle_aware_mean(RAE_ANGLES),
         residual_x=angle_aware_residual(STATE_ANGLES), residual_z=angle_aware_residual(RAE_ANGLES),
         vectorized=True)
@@ -214,21 +278,50 @@ def run_ukf_detailed(flight, config: UkfConfig, *, progress: bool = True) -> Ukf
 
     offset = float(flight.meta.time_offset)
     tel = telemetry_at(flight.telemetry, t, offset)
+    defects = config.defects
+    lag = int(defects.attitude_lag_frames)
+    rpy = tel.rpy[np.maximum(np.arange(n) - lag, 0)] if lag else tel.rpy    # defect: eq. 4.14 input late
+    if defects.azimuth_eq_4_26:                                              # defect: eq. 4.26 literally
+        rae_frames = [None if g is None else np.column_stack([g.rae[:, 0], azimuth_eq_4_26(g.v_B), g.rae[:, 2]])
+                      for g in per_frame]
+    else:
+        rae_frames = [None if g is None else g.rae for g in per_frame]
 
-    # ---- start frame (section 6.3): first frame with enough landmarks and a usable layout
+    def start_consistent(x_init, P_init, rae, p_lm, rpy_k) -> bool:
+        """With a gate: every landmark used for the start pose passes the gate against it."""
+        f = _make_filter(config)
+        f.x, f.P = x_init.copy(), P_init
+        f.predict(Q=process_noise(config.process, 0.0), v_ned=np.zeros(3), rpy_ned=rpy_k, dt=0.0)
+        return all(f.innovation(z, R=measurement_noise(config.measurement, z[0]), p_landmark_L=pl)[4]
+                   <= config.innovation_gate for z, pl in zip(rae, p_lm))
+
+    # ---- start frame (section 6.3): first frame with enough landmarks and a usable layout;
+    # with a gate, landmarks that agree with each other (one may be left out)
     start, x0, P0 = None, None, None
     for k in np.flatnonzero(counts >= config.min_landmarks_to_start):
         g = per_frame[k]
+        m = len(g.landmark_id)
         p_lm = np.stack([landmarks[int(i)].position for i in g.landmark_id])
-        x_init, spread = initial_pose(g.v_B, p_lm, tel.rpy[k])
-        if spread > 1e-6 and np.all(np.isfinite(x_init)):
-            start, x0 = int(k), x_init
-            P0 = initial_covariance(g.rae, p_lm, tel.rpy[k], config)
+        subsets = [np.arange(m)]
+        if config.innovation_gate is not None and m > config.min_landmarks_to_start:
+            subsets += [np.delete(np.arange(m), j) for j in range(m)]
+        for keep in subsets:
+            x_init, spread = initial_pose(g.v_B[keep], p_lm[keep], rpy[k])
+            if not (spread > 1e-6 and np.all(np.isfinite(x_init))):
+                continue
+            P_init = initial_covariance(g.rae[keep], p_lm[keep], rpy[k], config)
+            if config.innovation_gate is not None and not start_consistent(x_init, P_init, rae_frames[k][keep],
+                                                                           p_lm[keep], rpy[k]):
+                continue
+            start, x0, P0 = int(k), x_init, P_init
+            break
+        if start is not None:
             break
     if start is None:
+        gated = " that agree within the innovation gate" if config.innovation_gate is not None else ""
         raise EstimationError(
             f"{src}: no frame shows {config.min_landmarks_to_start} or more known landmarks at distinct "
-            f"positions (most in one frame: {counts.max()}); the UKF cannot start (thesis section 6.3)")
+            f"positions{gated} (most in one frame: {counts.max()}); the UKF cannot start (thesis section 6.3)")
 
     def displacement_ned(k0: int, k1: int) -> np.ndarray:
         """NED displacement between frames k0 < k1 (eq. 4.13's delta * v)."""
@@ -256,13 +349,15 @@ def run_ukf_detailed(flight, config: UkfConfig, *, progress: bool = True) -> Ukf
                                       f"(t = {t[k0]:.6f} s) to frame {frames[k1]} (t = {t[k1]:.6f} s)")
             v = displacement_ned(k0, k1) / dt_abs
             dt = dt_abs if k > k_prev else -dt_abs           # backward pass: reversed motion
-        ukf.predict(Q=process_noise(config.process, dt_abs), v_ned=v, rpy_ned=tel.rpy[k], dt=dt)  # eq. 4.15, Table 6.1 1-4
+        ukf.predict(Q=process_noise(config.process, dt_abs), v_ned=v, rpy_ned=rpy[k], dt=dt)  # eq. 4.15, Table 6.1 1-4
         Xp[k], Pp[k] = ukf.x, ukf.P
         g = per_frame[k]
         if g is not None:
-            for lm_id, z in zip(g.landmark_id, g.rae):                                        # section 6.3: per landmark
+            for j, (lm_id, z) in enumerate(zip(g.landmark_id, rae_frames[k])):                # section 6.3: per landmark
+                reuse = defects.reuse_sigma_points and j == 0                                 # defect: no eq. 6.25 re-draw
                 applied = ukf.update(z, R=measurement_noise(config.measurement, z[0]),        # Table 6.1 5-12
-                                     p_landmark_L=landmarks[int(lm_id)].position, gate=config.innovation_gate)
+                                     p_landmark_L=landmarks[int(lm_id)].position, gate=config.innovation_gate,
+                                     sigmas=ukf.sigmas_f if reuse else None)
                 n_gated += not applied
                 innovations.append({"frame": int(frames[k]), "landmark_id": int(lm_id), "y": ukf.y.copy(),
                                     "S": ukf.S.copy(), "mahalanobis": ukf.mahalanobis, "applied": bool(applied)})
@@ -301,7 +396,13 @@ def run_ukf_detailed(flight, config: UkfConfig, *, progress: bool = True) -> Ukf
         "unknown_landmark_rows": int(len(unknown_rows)), "unknown_landmark_ids": unknown_ids,
         "velocity": config.velocity, "time_offset": offset,
         "alpha": config.alpha, "beta": config.beta, "kappa": config.kappa,
+        "innovation_gate": config.innovation_gate,
+        "thesis_defects": [k for k, v in dc.asdict(defects).items() if v],
     }
+    nis = nis_check(innovations, config)
+    info["nis_mean"] = nis["mean"]
+    info["nis_windows_outside"] = nis["windows_outside"]
+    info["warnings"] = nis["warnings"]
     traj = Trajectory(
         t=np.asarray(t, float), p_L=X[:, 0:3].copy(), R_L_B=attitude_matrix(X),
         position_cov=P[:, 0:3, 0:3].copy(), attitude_sigma=np.sqrt(np.clip(att_var, 0.0, None)),

@@ -90,16 +90,18 @@ class UnscentedKalmanFilter:
             self.x_mean_fn, self.residual_x)
         self.x_prior, self.P_prior = self.x.copy(), self.P.copy()
 
-    def update(self, z: np.ndarray, R: np.ndarray | None = None, hx: Callable | None = None,
-               gate: float | None = None, **hx_args) -> bool:
-        """Measurement update (Table 6.1 steps 5-12) with measurement ``z``.
+    def innovation(self, z: np.ndarray, R: np.ndarray | None = None, hx: Callable | None = None,
+                   sigmas: np.ndarray | None = None, **hx_args):
+        """Table 6.1 steps 5-10 without changing the state: ``(y, S, Pxz, K, d2)`` for
+        measurement ``z`` (``d2 = y^T S^-1 y``, the squared Mahalanobis distance / NIS).
 
-        ``R`` defaults to ``self.R``; ``gate``, when given, skips the update (returns False)
-        if the squared Mahalanobis distance of the innovation exceeds it.  Returns True when
-        the update was applied.
+        ``sigmas`` (shape (2n + 1, dim_x)), when given, are used instead of re-drawing sigma
+        points from (x, P) — e.g. ``self.sigmas_f``, the points propagated by :meth:`predict`
+        (filterpy's shortcut; their weighted mean is ``x``).
         """
         z = np.asarray(z, float)
-        sigmas = self.points.sigma_points(self.x, self.P)                      # step 5
+        if sigmas is None:
+            sigmas = self.points.sigma_points(self.x, self.P)                  # step 5
         sigmas_h = self._apply(hx or self.hx, sigmas, hx_args)                 # step 6
         zp, S = unscented_transform(sigmas_h, self.Wm, self.Wc,                # steps 7-8
                                     self.R if R is None else R, self.z_mean_fn, self.residual_z)
@@ -107,8 +109,19 @@ class UnscentedKalmanFilter:
                                self.residual_x, self.residual_z)
         y = self.residual_z(z, zp)
         K = np.linalg.solve(S.T, Pxz.T).T                                      # step 10: Pxz S^-1
+        return y, S, Pxz, K, float(y @ np.linalg.solve(S, y))
+
+    def update(self, z: np.ndarray, R: np.ndarray | None = None, hx: Callable | None = None,
+               gate: float | None = None, sigmas: np.ndarray | None = None, **hx_args) -> bool:
+        """Measurement update (Table 6.1 steps 5-12) with measurement ``z``.
+
+        ``R`` defaults to ``self.R``; ``gate``, when given, skips the update (returns False)
+        if the squared Mahalanobis distance of the innovation exceeds it.  ``sigmas``: see
+        :meth:`innovation`.  Returns True when the update was applied.
+        """
+        y, S, _, K, d2 = self.innovation(z, R, hx, sigmas, **hx_args)
         self.y, self.S, self.K = y, S, K
-        self.mahalanobis = float(y @ np.linalg.solve(S, y))
+        self.mahalanobis = d2
         if gate is not None and self.mahalanobis > gate:
             return False
         self.x = self.x + K @ y                                                # step 11
