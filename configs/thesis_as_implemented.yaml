@@ -96,7 +96,6 @@ ukf:
     min_position_sigma: 0.001  # m, floors
     min_o_la_sigma: 0.001      # rad
   velocity: frame            # PRESET: eq. 4.13 literally, delta * v(t_k) (thesis_sim.yaml: interval_mean)
-                             # (eq. 4.13 literally, delta * v(t_k): `frame`)
   innovation_gate: null      # no outlier gating, as in the thesis (e.g. 16.27 = chi2(3) 99.9 %; fgloc ukf --gate)
   nis_window: 20             # warn when the mean NIS of 20 updates leaves its chi2(60)/20 99.9 % band
   nis_warn_factor: 3.0       #   by more than this factor (a warning, not a change of the estimate)
