@@ -104,13 +104,13 @@ def test_smooth_and_ukf_print_what_detection_did(tmp_path, capsys):
     n = len(result.truth.t)
 
     assert main(["smooth", str(root), "--no-progress", "--no-plots", "--out", str(tmp_path / "o1")]) == 0
-    lines = [s for s in capsys.readouterr().out.splitlines() if s.startswith("smooth: detection:")]
+    lines = [s for s in capsys.readouterr().err.splitlines() if s.startswith("smooth: detection:")]
     det = read_detections(root / "detections.csv")
     assert len(lines) == 1 and len(det.frame) > 0
     assert (f"{n} of {n} frames used (0 from the cache), 0 skipped; {len(det.frame)} detections in "
             f"{len(set(det.frame.tolist()))} frames; unknown ids: none") in lines[0]
     assert main(["smooth", str(root), "--no-progress", "--no-plots", "--out", str(tmp_path / "o2")]) == 0
-    assert "detection:" not in capsys.readouterr().out          # current detections.csv: nothing ran
+    assert "detection:" not in capsys.readouterr().err          # current detections.csv: nothing ran
 
     # the UKF on a copy with one unreadable image and one landmark missing from landmarks.yaml
     gone = int(np.bincount(det.landmark_id).argmax())
@@ -122,7 +122,7 @@ def test_smooth_and_ukf_print_what_detection_did(tmp_path, capsys):
     name = next(s.split(",")[-1] for s in frames_csv[1:] if int(s.split(",")[0]) == empty)
     (other / "images" / name).write_bytes(b"not an image")
     assert main(["ukf", str(other), "--no-progress", "--no-plots", "--out", str(tmp_path / "o3")]) == 0
-    lines = [s for s in capsys.readouterr().out.splitlines() if s.startswith("ukf: detection:")]
+    lines = [s for s in capsys.readouterr().err.splitlines() if s.startswith("ukf: detection:")]
     n_gone = int(np.sum(det.landmark_id == gone))
     assert len(lines) == 1
     assert (f"{n - 1} of {n} frames used (0 from the cache), 1 skipped (1 unreadable); "

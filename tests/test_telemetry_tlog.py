@@ -293,8 +293,8 @@ def test_cli_writes_the_spec_csv(tmp_path, capsys):
     tel = _telemetry()
     log = write_tlog(tel, tmp_path / "flight.tlog", unix_offset=1.6e9)
     assert main(["import-telemetry", str(log)]) == 0
-    out = capsys.readouterr().out
-    assert "attitude  ATTITUDE (40 samples)" in out and "wrote" in out
+    cap = capsys.readouterr()
+    assert "attitude  ATTITUDE (40 samples)" in cap.out and "wrote" in cap.err     # result / status line
     back = read_telemetry(tmp_path / "telemetry.csv")
     res = read_log(log)
     np.testing.assert_array_equal(back.t, res.telemetry.t)

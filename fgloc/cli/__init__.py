@@ -4,16 +4,52 @@ Each module defines ``register(subparsers)`` which adds its sub-parser and sets
 ``func=run``; ``run(args) -> int`` parses nothing itself and calls one library function.
 Modules are discovered automatically, so adding a command is adding a file.
 User errors (:class:`~fgloc.errors.FglocError`) are printed as one line, exit status 1.
+
+Conventions, the same for every command: results (tables, summaries, the description of a
+flight) go to stdout, status lines (progress bars, what was detected, skipped or written,
+warnings) to stderr (:func:`status`); long commands take ``--no-progress``; ``--json``
+(:func:`add_json_flag`, :func:`emit_json`) prints the command's summary as one JSON object on
+stdout and moves the human-readable result lines to stderr; a closed stdout pipe
+(``fgloc check F | head -1``) ends the command quietly with exit status 141 (128 + SIGPIPE,
+as a Unix tool killed by SIGPIPE).
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import json
+import os
 import pkgutil
 import sys
 
 from fgloc import __version__
 from fgloc.errors import FglocError
+
+
+#: Exit status after stdout was closed by its reader (128 + SIGPIPE).
+EXIT_BROKEN_PIPE = 141
+
+
+def status(message: str) -> None:
+    """A status line (not a result): to stderr."""
+    print(message, file=sys.stderr, flush=True)
+
+
+def add_json_flag(parser: argparse.ArgumentParser) -> None:
+    """The ``--json`` option of a command whose summary :func:`emit_json` prints."""
+    parser.add_argument("--json", action="store_true",
+                        help="print the summary as one JSON object on stdout (human-readable lines go to stderr)")
+
+
+def result_printer(args):
+    """Where a command's human-readable result lines go: stdout, or stderr under ``--json``."""
+    return status if getattr(args, "json", False) else print
+
+
+def emit_json(summary) -> None:
+    """Print ``summary`` as indented JSON on stdout (non-finite numbers as null)."""
+    from fgloc.flight import json_safe
+    print(json.dumps(json_safe(summary), indent=2, allow_nan=False))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,7 +76,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()               # a closed pipe shows here, inside the handler below
+        return code
+    except BrokenPipeError:
+        # the reader of stdout went away (e.g. `| head -1`): stop quietly; point stdout at
+        # /dev/null so the interpreter's final flush does not complain again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except FglocError as exc:
         print(f"fgloc: error: {exc}", file=sys.stderr)
         return 1

@@ -2,6 +2,8 @@
 available and print the thesis's Table 6.2 beside its own figures."""
 from __future__ import annotations
 
+from fgloc.cli import status
+
 import sys
 from pathlib import Path
 
@@ -26,7 +28,7 @@ def run(args) -> int:
                       plots=not args.no_plots, echo=lambda s: print(s, file=sys.stderr))
     print(result.table)
     for name, why in result.skipped.items():
-        print(f"{name}: skipped: {why}")
-    print(f"wrote {result.flight_dir}/ (outputs in out/<estimator>/, table in {result.summary_path}"
+        status(f"demo: {name}: skipped: {why}")
+    status(f"demo: wrote {result.flight_dir}/ (outputs in out/<estimator>/, table in {result.summary_path}"
           + (f", figures in {result.flight_dir / 'plots'}/)" if result.plots else ")"))
     return 0 if result.accuracy else 1

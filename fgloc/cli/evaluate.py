@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from fgloc.cli import add_json_flag, emit_json, result_printer, status
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -20,6 +22,7 @@ def register(subparsers) -> None:
     p.add_argument("--offset", type=float, default=0.0, metavar="S", help="seconds added to EST's times")
     p.add_argument("--out", default=None, metavar="DIR", help="folder for evaluation.json and ape.png")
     p.add_argument("--config", default=None, help="evaluation YAML (default: bundled evaluation.yaml)")
+    add_json_flag(p)
     p.set_defaults(func=run)
 
 
@@ -28,7 +31,9 @@ def run(args: argparse.Namespace) -> int:
     from fgloc.evaluation.settings import load_evaluation_config
     result = compare_files(args.ref, args.est, align=args.align, max_dt=args.max_dt, out_dir=args.out,
                            config=load_evaluation_config(args.config), offset=args.offset)
-    print(result.table())
+    result_printer(args)(result.table())
     if args.out:
-        print(f"wrote {args.out}/evaluation.json and {args.out}/ape.png")
+        status(f"evaluate: wrote {args.out}/evaluation.json and {args.out}/ape.png")
+    if args.json:
+        emit_json(result.summary)
     return 0

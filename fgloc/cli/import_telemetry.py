@@ -6,6 +6,8 @@ dropped and why).
 """
 from __future__ import annotations
 
+from fgloc.cli import status
+
 from pathlib import Path
 
 
@@ -33,9 +35,9 @@ def run(args) -> int:
     out = args.out if args.out is not None else args.log.with_name("telemetry.csv")
     write_telemetry(result.telemetry, out)
     print(result.format())
-    print(f"wrote {out} ({result.report.rows} rows)")
+    status(f"import-telemetry: wrote {out} ({result.report.rows} rows)")
     if args.plot is not None:
         from fgloc.telemetry.plot import save_telemetry_figure
         save_telemetry_figure(result, args.plot)
-        print(f"wrote {args.plot}")
+        status(f"import-telemetry: wrote {args.plot}")
     return 0

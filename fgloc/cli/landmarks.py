@@ -3,6 +3,8 @@ landmark sheets (A3 vector PDF at true scale + 300 dpi PNG, spec section 3) and 
 sheet of a landmarks.yaml."""
 from __future__ import annotations
 
+from fgloc.cli import status
+
 import argparse
 
 
@@ -16,6 +18,7 @@ def register(subparsers) -> None:
     pr.add_argument("--out", required=True, help="output folder")
     pr.add_argument("--layout", default=None, help="landmarks.yaml: also write layout.png / layout.pdf")
     pr.add_argument("--dpi", type=float, default=300.0, help="PNG resolution (default 300)")
+    pr.add_argument("--no-progress", action="store_true", help="no progress bar")
     pr.set_defaults(func=run)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
@@ -42,10 +45,10 @@ def run(args) -> int:
         bad = [i for i in sorted({int(lm.id) for lm in layout.landmarks}) if not 0 <= i < 16]
         if bad:
             raise FglocError(f"{args.layout}: landmark id {bad[0]} cannot be printed (4 id bits: 0..15)")
-    paths = write_landmark_sheets(ids, args.out, dpi=args.dpi, progress=True)
+    paths = write_landmark_sheets(ids, args.out, dpi=args.dpi, progress=not args.no_progress)
     if layout is not None:
         paths += write_layout_sheet(layout, args.out, title=f"{args.layout}: {len(layout.landmarks)} landmarks")
-    print(f"wrote {len(ids)} landmark sheets (PDF A3 at 100% scale, {args.dpi:g} dpi PNG) -> {args.out}")
+    status(f"landmarks: wrote {len(ids)} landmark sheets (PDF A3 at 100% scale, {args.dpi:g} dpi PNG) -> {args.out}")
     if layout is not None:
-        print(f"layout sheet -> {paths[-2]}, {paths[-1]}")
+        status(f"landmarks: layout sheet -> {paths[-2]}, {paths[-1]}")
     return 0

@@ -3,6 +3,8 @@ planned path) at least three landmarks are fully in view, a coverage map, and a 
 spacing for the altitude and camera (thesis section 7.1)."""
 from __future__ import annotations
 
+from fgloc.cli import status
+
 import math
 from pathlib import Path
 
@@ -23,6 +25,7 @@ def register(subparsers) -> None:
                                                           "(default: plan.yaml yaw_deg, along +Y_L)")
     p.add_argument("--config", default=None, help="YAML with a 'plan:' section (default: the bundled plan.yaml)")
     p.add_argument("--out", type=Path, default=Path("plan"), help="output folder (default: plan/)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -48,10 +51,10 @@ def run(args) -> int:
         poses = read_poses(args.path)
         path = (poses.t, poses.p, poses.R)
     report = plan_landmarks(landmarks, args.altitude, camera, cfg, path,
-                            None if args.yaw is None else math.radians(args.yaw), progress=True)
+                            None if args.yaw is None else math.radians(args.yaw), progress=not args.no_progress)
     for line in report.lines:
         print(line)
     fig = plot_coverage(report.coverage, args.out / "coverage.png", cfg.min_visible)
     js = write_text(args.out / "plan.json", json.dumps(report.as_dict(), indent=2) + "\n")
-    print(f"coverage map: {fig}; figures: {js}")
+    status(f"plan: wrote the coverage map {fig} and {js}")
     return 0

@@ -1,6 +1,8 @@
 """``fgloc report FLIGHT/``: the UKF and the smoother side by side in a self-contained HTML report."""
 from __future__ import annotations
 
+from fgloc.cli import status
+
 import argparse
 import sys
 from pathlib import Path
@@ -44,6 +46,6 @@ def run(args: argparse.Namespace) -> int:
                           echo=lambda s: print(s, file=sys.stderr))
     for name, reason in result.skipped.items():
         print(f"report: skipped {name}: {reason}", file=sys.stderr)
-    print(f"report: wrote {result.html_path} ({len(result.figures)} figures), "
+    status(f"report: wrote {result.html_path} ({len(result.figures)} figures), "
           f"{result.out_dir / 'metrics.csv'}, {result.out_dir / 'metrics.json'}")
     return 0

@@ -19,6 +19,7 @@ def register(subparsers) -> None:
                    help="also render images/ of every frame (fgloc.vision.render, slow at full resolution)")
     p.add_argument("--render-config", default=None,
                    help="YAML with a 'render:' section for --images (default: the bundled render.yaml)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
@@ -39,7 +40,7 @@ def run(args) -> int:
             config = config.replace(camera__resolution_scale=config.camera.resolution_scale
                                     * render_config.resolution_scale)
             render_config = replace(render_config, resolution_scale=1.0)
-    result = simulate(config, seed=args.seed, progress=True)
+    result = simulate(config, seed=args.seed, progress=not args.no_progress)
     out = write_simulation(result, args.out)
     tr = result.truth
     n_seen = sum(len(v) > 0 for v in tr.visible)
@@ -49,6 +50,6 @@ def run(args) -> int:
     if args.images:
         from fgloc.vision.render import render_flight
 
-        report = render_flight(result, out, render_config, rng=args.seed, progress=True)
+        report = render_flight(result, out, render_config, rng=args.seed, progress=not args.no_progress)
         print(f"rendered {report.n_frames} images -> {out / 'images'} ({report.seconds:.1f} s)")
     return 0

@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from fgloc.cli import add_json_flag, emit_json, result_printer, status
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("smooth", help="run the factor-graph smoother on a flight folder",
@@ -32,6 +34,7 @@ def register(subparsers) -> None:
                    help="output folder (default FLIGHT/out/smoother-<mode>/)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    add_json_flag(p)
     p.set_defaults(func=run)
 
 
@@ -48,41 +51,47 @@ def run(args) -> int:
         cfg = dataclasses.replace(cfg, time_offset=dataclasses.replace(cfg.time_offset, estimate=True))
     if args.refine_landmarks:
         cfg = dataclasses.replace(cfg, refinement=dataclasses.replace(cfg.refinement, enabled=True))
+    if args.lag is not None and args.mode != "fixed-lag":
+        raise FglocError(f"--lag: only with --mode fixed-lag (the {args.mode} smoother has no window)")
     if args.lag is not None and not args.lag > 0:
         raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")
+    say = result_printer(args)                       # results: stdout, or stderr under --json
     done = run_on_flight(args.flight,
                          lambda flight: smooth(flight, cfg, mode=args.mode, lag=args.lag,
                                                progress=not args.no_progress),
                          out_dir=args.out, progress=not args.no_progress, plots=not args.no_plots,
-                         on_detect=lambda report: print(f"smooth: {report.one_line()}"))
+                         on_detect=lambda report: status(f"smooth: {report.one_line()}"))
     traj, acc, out = done.trajectory, done.accuracy, done.out_dir
     i = traj.info
     name = traj.estimator
-    print(f"{name}: {len(traj)} frames ({i['frames_with_landmarks']} with landmarks), "
+    say(f"{name}: {len(traj)} frames ({i['frames_with_landmarks']} with landmarks), "
           f"{i['detections']} detections of {len(i['landmarks_seen'])} landmarks, "
           f"measurement model '{i['measurement_model']}'")
-    print(f"{name}: O_LA = {traj.o_la:.5f} +- {traj.o_la_sigma:.5f} rad"
+    say(f"{name}: O_LA = {traj.o_la:.5f} +- {traj.o_la_sigma:.5f} rad"
           + {"pairs": "", "vision-yaw": " (started from the vision yaw: one landmark per frame)",
              "none": " (one landmark at a time and no corner pixels: O_LA is barely observable)"}[i["init_o_la_source"]])
-    print(f"{name}: {i['robust_kernel']} kernel: {i['down_weighted']} detections down-weighted, "
+    say(f"{name}: {i['robust_kernel']} kernel: {i['down_weighted']} detections down-weighted, "
           f"{i['rejected']} rejected by the chi-square gate ({i['gate_chi2']:.1f})")
     if i["unknown_id_detections"]:
-        print(f"{name}: skipped {i['unknown_id_detections']} detections of ids {i['unknown_ids']} "
+        status(f"{name}: skipped {i['unknown_id_detections']} detections of ids {i['unknown_ids']} "
               "absent from landmarks.yaml")
     if i["frames_outside_telemetry"]:
-        print(f"{name}: left out {i['frames_outside_telemetry']} frames outside the telemetry span")
+        status(f"{name}: left out {i['frames_outside_telemetry']} frames outside the telemetry span")
     if i["telemetry_gaps_bridged"]:
-        print(f"{name}: {i['telemetry_gaps_bridged']} frame intervals bridge telemetry gaps (inflated sigma)")
+        say(f"{name}: {i['telemetry_gaps_bridged']} frame intervals bridge telemetry gaps (inflated sigma)")
     if i["time_offset_estimated"]:
-        print(f"{name}: time offset = {1e3 * i['time_offset']:.2f} +- {1e3 * i['time_offset_sigma']:.2f} ms")
+        say(f"{name}: time offset = {1e3 * i['time_offset']:.2f} +- {1e3 * i['time_offset_sigma']:.2f} ms")
     if "landmark_offsets" in i:
         worst = max(i["landmark_offsets"].items(), key=lambda kv: sum(v * v for v in kv[1]["offset"]))
         off = worst[1]["offset"]
-        print(f"{name}: landmark refinement: largest offset id {worst[0]}: "
+        say(f"{name}: landmark refinement: largest offset id {worst[0]}: "
               f"[{off[0]:+.4f}, {off[1]:+.4f}, {off[2]:+.4f}] m")
     if acc is not None:
-        print(format_table({name: acc}))
+        say(format_table({name: acc}))
     if "update_ms_p95" in i:
-        print(f"{name}: lag {i['lag_s']:g} s, update p50 {i['update_ms_p50']:.2f} ms, p95 {i['update_ms_p95']:.2f} ms")
-    print(f"{name}: {i['total_s']:.2f} s; wrote {out}/")
+        say(f"{name}: lag {i['lag_s']:g} s, update p50 {i['update_ms_p50']:.2f} ms, p95 {i['update_ms_p95']:.2f} ms")
+    status(f"{name}: {i['total_s']:.2f} s; wrote {out}/")
+    if args.json:
+        from fgloc.flight import read_summary
+        emit_json(read_summary(out / "summary.json"))
     return 0

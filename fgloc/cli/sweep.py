@@ -2,6 +2,8 @@
 over simulation and estimator parameters (issue 6), resumable, locally or on Dask."""
 from __future__ import annotations
 
+from fgloc.cli import status
+
 from pathlib import Path
 
 
@@ -19,6 +21,7 @@ def register(subparsers) -> None:
     p.add_argument("--seeds", type=int, default=None, help="override the number of seeds per cell")
     p.add_argument("--report-only", action="store_true",
                    help="do not run anything: rebuild the report from the rows already logged")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
 
@@ -35,9 +38,9 @@ def run(args) -> int:
         if not rows:
             raise FglocError(f"{out / RESULTS_NAME}: no rows of this sweep logged yet")
         outputs = write_report(plan, rows, out)
-        print(f"report of {len(rows)}/{len(plan.keys)} runs -> {outputs['summary']}")
+        status(f"sweep: report of {len(rows)}/{len(plan.keys)} runs -> {outputs['summary']}")
     else:
-        res = run_sweep(plan, out, workers=args.workers, scheduler=args.scheduler, progress=True)
+        res = run_sweep(plan, out, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
         where = "dask" if res.backend == "dask" else f"{res.backend}, {res.workers} worker(s)"
         print(f"sweep {plan.config.name}: {res.executed} runs executed, {res.skipped} already logged, "
               f"{res.failed} failed ({res.seconds:.1f} s, {where}) -> {out / RESULTS_NAME}")
@@ -45,5 +48,5 @@ def run(args) -> int:
     for a in outputs.get("headlines", []):
         print(f"  {a['sentence']}")
     if outputs.get("summary"):
-        print(f"summary: {outputs['summary']}")
+        status(f"sweep: summary: {outputs['summary']}")
     return 0
