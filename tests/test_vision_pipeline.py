@@ -253,7 +253,7 @@ def test_end_to_end_rendered_flight_through_detection_and_smoother(tmp_path, cap
     os.utime(frames[0], ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
     capsys.readouterr()
     assert cli_main(["ukf", str(imaged), "--no-progress", "--no-plots", "--out", str(tmp_path / "ukf")]) == 0
-    assert f"({len(frames) - 1} from the cache)" in capsys.readouterr().out
+    assert f"({len(frames) - 1} from the cache)" in capsys.readouterr().err
     assert detections_are_current(imaged) is True
     cfg = load_smoother_config()
     rmse = {}
