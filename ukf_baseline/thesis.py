@@ -151,7 +151,8 @@ def initial_covariance(rae: np.ndarray, p_landmark_L: np.ndarray, rpy_ned: np.nd
 
 def chi2_quantile(p: float, dof: float) -> float:
     """Wilson-Hilferty approximation of the chi-square quantile (relative error < 1 % for
-    dof >= 3 at the 0.1 % / 99.9 % points used here); numpy only."""
+    dof >= 30 at the 0.1 % / 99.9 % points used here, the windows of :func:`nis_check`;
+    rougher below); numpy only."""
     z = {0.001: -3.090232, 0.999: 3.090232}[p]
     c = 2.0 / (9.0 * dof)
     return float(dof * max(1.0 - c + z * np.sqrt(c), 0.0) ** 3)
