@@ -200,3 +200,143 @@ def test_rejection_summary_mean_nis_is_the_normalised_innovation_squared():
     assert per[4]["rejected"] == 0 and per[9]["rejected"] == 1
     # then x = 2/3, P = 1/3; the gated z = 30: y = 88/3, S = 4/3 -> (88/3)^2 / (4/3), rejected
     assert per[9]["mean_nis"] == pytest.approx((88.0 / 3.0) ** 2 / (4.0 / 3.0), rel=1e-9)
+
+
+# --------------------------------------------------------------------------- first screen, browser
+@pytest.fixture(scope="module")
+def full_report(sim_flight, tmp_path_factory):
+    """The UKF and the batch smoother (default measurement model, which `fgloc smooth` also
+    wrote into FLIGHT/out/smoother-batch/) plus fixed-lag, with calibration results and a
+    warning in the default smoother's summary.json."""
+    import shutil
+    pytest.importorskip("gtsam")
+    flight_dir, _ = sim_flight
+    fl = tmp_path_factory.mktemp("full") / "flight"
+    shutil.copytree(flight_dir, fl, ignore=shutil.ignore_patterns("out"))
+    assert main(["smooth", str(fl), "--no-progress", "--no-plots"]) == 0
+    summary_path = fl / "out" / "smoother-batch" / "summary.json"
+    summary = json.loads(summary_path.read_text())
+    summary["calibration"] = {"time_offset": 0.01234, "time_offset_sigma": 0.00056,
+                              "camera_misalignment": [0.001, -0.002, 0.0005],
+                              "camera_misalignment_sigma": [0.0001, 0.0001, 0.0002],
+                              "readout_time": 0.0305, "landmark_offsets": {"3": {"offset": [0.004, -0.001, 0.0]},
+                                                                         "1": [0.0, 0.002, -0.0005]}}
+    summary["warnings"] = ["smoother: a test warning about the flight"]
+    summary_path.write_text(json.dumps(summary))
+    res = build_report(fl, models=("propagated",), smoother_modes=("batch", "fixed-lag"), progress=False)
+    return fl, res
+
+
+def _text(html_text: str) -> str:
+    return " ".join(_parse(html_text).itertext())
+
+
+def test_first_screen_is_ukf_against_the_default_smoother(full_report):
+    fl, res = full_report
+    page = res.html_path.read_text(encoding="utf-8")
+    root = _parse(page)
+    body = root.find("body")
+    h2 = [e for e in body.iter() if e.tag == "h2"]
+    assert h2[0].text.startswith("Thesis UKF or smoother-batch")
+    # the first section holds the head-to-head table and the two first-screen figures, before any other h2
+    first = page.split("<h2>", 2)[1]
+    assert "compare.png" in first and "xy_main.png" in first and "errors_ukf.png" not in first
+    assert "thesis Table 6.2" in first
+    # duplicates shown once: the report's batch run with the default model is the folder `fgloc smooth` wrote
+    assert res.metrics["default_smoother"] == "smoother-batch"
+    assert res.metrics["duplicates"] == {"smoother-batch": ["smoother-batch-propagated"]}
+    assert "smoother-batch-propagated" not in res.metrics["estimators"]
+    # the head-to-head figures against an independent computation from the two trajectory files
+    from fgloc.flight import read_trajectory_csv
+    u = read_trajectory_csv(fl / "out" / "ukf" / "trajectory.csv")
+    b = read_trajectory_csv(fl / "out" / "smoother-batch" / "trajectory.csv")
+    seen = (u.landmarks_in_view > 0) & (b.landmarks_in_view > 0)
+    np.testing.assert_allclose(res.metrics["head_to_head"]["mean_abs_diff_mm"],
+                               1000 * np.mean(np.abs(u.p_L[seen] - b.p_L[seen]), axis=0), rtol=1e-6)
+    h = res.metrics["head_to_head"]["mean_abs_diff_mm"]
+    assert f"{h[0]:.2f} / {h[1]:.2f} / {h[2]:.2f} mm" in _text(page)
+
+
+def test_report_text_has_no_reprs_links_or_empty_headers(full_report):
+    import re
+    _, res = full_report
+    page = res.html_path.read_text(encoding="utf-8")
+    root = _parse(page)
+    assert not list(root.iter("a")) and not list(root.iter("script")) and not list(root.iter("link"))
+    for th in root.iter("th"):
+        assert "".join(th.itertext()).strip()                       # no empty header cell
+    text = _text(page)
+    assert not re.search(r"\d\.\d{9,}", text)                       # no full-precision float reprs
+    assert not re.search(r"\[(\d+, ){8,}", text)                    # no long row lists
+    assert "{'" not in text and "np.float" not in text
+
+
+def test_report_calibration_and_warnings(full_report):
+    _, res = full_report
+    text = _text(res.html_path.read_text(encoding="utf-8"))
+    cal = text.split("Calibration", 1)[1]
+    assert "+12.340 ms ± 0.560 ms" in cal                          # s -> ms
+    d = np.degrees([0.001, -0.002, 0.0005])
+    assert f"[{d[0]:+.3f}, {d[1]:+.3f}, {d[2]:+.3f}] deg" in cal     # rad -> deg
+    assert "30.500 ms" in cal                                       # readout time
+    assert "+4.00" in cal and "-1.00" in cal and "+2.00" in cal and "-0.50" in cal    # landmark offsets, mm
+    assert "a test warning about the flight" in text
+
+
+def test_report_colours_are_distinct_and_sigma_statistics_use_frames_with_landmarks(full_report):
+    from fgloc.evaluation import plots
+    from fgloc.flight import read_trajectory_csv
+    fl, res = full_report
+    names = list(res.metrics["estimators"])
+    cmap = plots.colour_map(names, "ukf", "smoother-batch")
+    assert cmap["ukf"] == "tab:red" and cmap["smoother-batch"] == "tab:blue" and len(set(cmap.values())) == len(names)
+    for n in names:
+        tr = read_trajectory_csv((fl / "out" / n / "trajectory.csv"))
+        seen = tr.landmarks_in_view > 0
+        row = res.metrics["estimators"][n]["row"]
+        assert row["mean_sigma_x_cm"] == pytest.approx(100 * tr.position_sigma[seen, 0].mean(), rel=1e-6)
+
+
+def test_error_axes_are_fitted_to_the_frames_with_landmarks(sim_flight):
+    from fgloc.evaluation import plots
+    from fgloc.evaluation.metrics import evaluate_trajectory
+    from ukf_baseline import load_ukf_config, run_ukf
+    _, sim = sim_flight
+    tr = run_ukf(sim.flight, load_ukf_config(), progress=False)
+    ev = evaluate_trajectory(tr, sim.truth.t, sim.truth.p_L, None, max_dt=0.1)
+    seen = ev.with_landmarks
+    assert (~seen).any() and np.abs(ev.err[~seen]).max() > 3 * np.abs(ev.err[seen]).max()    # the premise
+    fig = plots.plot_errors_compared([("ukf", "tab:red", ev)], k=3.0)
+    for i, ax in enumerate(fig.axes[:3]):
+        lo, hi = ax.get_ylim()
+        inside = max(np.abs(ev.err[seen, i]).max(), 3 * ev.sigma[seen, i].max()) * 1000
+        assert hi == pytest.approx(-lo) and inside <= hi <= 1.2 * inside
+        assert ax.get_ylabel().endswith("[mm]")
+
+
+def test_browser_helper_sees_console_errors_and_requests(tmp_path):
+    from tests.browser import CHROMIUM, INSTALL_HINT, load_in_chromium
+    if not CHROMIUM.is_file():
+        pytest.skip(f"{CHROMIUM} is absent (install: {INSTALL_HINT})")
+    page = tmp_path / "bad.html"
+    page.write_text('<!DOCTYPE html><html><head><meta charset="utf-8"/></head><body><img src="missing.png"/>'
+                    '<script>console.error("deliberate")</script></body></html>')
+    got = load_in_chromium(page, tmp_path / "profile")
+    assert got.loaded
+    assert any("deliberate" in e for e in got.console_errors)
+    assert any("missing.png" in e for e in got.console_errors)      # a broken relative link shows
+
+
+def test_report_loads_in_a_real_browser_with_no_console_error_and_no_request(full_report, tmp_path):
+    import shutil
+    from tests.browser import CHROMIUM, INSTALL_HINT, load_in_chromium
+    if not CHROMIUM.is_file():
+        pytest.skip(f"{CHROMIUM} is absent (install: {INSTALL_HINT})")
+    _, res = full_report
+    moved = tmp_path / "elsewhere" / "report.html"                  # the file alone, moved
+    moved.parent.mkdir()
+    shutil.copy(res.html_path, moved)
+    got = load_in_chromium(moved, tmp_path / "profile")
+    assert got.loaded and got.console_errors == []
+    others = [u for u in got.requests if not u.startswith("data:") and u != moved.resolve().as_uri()]
+    assert others == [] and sum(u.startswith("data:image/png") for u in got.requests) >= 1

@@ -31,6 +31,32 @@ def colour(i: int) -> str:
     return COLOURS[i % len(COLOURS)]
 
 
+#: The thesis UKF keeps the thesis's red, the default smoother blue; the others share the rest.
+OTHER_COLOURS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan", "tab:olive", "tab:pink", "tab:gray")
+
+
+def colour_map(names: Sequence[str], ukf: str | None = "ukf", default_smoother: str | None = None) -> dict[str, str]:
+    """One distinct colour per estimator name for every figure of a report: ``ukf`` red,
+    ``default_smoother`` blue, the others in turn from :data:`OTHER_COLOURS`."""
+    out: dict[str, str] = {}
+    rest = iter(OTHER_COLOURS * (1 + len(names) // len(OTHER_COLOURS)))
+    for n in names:
+        out[n] = "tab:red" if n == ukf else "tab:blue" if n == default_smoother else next(rest)
+    return out
+
+
+def _colours(trajectories: Sequence, colours: Sequence[str] | None) -> list[str]:
+    return list(colours) if colours is not None else [colour(i) for i in range(len(trajectories))]
+
+
+def fitted_limits(values: Sequence[np.ndarray], margin: float = 1.15) -> tuple[float, float]:
+    """Symmetric y-limits (-a, a) holding every finite value of ``values`` (arrays), times ``margin``."""
+    v = np.concatenate([np.abs(np.asarray(x, float)).ravel() for x in values] or [np.zeros(1)])
+    v = v[np.isfinite(v)]
+    a = float(v.max()) * margin if v.size and v.max() > 0 else 1.0
+    return -a, a
+
+
 def figure_png_bytes(fig: Figure, dpi: int = 110) -> bytes:
     """PNG bytes of ``fig`` (the figure is closed)."""
     buf = io.BytesIO()
@@ -105,9 +131,11 @@ def plot_ape(t: np.ndarray, errors: np.ndarray, err_xyz: np.ndarray, stats, titl
 
 
 def plot_xy(trajectories: Sequence, reference: tuple[np.ndarray, np.ndarray] | None = None,
-            landmarks=None, ellipse_every: int = 3, k: float = 3.0) -> Figure:
+            landmarks=None, ellipse_every: int = 3, k: float = 3.0, colours: Sequence[str] | None = None) -> Figure:
     """Thesis Fig. 7.3: horizontal trajectory in L, to scale, with landmark squares and
-    k-sigma position ellipses every ``ellipse_every`` frames; ``reference`` is (t, p_L)."""
+    k-sigma position ellipses every ``ellipse_every`` frames; ``reference`` is (t, p_L);
+    ``colours``: one per trajectory (default :func:`colour` by position)."""
+    cols = _colours(trajectories, colours)
     lo, hi = _data_box([tr.p_L[:, :2] for tr in trajectories]
                        + ([reference[1][:, :2]] if reference is not None else [])
                        + ([np.array([lm.position[:2] for lm in landmarks.landmarks])] if landmarks is not None else []))
@@ -120,7 +148,7 @@ def plot_xy(trajectories: Sequence, reference: tuple[np.ndarray, np.ndarray] | N
     if reference is not None:
         ax.plot(reference[1][:, 0], reference[1][:, 1], **REF_STYLE, label="reference")
     for i, tr in enumerate(trajectories):
-        c = colour(i)
+        c = cols[i]
         ax.plot(tr.p_L[:, 0], tr.p_L[:, 1], "-", color=c, linewidth=0.8, alpha=0.8)
         ax.plot(tr.p_L[:, 0], tr.p_L[:, 1], ".", color=c, markersize=3, label=tr.estimator)
         for n in range(0, len(tr), max(int(ellipse_every), 1)):
@@ -141,14 +169,15 @@ def plot_xy(trajectories: Sequence, reference: tuple[np.ndarray, np.ndarray] | N
 
 
 def plot_altitude(trajectories: Sequence, reference: tuple[np.ndarray, np.ndarray] | None = None,
-                  k: float = 3.0) -> Figure:
+                  k: float = 3.0, colours: Sequence[str] | None = None) -> Figure:
     """Thesis Fig. 7.4: altitude Z in L over time with k-sigma bands."""
+    cols = _colours(trajectories, colours)
     fig, ax = plt.subplots(figsize=(8, 4))
     t0 = min([tr.t[0] for tr in trajectories] + ([reference[0][0]] if reference is not None else []))
     if reference is not None:
         ax.plot(reference[0] - t0, reference[1][:, 2], **REF_STYLE, label="reference")
     for i, tr in enumerate(trajectories):
-        c = colour(i)
+        c = cols[i]
         s = tr.position_sigma[:, 2]
         ax.plot(tr.t - t0, tr.p_L[:, 2], ".-", color=c, markersize=3, linewidth=0.8, label=tr.estimator)
         ax.fill_between(tr.t - t0, tr.p_L[:, 2] - k * s, tr.p_L[:, 2] + k * s, color=c, alpha=0.12, linewidth=0)
@@ -176,30 +205,91 @@ def _shade_blind(ax, t: np.ndarray, seen: np.ndarray) -> None:
         ax.axvspan(t[a], t[min(b, len(t) - 1)], color="#fff3c4", zorder=0, linewidth=0)
 
 
-def plot_axis_errors(ev, k: float = 3.0, t0: float | None = None) -> Figure:
+def plot_axis_errors(ev, k: float = 3.0, t0: float | None = None, colour: str = "tab:red",
+                     unit: str = "m", fit_to_landmarks: bool = False) -> Figure:
     """Thesis Fig. 7.5 (a)-(c): per-axis error (est - ref) with grey k-sigma bands; frames
-    without landmarks shaded.  ``ev`` is a :class:`~fgloc.evaluation.metrics.TrajectoryEvaluation`."""
-    t = ev.t - (ev.t[0] if t0 is None else t0)
-    fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
-    mae = ev.summary.get("mae_xyz_with_landmarks") or ev.summary["mae_xyz"]
+    without landmarks shaded.  ``ev`` is a :class:`~fgloc.evaluation.metrics.TrajectoryEvaluation`.
+    ``unit``: "m" or "mm"; ``fit_to_landmarks``: y-limits fitted to the frames with landmarks
+    in view (the stretches without them may leave the axes)."""
+    return plot_errors_compared([(ev.estimator, colour, ev)], k, t0, unit, fit_to_landmarks,
+                                title=f"{ev.estimator}: position error with {k:g}-sigma bands (shaded: no landmark in view)")
+
+
+def plot_errors_compared(series: Sequence[tuple[str, str, object]], k: float = 3.0, t0: float | None = None,
+                         unit: str = "mm", fit_to_landmarks: bool = True, title: str = "") -> Figure:
+    """Per-axis position error (est - ref) of several estimators over time, each in its own
+    colour with its own k-sigma band (a light fill of that colour; grey for a single one).
+
+    ``series``: ``(label, colour, TrajectoryEvaluation)``.  ``unit``: "m" or "mm".  With
+    ``fit_to_landmarks`` the y-limits hold the errors and bands of the frames with landmarks
+    in view only, so that a stretch without landmarks (a growing prior) cannot flatten the
+    rest; the figure says so.  Statistics in the legend are over those frames too.
+    """
+    scale = {"m": 1.0, "mm": 1000.0}[unit]
+    fig, axes = plt.subplots(3, 1, figsize=(8.5, 6.8), sharex=True)
+    first = series[0][2]
+    t_start = min(float(ev.t[0]) for _, _, ev in series) if t0 is None else t0
+    single = len(series) == 1
     for i, (ax, name) in enumerate(zip(axes, ("X", "Y", "Z"))):
-        _shade_blind(ax, t, ev.with_landmarks)
-        ax.fill_between(t, -k * ev.sigma[:, i], k * ev.sigma[:, i], color="0.75", linewidth=0,
-                        label=f"±{k:g} sigma")
-        ax.plot(t, ev.err[:, i], ".-", color="tab:red", markersize=2.5, linewidth=0.7, label="error")
+        _shade_blind(ax, first.t - t_start, first.with_landmarks)
+        fitted = []
+        for label, c, ev in series:
+            t = ev.t - t_start
+            e, s = scale * ev.err[:, i], scale * ev.sigma[:, i]
+            ax.fill_between(t, -k * s, k * s, color="0.75" if single else c, alpha=1.0 if single else 0.15,
+                            linewidth=0, label=f"±{k:g} sigma" if single else None)
+            mae = ev.summary.get("mae_xyz_with_landmarks") or ev.summary["mae_xyz"]
+            ax.plot(t, e, ".-", color=c, markersize=2.5, linewidth=0.7,
+                    label=(f"error, mean |e| {scale * mae[i]:.3g} {unit}" if single
+                           else f"{label}: mean |e| {scale * mae[i]:.3g} {unit}"))
+            seen = np.asarray(ev.with_landmarks, bool) if fit_to_landmarks else np.ones(len(t), bool)
+            if seen.any():
+                fitted += [e[seen], k * s[seen]]
         ax.axhline(0.0, color="black", linewidth=0.5)
-        ax.set_ylabel(f"{name}-error [m]")
-        ax.text(0.01, 0.95, f"mean |e| with landmarks {100 * mae[i]:.2f} cm", transform=ax.transAxes,
-                fontsize=7, va="top")
-    axes[0].set_title(f"{ev.estimator}: position error with {k:g}-sigma bands (shaded: no landmark in view)", fontsize=9)
-    axes[0].legend(fontsize=7, loc="upper right")
+        if fit_to_landmarks and fitted:
+            ax.set_ylim(*fitted_limits(fitted))
+        ax.set_ylabel(f"{name}-error [{unit}]")
+        ax.legend(fontsize=7, loc="upper right")
+    note = " (y axes fitted to the frames with landmarks in view)" if fit_to_landmarks else ""
+    axes[0].set_title((title or f"Position error with {k:g}-sigma bands; shaded: no landmark in view") + note,
+                      fontsize=9)
     axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
     return fig
 
 
-def plot_orientation(trajectories: Sequence, reference: tuple[np.ndarray, np.ndarray] | None = None) -> Figure:
+def plot_difference(t: np.ndarray, diff: np.ndarray, sigma_a: np.ndarray, sigma_b: np.ndarray,
+                    seen: np.ndarray, labels: tuple[str, str], k: float = 3.0, unit: str = "mm") -> Figure:
+    """The difference of two estimates per L axis (a - b, ``diff`` (n, 3) metres) with the
+    k-sigma band of each estimator's own sigma (``sigma_a``, ``sigma_b`` (n, 3) metres), y axes
+    fitted to the frames with landmarks in view (``seen``)."""
+    scale = {"m": 1.0, "mm": 1000.0}[unit]
+    t = np.asarray(t, float) - float(t[0])
+    seen = np.asarray(seen, bool)
+    fig, axes = plt.subplots(3, 1, figsize=(8.5, 6.8), sharex=True)
+    for i, (ax, name) in enumerate(zip(axes, ("X", "Y", "Z"))):
+        _shade_blind(ax, t, seen)
+        sa, sb = scale * sigma_a[:, i], scale * sigma_b[:, i]
+        ax.fill_between(t, -k * sa, k * sa, color="tab:red", alpha=0.15, linewidth=0, label=f"±{k:g} sigma {labels[0]}")
+        ax.fill_between(t, -k * sb, k * sb, color="tab:blue", alpha=0.15, linewidth=0, label=f"±{k:g} sigma {labels[1]}")
+        d = scale * diff[:, i]
+        ax.plot(t, d, ".-", color="black", markersize=2.5, linewidth=0.7, label=f"{labels[0]} - {labels[1]}")
+        ax.axhline(0.0, color="black", linewidth=0.5)
+        if seen.any():
+            ax.set_ylim(*fitted_limits([d[seen], k * sa[seen], k * sb[seen]]))
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.legend(fontsize=7, loc="upper right")
+    axes[0].set_title(f"{labels[0]} minus {labels[1]} with each one's {k:g}-sigma band "
+                      "(y axes fitted to the frames with landmarks in view; shaded: none in view)", fontsize=9)
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    return fig
+
+
+def plot_orientation(trajectories: Sequence, reference: tuple[np.ndarray, np.ndarray] | None = None,
+                     colours: Sequence[str] | None = None) -> Figure:
     """Thesis Fig. 7.5 (d): roll, pitch, yaw of R_L_B (degrees); ``reference`` is (t, R_L_B)."""
+    cols = _colours(trajectories, colours)
     from fgloc.frames import matrix_to_euler_zyx
     fig, axes = plt.subplots(3, 1, figsize=(8, 6), sharex=True)
     t0 = min(tr.t[0] for tr in trajectories)
@@ -210,7 +300,7 @@ def plot_orientation(trajectories: Sequence, reference: tuple[np.ndarray, np.nda
     for j, tr in enumerate(trajectories):
         rpy = np.degrees(tr.rpy)
         for i in range(3):
-            axes[i].plot(tr.t - t0, rpy[:, i], "-", color=colour(j), linewidth=0.8, label=tr.estimator)
+            axes[i].plot(tr.t - t0, rpy[:, i], "-", color=cols[j], linewidth=0.8, label=tr.estimator)
     for ax, name in zip(axes, ("roll", "pitch", "yaw")):
         ax.set_ylabel(f"{name} [deg]")
         ax.grid(True, linewidth=0.3)

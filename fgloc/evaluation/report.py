@@ -3,8 +3,15 @@
 :func:`build_report` runs (or reuses) the estimators on one flight folder and writes into
 the output folder:
 
-- ``report.html``: self-contained (every figure embedded as base64 PNG, inline CSS, no
-  scripts), readable offline in any browser;
+- ``report.html``: one self-contained file (every figure embedded as base64 PNG, inline CSS,
+  no script, no link to another file), readable offline and wherever it is moved.  Its first
+  section answers "thesis UKF or fgloc, how far apart, how sure": the UKF against the
+  default smoother (the output of ``fgloc smooth``, ``FLIGHT/out/smoother-batch/``, or the
+  report's batch run with the default measurement model), each in its own colour (UKF red,
+  default smoother blue), errors in millimetres on axes fitted to the frames with landmarks
+  in view and every statistic over those frames; then the calibration results and warnings
+  of summary.json (spec section 5); then every other variant (an estimate found under two
+  names, e.g. ``smoother-batch`` and ``smoother-batch-propagated``, shown once);
 - the same figures as PNG files;
 - ``metrics.csv`` (one row per estimator, scalar figures) and ``metrics.json`` (everything:
   per-estimator evaluation, residual statistics, rejections, Monte Carlo);
@@ -119,14 +126,16 @@ def make_runner(name: str, ukf_config_path: str | Path | None = None,
 
 
 def _reuse(flight_dir: Path, name: str):
-    from fgloc.flight import read_trajectory_csv
+    """The trajectory in ``FLIGHT/out/<name>/`` with its summary.json (when present) as
+    ``info`` (calibration, warnings, counts), or None."""
+    from fgloc.flight import read_summary, read_trajectory_csv
     path = flight_dir / "out" / name / "trajectory.csv"
     if not path.is_file():
         return None
     tr = read_trajectory_csv(path)
-    if tr.estimator != name:
-        tr = dataclasses.replace(tr, estimator=name)
-    return tr
+    summary_path = path.with_name("summary.json")
+    info = read_summary(summary_path) if summary_path.is_file() else {}
+    return dataclasses.replace(tr, estimator=name, info={**(tr.info or {}), **info})
 
 
 def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], estimators_dir: Path, rerun: bool = False,
@@ -223,6 +232,74 @@ def rejection_summary(run: EstimatorRun) -> dict[str, Any]:
     return out
 
 
+def _mean_seen(values: np.ndarray, seen: np.ndarray) -> float:
+    v = np.asarray(values, float)[np.asarray(seen, bool)]
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")
+
+
+def same_trajectory(a, b, atol: float = 1e-6) -> bool:
+    """Whether two trajectories are one estimate written twice (same frame times, positions
+    within ``atol`` metres — the text round trip of trajectory.csv, not a different estimator)."""
+    return (len(a) == len(b) and np.allclose(a.t, b.t, rtol=0.0, atol=1e-9)
+            and np.allclose(a.p_L, b.p_L, rtol=0.0, atol=atol, equal_nan=True))
+
+
+def default_smoother_names() -> tuple[str, ...]:
+    """Names under which the default smoother's output appears, preferred first: the folder
+    ``fgloc smooth`` writes (``smoother-batch``) and the report's own name for the batch
+    smoother with the default measurement model."""
+    try:
+        from fgloc.graph import load_smoother_config
+        model = load_smoother_config().measurement.model
+    except (ImportError, FglocError, AttributeError):
+        model = "propagated"
+    return ("smoother-batch", f"smoother-batch-{model}")
+
+
+def merge_duplicates(runs: dict[str, EstimatorRun], preferred: Sequence[str] = ()) -> tuple[dict[str, EstimatorRun], dict[str, list[str]]]:
+    """Show each estimate once: of runs whose trajectories are the same
+    (:func:`same_trajectory`), keep the first in ``preferred`` order (then the given order).
+    Returns (kept runs in their original order, {kept name: [names merged into it]})."""
+    order = sorted(runs, key=lambda n: (preferred.index(n) if n in preferred else len(preferred),
+                                        list(runs).index(n)))
+    kept: list[str] = []
+    aliases: dict[str, list[str]] = {}
+    for n in order:
+        twin = next((k for k in kept if same_trajectory(runs[k].trajectory, runs[n].trajectory)), None)
+        if twin is None:
+            kept.append(n)
+        else:
+            aliases.setdefault(twin, []).append(n)
+            if runs[twin].ukf_run is None and runs[n].ukf_run is not None:
+                runs[twin].ukf_run = runs[n].ukf_run
+    return {n: runs[n] for n in runs if n in kept}, aliases
+
+
+def head_to_head(ukf_tr, smoother_tr) -> dict[str, Any] | None:
+    """How far apart the two estimates are, over the frames both have with landmarks in view
+    (matched by frame time): mean and largest |UKF - smoother| per L axis (mm), and each
+    one's mean 1-sigma there (mm); None when they share no such frame."""
+    t_a = np.asarray(ukf_tr.t, float)
+    t_b = np.asarray(smoother_tr.t, float)
+    ia = np.searchsorted(t_a, t_b)
+    ok = ia < len(t_a)
+    ok[ok] &= np.abs(t_a[ia[ok]] - t_b[ok]) < 1e-6
+    ib = np.flatnonzero(ok)
+    ia = ia[ok]
+    seen = np.asarray(ukf_tr.with_landmarks, bool)[ia] & np.asarray(smoother_tr.with_landmarks, bool)[ib]
+    if not seen.any():
+        return None
+    d = 1000.0 * (ukf_tr.p_L[ia[seen]] - smoother_tr.p_L[ib[seen]])
+    return {"frames": int(seen.sum()),
+            "mean_abs_diff_mm": [float(v) for v in np.mean(np.abs(d), axis=0)],
+            "max_abs_diff_mm": [float(v) for v in np.max(np.abs(d), axis=0)],
+            "ukf_sigma_mm": [float(v) for v in 1000.0 * np.mean(ukf_tr.position_sigma[ia[seen]], axis=0)],
+            "smoother_sigma_mm": [float(v) for v in 1000.0 * np.mean(smoother_tr.position_sigma[ib[seen]], axis=0)],
+            "t": t_b[ib], "diff_m": ukf_tr.p_L[ia] - smoother_tr.p_L[ib], "seen": seen,
+            "sigma_ukf_m": ukf_tr.position_sigma[ia], "sigma_smoother_m": smoother_tr.position_sigma[ib]}
+
+
 @dataclass
 class EstimatorAnalysis:
     run: EstimatorRun
@@ -249,9 +326,10 @@ def analyse(run: EstimatorRun, flight, cfg: EvaluationConfig) -> EstimatorAnalys
         "estimator": run.name, "source": run.source, "runtime_s": run.seconds,
         "frames": len(tr), "frames_with_landmarks": int(np.sum(tr.with_landmarks)),
         "o_la_deg": math.degrees(tr.o_la), "o_la_sigma_deg": math.degrees(tr.o_la_sigma),
-        "mean_sigma_x_cm": 100 * float(np.nanmean(tr.position_sigma[:, 0])),
-        "mean_sigma_y_cm": 100 * float(np.nanmean(tr.position_sigma[:, 1])),
-        "mean_sigma_z_cm": 100 * float(np.nanmean(tr.position_sigma[:, 2])),
+        # over the frames with landmarks in view, as the errors (a prior before the first
+        # landmark is no statement about the flight)
+        **{f"mean_sigma_{ax}_cm": _mean_seen(100 * tr.position_sigma[:, i], tr.with_landmarks)
+           for i, ax in enumerate("xyz")},
         "flagged_landmarks": " ".join(str(i) for i in res.flagged),
         "rejected": rej.get("rejected_total", ""),
     }
@@ -360,6 +438,7 @@ h2 { font-size: 1.25em; margin-top: 2em; border-bottom: 1px solid #ddd; }
 table { border-collapse: collapse; margin: .8em 0; font-size: .85em; }
 th, td { border: 1px solid #ccc; padding: .25em .55em; text-align: right; }
 th { background: #f4f4f4; }
+table.kv th { font-weight: normal; }
 td.name, th.name { text-align: left; }
 tr.thesis td { background: #fdf0f6; font-style: italic; }
 tr.flag td { background: #ffe4e4; }
@@ -390,8 +469,14 @@ def _fmt(v: Any, digits: int = 2) -> str:
     return f"{f:.{digits}f}"
 
 
-def _table(headers: Sequence[str], rows: Sequence[Sequence[Any]], classes: Sequence[str] | None = None,
+def _table(headers: Sequence[str] | None, rows: Sequence[Sequence[Any]], classes: Sequence[str] | None = None,
            name_cols: int = 1) -> str:
+    """An HTML table; ``headers=None``: a two-column key / value table without a header row.
+    Cells after the first ``name_cols`` are inserted as given (already escaped)."""
+    if headers is None:
+        body = "".join(f'<tr><th class="name" scope="row">{_esc(r[0])}</th>'
+                       + "".join(f"<td>{c}</td>" for c in r[1:]) + "</tr>" for r in rows)
+        return f'<table class="kv"><tbody>{body}</tbody></table>'
     head = "".join(f'<th class="name">{_esc(h)}</th>' if i < name_cols else f"<th>{_esc(h)}</th>"
                    for i, h in enumerate(headers))
     body = []
@@ -409,6 +494,7 @@ class Figure:
     title: str
     caption: str
     png: bytes
+    first_screen: bool = False          # shown in the report's first section
 
 
 @dataclass
@@ -481,32 +567,61 @@ def build_report(flight_dir: str | Path, out_dir: str | Path | None = None, runs
     if not est_runs:
         raise FglocError(f"{flight_dir}: no estimator produced a trajectory: "
                          + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
+    est_runs, aliases = merge_duplicates(est_runs, ("ukf",) + default_smoother_names())
     analyses = {n: analyse(r, flight, cfg) for n, r in est_runs.items()}
     trajs = [r.trajectory for r in est_runs.values()]
+    ukf_name = "ukf" if "ukf" in est_runs else None
+    primary = next((n for n in default_smoother_names() if n in est_runs), None) or next(
+        (n for n in est_runs if n.startswith("smoother-batch")), None) or next(
+        (n for n in est_runs if n.startswith("smoother-")), None)
+    colours = plots.colour_map(list(est_runs), ukf_name, primary)
+    cols = [colours[n] for n in est_runs]
     ref = _reference(flight)
     has_gt = ref is not None
     k = cfg.sigma_k
     figs: list[Figure] = []
     dpi = cfg.figure_dpi
 
-    def add(file, title, caption, fig):
-        figs.append(Figure(file, title, caption, plots.figure_png_bytes(fig, dpi)))
+    def add(file, title, caption, fig, first_screen=False):
+        figs.append(Figure(file, title, caption, plots.figure_png_bytes(fig, dpi), first_screen))
 
     ref_xy = (ref[0], ref[1]) if has_gt else None
+    # ---- first screen: the thesis UKF against the default smoother
+    pair = [n for n in (ukf_name, primary) if n is not None]
+    h2h = head_to_head(est_runs[ukf_name].trajectory, est_runs[primary].trajectory) if len(pair) == 2 else None
+    if has_gt and pair and all(analyses[n].evaluation is not None for n in pair):
+        add("compare.png", "Position error: " + " vs ".join(pair),
+            f"Estimate minus groundtruth per L axis in millimetres with each estimator's ±{k:g} sigma (light fill of "
+            "its colour); y axes fitted to the frames with landmarks in view; shaded: no landmark in view.",
+            plots.plot_errors_compared([(n, colours[n], analyses[n].evaluation) for n in pair], k), True)
+    elif h2h is not None:
+        add("difference.png", f"{pair[0]} minus {pair[1]}",
+            f"The difference of the two estimates per L axis in millimetres with each one's ±{k:g} sigma; y axes "
+            "fitted to the frames with landmarks in view; shaded: no landmark in view.",
+            plots.plot_difference(h2h["t"], h2h["diff_m"], h2h["sigma_ukf_m"], h2h["sigma_smoother_m"], h2h["seen"],
+                                  (pair[0], pair[1]), k), True)
+    if pair:
+        add("xy_main.png", "XY trajectory: " + " vs ".join(pair),
+            f"Horizontal positions in L, to scale, with {k:g}-sigma ellipses every {cfg.ellipse_every} frames"
+            + ("; black dots: groundtruth." if has_gt else "."),
+            plots.plot_xy([est_runs[n].trajectory for n in pair], ref_xy, flight.landmarks, cfg.ellipse_every, k,
+                          colours=[colours[n] for n in pair]), True)
+    # ---- every estimator
     add("xy.png", "XY trajectory (thesis Fig. 7.3)",
         f"Estimated horizontal positions in L, to scale, with {k:g}-sigma ellipses every {cfg.ellipse_every} frames; "
         "pink squares: the landmark boards of landmarks.yaml" + ("; black dots: groundtruth." if has_gt else "."),
-        plots.plot_xy(trajs, ref_xy, flight.landmarks, cfg.ellipse_every, k))
+        plots.plot_xy(trajs, ref_xy, flight.landmarks, cfg.ellipse_every, k, colours=cols))
     add("altitude.png", "Altitude (thesis Fig. 7.4)",
         f"Z in L over time with {k:g}-sigma bands" + ("; black dots: groundtruth." if has_gt else "."),
-        plots.plot_altitude(trajs, ref_xy, k))
+        plots.plot_altitude(trajs, ref_xy, k, colours=cols))
     for n, a in analyses.items():
         if a.evaluation is not None:
             add(f"errors_{n}.png", f"Position error, {n} (thesis Fig. 7.5 a-c)",
-                f"Estimate minus groundtruth per L axis; grey: ±{k:g} sigma of the estimator; shaded: no landmark in view.",
-                plots.plot_axis_errors(a.evaluation, k))
+                f"Estimate minus groundtruth per L axis in millimetres; grey: ±{k:g} sigma of the estimator; y axes "
+                "fitted to the frames with landmarks in view; shaded: no landmark in view.",
+                plots.plot_axis_errors(a.evaluation, k, colour=colours[n], unit="mm", fit_to_landmarks=True))
     add("orientation.png", "Orientation (thesis Fig. 7.5 d)", "Z-Y-X Euler angles of R_L_B, degrees.",
-        plots.plot_orientation(trajs, (ref[0], ref[2]) if has_gt and ref[2] is not None else None))
+        plots.plot_orientation(trajs, (ref[0], ref[2]) if has_gt and ref[2] is not None else None, colours=cols))
     cov_frame = None
     ukf_run = est_runs["ukf"].ukf_run if "ukf" in est_runs else None
     if "ukf" in est_runs and ukf_run is None:
@@ -575,10 +690,14 @@ def build_report(flight_dir: str | Path, out_dir: str | Path | None = None, runs
                            "rejections": a.rejections, "info": a.run.trajectory.info}
                        for n, a in analyses.items()},
         "skipped": skipped, "covariance_update_frame": cov_frame, "truth": truth,
+        "default_smoother": primary, "duplicates": aliases,
+        "head_to_head": None if h2h is None else {k_: v for k_, v in h2h.items()
+                                                  if k_ not in ("t", "diff_m", "seen", "sigma_ukf_m", "sigma_smoother_m")},
         "monte_carlo": mc, "figures": [f.file for f in figs],
     }
     write_text(out / "metrics.json", json.dumps(json_safe(metrics_json), indent=2, default=str) + "\n")
-    page = render_html(flight, flight_dir, analyses, skipped, figs, has_gt, mc, cfg, truth)
+    page = render_html(flight, flight_dir, analyses, skipped, figs, has_gt, mc, cfg, truth,
+                       pair=pair, aliases=aliases, head=metrics_json["head_to_head"])
     html_path = write_text(out / "report.html", page)
     return ReportResult(out, html_path, figs, metrics_json, skipped)
 
@@ -602,33 +721,189 @@ def _sim_config_for(flight, flight_dir: Path, truth: dict | None, sim_config: An
     return cfg
 
 
+def _plain(v: Any) -> str:
+    """A value for a sentence: numbers to 4 significant digits, short lists joined, long
+    lists and mappings as their size (never a Python repr)."""
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return f"{float(v):.4g}" if math.isfinite(float(v)) else "–"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        v = list(v)
+        if len(v) <= 6 and all(isinstance(x, (int, float, np.integer, np.floating, str)) for x in v):
+            return ", ".join(_plain(x) for x in v) if v else "none"
+        return f"{len(v)} items"
+    if isinstance(v, dict):
+        return f"{len(v)} entries"
+    if v is None:
+        return "–"
+    text = str(v)
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
+def _name_cell(name: str, aliases: dict[str, list[str]]) -> str:
+    also = aliases.get(name)
+    return name + (f" (= {', '.join(also)})" if also else "")
+
+
+def _vec3(v: Any, scale: float, digits: int = 3) -> str:
+    try:
+        x = [float(c) * scale for c in v]
+    except (TypeError, ValueError):
+        return _esc(_plain(v))
+    return "[" + ", ".join(f"{c:+.{digits}f}" for c in x) + "]"
+
+
+def calibration_html(cal: dict[str, Any]) -> str:
+    """The ``calibration`` mapping of a summary.json (spec section 5) as a table and, for
+    ``landmark_offsets``, a per-id table; angles in degrees, times in milliseconds."""
+    rows: list[list[str]] = []
+    done = set()
+    if "time_offset" in cal:
+        sig = cal.get("time_offset_sigma")
+        rows.append(["time offset (camera - telemetry)", f"{1e3 * float(cal['time_offset']):+.3f} ms"
+                     + (f" ± {1e3 * float(sig):.3f} ms" if isinstance(sig, (int, float)) else "")])
+        done |= {"time_offset", "time_offset_sigma"}
+    if "camera_misalignment" in cal:
+        sig = cal.get("camera_misalignment_sigma")
+        rows.append(["camera misalignment (rotation vector)", _vec3(cal["camera_misalignment"], 180.0 / math.pi)
+                     + " deg" + (f" ± {_vec3(sig, 180.0 / math.pi)} deg" if sig is not None else "")])
+        done |= {"camera_misalignment", "camera_misalignment_sigma"}
+    if "readout_time" in cal:
+        sig = cal.get("readout_time_sigma")
+        rows.append(["rolling-shutter readout time", f"{1e3 * float(cal['readout_time']):.3f} ms"
+                     + (f" ± {1e3 * float(sig):.3f} ms" if isinstance(sig, (int, float)) else "")])
+        done |= {"readout_time", "readout_time_sigma"}
+    for key, val in cal.items():
+        if key not in done and key != "landmark_offsets":
+            rows.append([key.replace("_", " "), _esc(_plain(val))])
+    parts = [_table(None, rows)] if rows else []
+    offs = cal.get("landmark_offsets")
+    if isinstance(offs, dict) and offs:
+        lrows = []
+        for lid in sorted(offs, key=lambda x: int(x) if str(x).lstrip("-").isdigit() else str(x)):
+            v = offs[lid]
+            off, sig = (v.get("offset"), v.get("sigma")) if isinstance(v, dict) else (v, None)
+            try:
+                o = [1e3 * float(c) for c in off]
+            except (TypeError, ValueError):
+                continue
+            cells = [str(lid)] + [f"{c:+.2f}" for c in o] + [f"{math.sqrt(sum(c * c for c in o)):.2f}"]
+            cells.append(_vec3(sig, 1e3, 2) if sig is not None else "–")
+            lrows.append(cells)
+        parts.append("<p>Landmark offsets: estimated position minus landmarks.yaml's, millimetres.</p>"
+                     + _table(["landmark", "ΔX [mm]", "ΔY [mm]", "ΔZ [mm]", "|Δ| [mm]", "1σ [mm]"], lrows))
+    return "\n".join(parts)
+
+
+def _figure_html(f: Figure) -> str:
+    b64 = base64.b64encode(f.png).decode("ascii")
+    return (f'<figure id="{_esc(f.file[:-4])}"><img src="data:image/png;base64,{b64}" alt="{_esc(f.title)}" '
+            f'data-file="{_esc(f.file)}" /><figcaption><b>{_esc(f.title)}.</b> {_esc(f.caption)}</figcaption></figure>')
+
+
 def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis], skipped: dict[str, str],
                 figs: Sequence[Figure], has_gt: bool, mc: dict | None, cfg: EvaluationConfig,
-                truth: dict | None) -> str:
-    """The self-contained report page (well-formed XHTML-compatible HTML5)."""
+                truth: dict | None, pair: Sequence[str] = (), aliases: dict[str, list[str]] | None = None,
+                head: dict[str, Any] | None = None) -> str:
+    """The self-contained report page (well-formed XHTML-compatible HTML5; every figure
+    embedded, no script, no link to another file).
+
+    First section: the thesis UKF against the default smoother (``pair``), their errors and
+    sigmas over the frames with landmarks in view and how far apart they are (``head``, see
+    :func:`head_to_head`); then calibration results and warnings; then every estimator
+    (duplicates merged, ``aliases``), residuals and Monte Carlo."""
+    aliases = aliases or {}
     name = flight.meta.name or flight_dir.name
     det = flight.detections
+    k = cfg.sigma_k
     parts = [f"<h1>fgloc report: {_esc(name)}</h1>"]
+
+    # ---- first screen
+    if pair:
+        parts.append("<h2>" + _esc(" or ".join({"ukf": "Thesis UKF"}.get(n, n) for n in pair))
+                     + (": how far apart, how sure" if len(pair) == 2 else "") + "</h2>")
+        lines = []
+        if head is not None:
+            d, mx = head["mean_abs_diff_mm"], head["max_abs_diff_mm"]
+            lines.append(f"Over the {head['frames']} frames with landmarks in view the two estimates differ by "
+                         f"{d[0]:.2f} / {d[1]:.2f} / {d[2]:.2f} mm on average in X / Y / Z (at most "
+                         f"{mx[0]:.2f} / {mx[1]:.2f} / {mx[2]:.2f} mm). Their own 1-sigma there: "
+                         f"{pair[0]} {' / '.join(f'{v:.2f}' for v in head['ukf_sigma_mm'])} mm, "
+                         f"{pair[1]} {' / '.join(f'{v:.2f}' for v in head['smoother_sigma_mm'])} mm.")
+        if has_gt:
+            for n in pair:
+                r = analyses[n].row
+                if "x_cm" in r:
+                    lines.append(f"{_esc(_name_cell(n, aliases))} against groundtruth: mean |error| "
+                                 f"{10 * r['x_cm']:.2f} / {10 * r['y_cm']:.2f} / {10 * r['z_cm']:.2f} mm, "
+                                 f"{100 * r['inside_3sigma_x']:.0f} / {100 * r['inside_3sigma_y']:.0f} / "
+                                 f"{100 * r['inside_3sigma_z']:.0f} % of the frames inside ±3 sigma.")
+        else:
+            lines.append("This flight has no groundtruth.csv: the two estimates are compared with each other only.")
+        parts.append("<p>" + "<br />".join(lines) + "</p>")
+        hdr = ["estimator", "mean |e| X [mm]", "Y [mm]", "Z [mm]", "mean σ X [mm]", "Y [mm]", "Z [mm]",
+               "in ±3σ X/Y/Z", "yaw [deg]", "pitch [deg]", "roll [deg]"]
+        rows, cls = [], []
+        for n in pair:
+            r = analyses[n].row
+            rows.append([_name_cell(n, aliases)]
+                        + [_fmt(10 * r[c], 2) if isinstance(r.get(c), float) else "–" for c in ("x_cm", "y_cm", "z_cm")]
+                        + [_fmt(10 * r[f"mean_sigma_{ax}_cm"], 2) for ax in "xyz"]
+                        + ["/".join(_fmt(r.get(f"inside_3sigma_{ax}"), 2) for ax in "xyz") if has_gt else "–"]
+                        + [_fmt(r.get(c), 3) for c in ("yaw_deg", "pitch_deg", "roll_deg")])
+            cls.append("")
+        t62 = THESIS_TABLE_6_2
+        rows.append(["thesis Table 6.2 (its simulation)"] + [_fmt(10 * t62[c], 1) for c in ("x_cm", "y_cm", "z_cm")]
+                    + ["–"] * 4 + [_fmt(t62[c], 2) for c in ("yaw_deg", "pitch_deg", "roll_deg")])
+        cls.append("thesis")
+        parts.append(_table(hdr, rows, cls))
+        parts.append(f"<p>Statistics over the frames with landmarks in view (the thesis's rule); mean σ: the "
+                     f"estimator's own 1-sigma there; in ±3σ: share of those frames whose error is inside ±3 sigma "
+                     f"(0.997 if the sigma is honest).</p>")
+        parts.extend(_figure_html(f) for f in figs if f.first_screen)
+
+    # ---- calibration and warnings
+    cal_names = [n for n in ([*pair] + [n for n in analyses if n not in pair])
+                 if isinstance((analyses[n].run.trajectory.info or {}).get("calibration"), dict)]
+    parts.append("<h2>Calibration</h2>")
+    if cal_names:
+        for n in cal_names:
+            parts.append(f"<h3>{_esc(_name_cell(n, aliases))}</h3>")
+            parts.append(calibration_html(analyses[n].run.trajectory.info["calibration"]))
+    else:
+        parts.append("<p>No estimator reported calibration results (summary.json has no <code>calibration</code>).</p>")
+    warn = [(n, w) for n, a in analyses.items() for w in ((a.run.trajectory.info or {}).get("warnings") or [])]
+    if warn:
+        parts.append("<h2>Warnings</h2><ul>" + "".join(f'<li class="skip"><b>{_esc(n)}</b>: {_esc(_plain(w))}</li>'
+                                                        for n, w in warn) + "</ul>")
+
+    # ---- the flight
+    parts.append("<h2>Flight</h2>")
     info_rows = [
-        ("flight folder", _esc(flight_dir)),
-        ("notes", _esc(flight.meta.notes or "–")),
-        ("camera frames", _fmt(len(flight.frames.t) if flight.frames is not None else len(set(det.frame.tolist())) if det is not None else 0)),
-        ("detections", _fmt(len(det.frame) if det is not None else 0)),
-        ("landmarks in landmarks.yaml", _fmt(len(flight.landmarks.landmarks))),
-        ("telemetry", f"{_esc(flight.telemetry.source)}, {len(flight.telemetry.t)} samples"),
-        ("groundtruth", "yes (groundtruth.csv)" if has_gt else "no"),
+        ["flight folder", _esc(flight_dir)],
+        ["notes", _esc(flight.meta.notes or "–")],
+        ["camera frames", _fmt(len(flight.frames.t) if flight.frames is not None else len(set(det.frame.tolist())) if det is not None else 0)],
+        ["detections", _fmt(len(det.frame) if det is not None else 0)],
+        ["landmarks in landmarks.yaml", _fmt(len(flight.landmarks.landmarks))],
+        ["telemetry", f"{_esc(Path(flight.telemetry.source).name)}, {len(flight.telemetry.t)} samples"],
+        ["groundtruth", "yes (groundtruth.csv)" if has_gt else "no"],
     ]
-    parts.append(_table(["", ""], info_rows))
+    parts.append(_table(None, info_rows))
     if not has_gt:
         parts.append('<p class="note">This flight has no <code>groundtruth.csv</code>: the report shows the '
                      "estimates, their covariances, the measurement residuals and what was rejected only; "
                      "no error, NEES or accuracy figure can be computed.</p>")
-    # estimators
-    parts.append("<h2>Estimators</h2>")
+
+    # ---- every estimator
+    parts.append("<h2>All estimators</h2>")
     rows = []
     for n, a in analyses.items():
         tr = a.run.trajectory
-        rows.append([n, _esc(a.run.source), _fmt(a.run.seconds, 2), _fmt(len(tr)), _fmt(int(np.sum(tr.with_landmarks))),
+        rows.append([_name_cell(n, aliases), _esc(a.run.source), _fmt(a.run.seconds, 2), _fmt(len(tr)),
+                     _fmt(int(np.sum(tr.with_landmarks))),
                      f"{math.degrees(tr.o_la):.3f} ± {math.degrees(tr.o_la_sigma):.3f}" if math.isfinite(tr.o_la) else "–",
                      _esc(" ".join(map(str, a.residuals.flagged)) or "none")])
     parts.append(_table(["estimator", "source", "run time [s]", "frames", "with landmarks", "O_LA ± 1σ [deg]",
@@ -636,11 +911,10 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
     if truth and isinstance(truth.get("o_la"), (int, float)):
         parts.append(f"<p>Simulation truth: O_LA = {math.degrees(float(truth['o_la'])):.3f} deg (truth.yaml).</p>")
     if skipped:
-        parts.append("<p>Skipped:</p><ul>" + "".join(f'<li class="skip"><b>{_esc(k)}</b>: {_esc(v)}</li>'
-                                                       for k, v in skipped.items()) + "</ul>")
-    # accuracy table
+        parts.append("<p>Skipped:</p><ul>" + "".join(f'<li class="skip"><b>{_esc(k_)}</b>: {_esc(_plain(v))}</li>'
+                                                       for k_, v in skipped.items()) + "</ul>")
     if has_gt:
-        parts.append("<h2>Accuracy: UKF vs smoother vs the thesis (Tables 6.2 and 7.1)</h2>")
+        parts.append("<h3>Accuracy: every estimator against the thesis (Tables 6.2 and 7.1)</h3>")
         hdr = ["estimator", "X [cm]", "Y [cm]", "Z [cm]", "SD X [cm]", "SD Y [cm]", "SD Z [cm]", "yaw [deg]",
                "pitch [deg]", "roll [deg]", "APE RMSE [cm]", "APE RMSE seen [cm]", "in 3σ X/Y/Z", "NEES"]
         rows, cls = [], []
@@ -652,7 +926,7 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
             r = a.row
             if a.evaluation is None:
                 continue
-            rows.append([n] + [_fmt(r.get(c), 3) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
+            rows.append([_name_cell(n, aliases)] + [_fmt(r.get(c), 3) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
                         + [_fmt(r.get(c), 3) for c in ("yaw_deg", "pitch_deg", "roll_deg")]
                         + [_fmt(r.get("ape_rmse_cm"), 2), _fmt(r.get("ape_rmse_with_landmarks_cm"), 3),
                            "/".join(_fmt(r.get(f"inside_3sigma_{ax}"), 2) for ax in "xyz"), _fmt(r.get("nees_mean"), 2)])
@@ -660,20 +934,16 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
         parts.append(_table(hdr, rows, cls))
         parts.append("<p>X/Y/Z: mean absolute error per L axis over the frames with landmarks in view (the thesis's "
                      "rule, Table 6.2); SD: mean 1-sigma over those frames; yaw/pitch/roll: mean absolute Z-Y-X Euler "
-                     "error of R_L_B; APE RMSE over all frames, and (seen) over the frames with landmarks; in 3σ: share of frames whose error is inside ±3 sigma "
-                     "(0.997 for a consistent Gaussian); NEES: mean position NEES (3 for a consistent estimator).</p>")
-    # figures
-    parts.append("<h2>Figures</h2>")
-    for f in figs:
-        b64 = base64.b64encode(f.png).decode("ascii")
-        parts.append(f'<figure id="{_esc(f.file[:-4])}"><img src="data:image/png;base64,{b64}" alt="{_esc(f.title)}" '
-                     f'data-file="{_esc(f.file)}" /><figcaption><b>{_esc(f.title)}.</b> {_esc(f.caption)} '
-                     f'(<a href="{_esc(f.file)}">{_esc(f.file)}</a>)</figcaption></figure>')
+                     "error of R_L_B; APE RMSE over all frames, and (seen) over the frames with landmarks; in 3σ: "
+                     "share of those frames whose error is inside ±3 sigma (0.997 for a consistent Gaussian); NEES: "
+                     "mean position NEES (3 for a consistent estimator).</p>")
+    parts.append("<h3>Figures</h3>")
+    parts.extend(_figure_html(f) for f in figs if not f.first_screen)
     # residuals and rejections
-    parts.append("<h2>Per-landmark residuals, down-weighting and rejection</h2>")
+    parts.append("<h3>Per-landmark residuals, down-weighting and rejection</h3>")
     for n, a in analyses.items():
         rr = a.residuals.as_rows()
-        parts.append(f"<h3>{_esc(n)}</h3>")
+        parts.append(f"<h4>{_esc(_name_cell(n, aliases))}</h4>")
         if not rr:
             parts.append("<p>No detection matches a frame of this trajectory.</p>")
         else:
@@ -694,10 +964,11 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
             flagged = a.residuals.flagged
             parts.append(f"<p>Flagged (RMS normalised offset above {cfg.residual_flag_sigma:g}): "
                          f"{_esc(', '.join(map(str, flagged)) or 'none')}. Robust spread of all offsets: "
-                         + ", ".join(f"{ax} {100 * s:.2f} cm" for ax, s in zip("XYZ", a.residuals.scale_L)) + ".</p>")
-        other = {k: v for k, v in a.rejections.items() if k != "ukf_updates"}
+                         + ", ".join(f"{ax} {100 * s_:.2f} cm" for ax, s_ in zip("XYZ", a.residuals.scale_L)) + ".</p>")
+        other = {k_: v for k_, v in a.rejections.items() if k_ not in ("ukf_updates",)}
         if other:
-            parts.append("<p>Down-weighted / rejected: " + _esc(", ".join(f"{k} = {v}" for k, v in other.items())) + "</p>")
+            parts.append("<p>Down-weighted / rejected: "
+                         + _esc("; ".join(f"{k_.replace('_', ' ')} {_plain(v)}" for k_, v in other.items())) + ".</p>")
         elif "ukf_updates" not in a.rejections:
             parts.append("<p>The estimator reported no down-weighting or rejection figures.</p>")
     # Monte Carlo
@@ -707,14 +978,14 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
         rows = []
         for n, e in mc["estimators"].items():
             rows.append([n, _fmt(e["runs_completed"])]
-                        + [f"{_fmt(e['metrics'][k]['mean'])} ± {_fmt(e['metrics'][k]['sd'])}" for k in MC_METRICS]
+                        + [f"{_fmt(e['metrics'][k_]['mean'])} ± {_fmt(e['metrics'][k_]['sd'])}" for k_ in MC_METRICS]
                         + [_fmt(e.get("anees_mean")), _fmt(e.get("share_frames_in_band"))])
         parts.append(_table(hdr, rows))
         b = mc["nees_band"]
         parts.append(f"<p>mean ± sd over runs; ANEES: average position NEES over runs and frames; its "
                      f"{100 * mc['confidence']:g}% band for {mc['runs']} runs is [{b[0]:.2f}, {b[1]:.2f}].</p>")
         if mc["skipped"]:
-            parts.append("<ul>" + "".join(f'<li class="skip">{_esc(k)}: {_esc(v)}</li>' for k, v in mc["skipped"].items()) + "</ul>")
+            parts.append("<ul>" + "".join(f'<li class="skip">{_esc(k_)}: {_esc(_plain(v))}</li>' for k_, v in mc["skipped"].items()) + "</ul>")
     body = "\n".join(parts)
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\" />"
             f"<title>fgloc report: {_esc(name)}</title><style>{CSS}</style></head>\n<body>\n{body}\n"
