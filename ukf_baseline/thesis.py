@@ -36,6 +36,16 @@ earlier frame, Qp of the step's length) with the measurement updates of those fr
 every frame gets an estimate and an honest, growing covariance; no measurement is used
 twice.  ``info["frames_before_start"]`` says how many rows come from that backward pass.
 
+Thesis defects (:class:`~ukf_baseline.config.ThesisDefects`, all off by default): the azimuth
+of eq. 4.26 taken literally, sigma points reused in the first update of each frame, the
+autopilot attitude taken frames late; with ``velocity: frame`` (eq. 4.13 literally) they let
+``configs/thesis_as_implemented.yaml`` reproduce Table 6.2 (``evaluation/thesis_defects.py``).
+
+Outliers: the thesis filter has no gate; ``innovation_gate`` skips an update whose squared
+Mahalanobis distance exceeds it (counted in ``info["updates_gated"]``) and then also asks the
+start frame's landmarks to agree.  Either way :func:`nis_check` compares the windowed NIS
+with its chi-square band and puts one-line warnings into ``info["warnings"]``.
+
 Thrun (Probabilistic Robotics) standard choices where the thesis is silent: sigma points
 re-drawn for each update, ``P - K S K^T``, circular weighted means for angle entries of the
 state and of the measurement, residuals wrapped to [-pi, pi), updates in detections.csv row

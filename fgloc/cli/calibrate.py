@@ -3,9 +3,9 @@ OpenCV chessboard calibration -> the spec's camera.yaml, with the RMS and per-vi
 reprojection errors printed and kept as comments in the file."""
 from __future__ import annotations
 
-from fgloc.cli import status
-
 import argparse
+
+from fgloc.cli import status
 
 
 def register(subparsers) -> None:

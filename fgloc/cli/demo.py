@@ -2,10 +2,10 @@
 available and print the thesis's Table 6.2 beside its own figures."""
 from __future__ import annotations
 
-from fgloc.cli import status
-
 import sys
 from pathlib import Path
+
+from fgloc.cli import status
 
 
 def register(subparsers) -> None:

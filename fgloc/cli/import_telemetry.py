@@ -6,9 +6,9 @@ dropped and why).
 """
 from __future__ import annotations
 
-from fgloc.cli import status
-
 from pathlib import Path
+
+from fgloc.cli import status
 
 
 def register(subparsers) -> None:

@@ -3,9 +3,9 @@ landmark sheets (A3 vector PDF at true scale + 300 dpi PNG, spec section 3) and 
 sheet of a landmarks.yaml."""
 from __future__ import annotations
 
-from fgloc.cli import status
-
 import argparse
+
+from fgloc.cli import status
 
 
 def register(subparsers) -> None:

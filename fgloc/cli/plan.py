@@ -3,10 +3,10 @@ planned path) at least three landmarks are fully in view, a coverage map, and a 
 spacing for the altitude and camera (thesis section 7.1)."""
 from __future__ import annotations
 
-from fgloc.cli import status
-
 import math
 from pathlib import Path
+
+from fgloc.cli import status
 
 
 def register(subparsers) -> None:

@@ -1,11 +1,11 @@
 """``fgloc report FLIGHT/``: the UKF and the smoother side by side in a self-contained HTML report."""
 from __future__ import annotations
 
-from fgloc.cli import status
-
 import argparse
 import sys
 from pathlib import Path
+
+from fgloc.cli import status
 
 
 def register(subparsers) -> None:

@@ -2,9 +2,9 @@
 over simulation and estimator parameters (issue 6), resumable, locally or on Dask."""
 from __future__ import annotations
 
-from fgloc.cli import status
-
 from pathlib import Path
+
+from fgloc.cli import status
 
 
 def register(subparsers) -> None:

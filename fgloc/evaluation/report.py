@@ -738,7 +738,7 @@ def _plain(v: Any) -> str:
     if isinstance(v, dict):
         return f"{len(v)} entries"
     if v is None:
-        return "–"
+        return "none"
     text = str(v)
     return text if len(text) <= 120 else text[:117] + "..."
 
@@ -818,7 +818,6 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
     aliases = aliases or {}
     name = flight.meta.name or flight_dir.name
     det = flight.detections
-    k = cfg.sigma_k
     parts = [f"<h1>fgloc report: {_esc(name)}</h1>"]
 
     # ---- first screen
@@ -860,9 +859,9 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
                     + ["–"] * 4 + [_fmt(t62[c], 2) for c in ("yaw_deg", "pitch_deg", "roll_deg")])
         cls.append("thesis")
         parts.append(_table(hdr, rows, cls))
-        parts.append(f"<p>Statistics over the frames with landmarks in view (the thesis's rule); mean σ: the "
-                     f"estimator's own 1-sigma there; in ±3σ: share of those frames whose error is inside ±3 sigma "
-                     f"(0.997 if the sigma is honest).</p>")
+        parts.append("<p>Statistics over the frames with landmarks in view (the thesis's rule); mean σ: the "
+                     "estimator's own 1-sigma there; in ±3σ: share of those frames whose error is inside ±3 sigma "
+                     "(0.997 if the sigma is honest).</p>")
         parts.extend(_figure_html(f) for f in figs if f.first_screen)
 
     # ---- calibration and warnings
