@@ -2,8 +2,8 @@
 
 Simulates the thesis flight (configs/thesis_sim.yaml) for N seeds, runs the UKF in its
 shipped configuration and in variants (eq. 4.13 taken literally: ``velocity: frame``; the
-start prior inflated or not), and prints per variant: the Table 6.2 figures (mean over seeds
-+- their standard deviation), the share of frames with the truth inside +-3 sigma per axis
+start prior inflated or not; the thesis_as_implemented preset), and prints per variant: the
+Table 6.2 figures (mean over seeds +- their standard deviation), the share of frames with the truth inside +-3 sigma per axis
 (worst seed too), the average NEES of the position (3 for a consistent filter), the O_LA
 error and the run time per flight.
 
@@ -36,6 +36,7 @@ def main() -> None:
         "velocity: frame (eq. 4.13 literal)": dc.replace(base, velocity="frame"),
         "start prior inflation 1": dc.replace(base, initial_covariance=dc.replace(base.initial_covariance, inflation=1.0)),
         "start prior inflation 5": dc.replace(base, initial_covariance=dc.replace(base.initial_covariance, inflation=5.0)),
+        "preset thesis_as_implemented": load_ukf_config("thesis_as_implemented"),
     }
     sims = [simulate(sim_cfg, seed=s) for s in range(args.seeds)]
     keys = [k for k, _, _ in COLUMNS]

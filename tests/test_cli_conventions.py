@@ -97,5 +97,18 @@ def test_ukf_gate_and_warning(flight, tmp_path, capsys):
     gated = json.loads((tmp_path / "gated" / "summary.json").read_text())
     assert gated["warnings"] == [] and gated["innovation_gate"] == 16.27 and gated["updates_gated"] > 0
     assert gated["accuracy"]["x_cm"] < 1.0 < plain["accuracy"]["x_cm"]
-    assert main(["ukf", str(bad), "--no-progress", "--gate", "-1"]) == 1
-    assert "--gate" in capsys.readouterr().err
+    assert main(["ukf", str(bad), "--no-progress", "--gate-threshold", "-1"]) == 1
+    assert "--gate-threshold" in capsys.readouterr().err
+    assert main(["ukf", "--gate", str(bad), "--no-progress", "--no-plots", "--out", str(tmp_path / "g2"),
+                 "--gate-threshold", "30"]) == 0
+    assert json.loads((tmp_path / "g2" / "summary.json").read_text())["innovation_gate"] == 30.0
+
+
+def test_ukf_preset_by_name(flight, tmp_path, capsys):
+    assert main(["ukf", str(flight), "--config", "thesis_as_implemented", "--no-progress", "--no-plots",
+                 "--out", str(tmp_path / "impl")]) == 0
+    cap = capsys.readouterr()
+    assert "thesis defects switched on: attitude_lag_frames, velocity: frame" in cap.out
+    s = json.loads((tmp_path / "impl" / "summary.json").read_text())
+    assert s["thesis_defects"] == ["attitude_lag_frames"] and s["velocity"] == "frame"
+    assert s["accuracy"]["y_cm"] > 1.0                              # centimetres, as Table 6.2

@@ -1,4 +1,4 @@
-"""``fgloc ukf FLIGHT/ [--out DIR] [--config FILE] [--gate [D2]] [--json]``: the thesis UKF on a
+"""``fgloc ukf FLIGHT/ [--out DIR] [--config FILE] [--gate] [--gate-threshold D2] [--json]``: the thesis UKF on a
 flight folder.
 
 Writes the spec's outputs (section 4) into ``FLIGHT/out/ukf/`` by default, with the
@@ -28,9 +28,12 @@ def register(subparsers) -> None:
     p.add_argument("--config", default=None, metavar="FILE",
                    help="YAML file with a 'ukf:' section, or a preset: thesis_as_stated (default, the bundled "
                         "configs/thesis_sim.yaml) or thesis_as_implemented")
-    p.add_argument("--gate", type=float, nargs="?", const=DEFAULT_GATE, default=None, metavar="D2",
-                   help="skip landmark updates whose squared Mahalanobis distance exceeds D2 (chi-square "
-                        f"innovation gate; default {DEFAULT_GATE} = chi2(3) at 99.9 %%); counted in summary.json")
+    p.add_argument("--gate", action="store_true",
+                   help="chi-square innovation gate: skip landmark updates whose squared Mahalanobis distance "
+                        "exceeds the threshold (the config's innovation_gate, else "
+                        f"{DEFAULT_GATE} = chi2(3) at 99.9 %%); counted in summary.json (updates_gated)")
+    p.add_argument("--gate-threshold", type=float, default=None, metavar="D2",
+                   help="the gate's threshold (implies --gate)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
     add_json_flag(p)
@@ -45,10 +48,13 @@ def run(args) -> int:
     from ukf_baseline import load_ukf_config, run_ukf
 
     config = load_ukf_config(args.config)
-    if args.gate is not None:
-        if not (math.isfinite(args.gate) and args.gate > 0):
-            raise FglocError(f"--gate: expected a positive squared Mahalanobis distance, got {args.gate}")
-        config = dataclasses.replace(config, innovation_gate=args.gate)
+    if args.gate_threshold is not None:
+        if not (math.isfinite(args.gate_threshold) and args.gate_threshold > 0):
+            raise FglocError(f"--gate-threshold: expected a positive squared Mahalanobis distance, "
+                             f"got {args.gate_threshold}")
+        config = dataclasses.replace(config, innovation_gate=args.gate_threshold)
+    elif args.gate and config.innovation_gate is None:
+        config = dataclasses.replace(config, innovation_gate=DEFAULT_GATE)
     say = result_printer(args)
     done = run_on_flight(args.flight, lambda flight: run_ukf(flight, config, progress=not args.no_progress),
                          out_dir=args.out, progress=not args.no_progress, plots=not args.no_plots,
