@@ -11,6 +11,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import select
 import socket
 import struct
 import subprocess
@@ -70,6 +71,11 @@ class WebSocket:
     def send(self, text: str) -> None:
         self._send_frame(0x1, text.encode())
 
+    def poll(self, wait: float) -> bool:
+        """Whether a message has started arriving within ``wait`` seconds (then :meth:`recv`
+        reads it whole, blocking up to the socket timeout: a frame is never cut in two)."""
+        return bool(self.buf) or bool(select.select([self.sock], [], [], wait)[0])
+
     def recv(self) -> str:
         parts = []
         while True:
@@ -106,20 +112,32 @@ class PageLoad:
     loaded: bool
     console_errors: list[str] = field(default_factory=list)
     requests: list[str] = field(default_factory=list)
+    events: list[str] = field(default_factory=list)      # every DevTools event method, in order
 
 
-def load_in_chromium(path: Path, user_data_dir: Path, timeout: float = 60.0, settle: float = 1.0) -> PageLoad:
+def load_in_chromium(path: Path, user_data_dir: Path, timeout: float = 60.0, settle: float = 1.0,
+                     attempts: int = 3) -> PageLoad:
     """Open ``path`` (a local file) in headless Chromium (background networking, sync and
     component updates off) and collect console errors and requests until the load event
-    plus ``settle`` seconds."""
+    plus ``settle`` seconds.  A browser that never reports the load event (a start-up stall
+    on a busy machine) is replaced by a fresh one, up to ``attempts`` times."""
+    for i in range(attempts):
+        got = _load_once(path, user_data_dir / f"profile-{i}", timeout, settle)
+        if got.loaded:
+            return got
+    return got
+
+
+def _load_once(path: Path, user_data_dir: Path, timeout: float, settle: float) -> PageLoad:
     user_data_dir.mkdir(parents=True, exist_ok=True)
     proc = subprocess.Popen(
         [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
          "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-extensions",
+         "--disable-dev-shm-usage",
          f"--user-data-dir={user_data_dir}", "--remote-debugging-port=0", "about:blank"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ws = None
-    try:
+    try:                                       # (--disable-dev-shm-usage: a small /dev/shm in containers)
         port_file = user_data_dir / "DevToolsActivePort"
         t_end = time.monotonic() + timeout
         while not (port_file.is_file() and port_file.read_text().strip()):
@@ -140,13 +158,12 @@ def load_in_chromium(path: Path, user_data_dir: Path, timeout: float = 60.0, set
         ws.send(json.dumps({"id": next(ids), "method": "Page.navigate", "params": {"url": path.resolve().as_uri()}}))
         out = PageLoad(loaded=False)
         t_stop = time.monotonic() + timeout
-        ws.sock.settimeout(0.5)
         while time.monotonic() < t_stop:
-            try:
-                msg = json.loads(ws.recv())
-            except (socket.timeout, TimeoutError):
+            if not ws.poll(0.5):
                 continue
+            msg = json.loads(ws.recv())
             m, p = msg.get("method"), msg.get("params", {})
+            out.events.append(m or f"response {msg.get('id')}{' error' if 'error' in msg else ''}")
             if m == "Network.requestWillBeSent":
                 out.requests.append(p["request"]["url"])
             elif m == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
@@ -156,6 +173,8 @@ def load_in_chromium(path: Path, user_data_dir: Path, timeout: float = 60.0, set
             elif m == "Log.entryAdded" and p.get("entry", {}).get("level") == "error":
                 e = p["entry"]
                 out.console_errors.append(f"{e.get('text', '')} {e.get('url', '')}".strip())
+            elif m == "Inspector.targetCrashed":
+                break                                        # the renderer died: let the caller retry
             elif m == "Page.loadEventFired" and not out.loaded:
                 out.loaded = True
                 t_stop = min(t_stop, time.monotonic() + settle)

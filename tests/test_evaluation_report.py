@@ -322,7 +322,7 @@ def test_browser_helper_sees_console_errors_and_requests(tmp_path):
     page.write_text('<!DOCTYPE html><html><head><meta charset="utf-8"/></head><body><img src="missing.png"/>'
                     '<script>console.error("deliberate")</script></body></html>')
     got = load_in_chromium(page, tmp_path / "profile")
-    assert got.loaded
+    assert got.loaded, got.events[-20:]
     assert any("deliberate" in e for e in got.console_errors)
     assert any("missing.png" in e for e in got.console_errors)      # a broken relative link shows
 
@@ -337,6 +337,7 @@ def test_report_loads_in_a_real_browser_with_no_console_error_and_no_request(ful
     moved.parent.mkdir()
     shutil.copy(res.html_path, moved)
     got = load_in_chromium(moved, tmp_path / "profile")
-    assert got.loaded and got.console_errors == []
+    assert got.loaded, got.events[-20:]
+    assert got.console_errors == []
     others = [u for u in got.requests if not u.startswith("data:") and u != moved.resolve().as_uri()]
     assert others == [] and sum(u.startswith("data:image/png") for u in got.requests) >= 1
