@@ -574,6 +574,10 @@ def build_report(flight_dir: str | Path, out_dir: str | Path | None = None, runs
     primary = next((n for n in default_smoother_names() if n in est_runs), None) or next(
         (n for n in est_runs if n.startswith("smoother-batch")), None) or next(
         (n for n in est_runs if n.startswith("smoother-")), None)
+    first = [n for n in (ukf_name, primary) if n is not None]           # the first screen's pair leads every list
+    est_runs = {n: est_runs[n] for n in first + [n for n in est_runs if n not in first]}
+    analyses = {n: analyses[n] for n in est_runs}
+    trajs = [r.trajectory for r in est_runs.values()]
     colours = plots.colour_map(list(est_runs), ukf_name, primary)
     cols = [colours[n] for n in est_runs]
     ref = _reference(flight)
@@ -832,6 +836,11 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
                          f"{mx[0]:.2f} / {mx[1]:.2f} / {mx[2]:.2f} mm). Their own 1-sigma there: "
                          f"{pair[0]} {' / '.join(f'{v:.2f}' for v in head['ukf_sigma_mm'])} mm, "
                          f"{pair[1]} {' / '.join(f'{v:.2f}' for v in head['smoother_sigma_mm'])} mm.")
+        for n in pair:
+            info = analyses[n].run.trajectory.info or {}
+            named = list(info.get("thesis_defects") or []) + (["velocity: frame"] if info.get("velocity") == "frame" else [])
+            if named:
+                lines.append(f"{_esc(n)} runs with thesis defects switched on: {_esc(', '.join(map(str, named)))}.")
         if has_gt:
             for n in pair:
                 r = analyses[n].row
