@@ -341,3 +341,12 @@ def test_report_loads_in_a_real_browser_with_no_console_error_and_no_request(ful
     assert got.console_errors == []
     others = [u for u in got.requests if not u.startswith("data:") and u != moved.resolve().as_uri()]
     assert others == [] and sum(u.startswith("data:image/png") for u in got.requests) >= 1
+
+
+def test_report_names_the_ukf_preset_and_its_warning(sim_flight, tmp_path):
+    flight_dir, _ = sim_flight
+    res = build_report(flight_dir, tmp_path / "r", smoother_modes=(), progress=False, ukf_config="thesis_as_implemented")
+    text = _text(res.html_path.read_text(encoding="utf-8"))
+    assert "thesis defects switched on: attitude_lag_frames, velocity: frame" in text
+    warnings = text.split("Warnings", 1)[1]
+    assert "inconsistent innovations" in warnings               # the one-frame-late attitude shows in the NIS
