@@ -7,6 +7,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fgloc.cli import status
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("calibrate", help="calibrate the camera from chessboard photos",
@@ -19,6 +21,7 @@ def register(subparsers) -> None:
     p.add_argument("--fit-k3", action="store_true", help="plumb_bob: also fit k3 (wide lenses; off by default)")
     p.add_argument("--out", default="camera.yaml", help="camera.yaml to write (default ./camera.yaml)")
     p.add_argument("--figure", default=None, help="coverage / residual figure (default: OUT with .png)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
@@ -26,11 +29,11 @@ def run(args) -> int:
     from fgloc.vision.calibration import calibrate_images, parse_pattern, report_lines, write_calibration
     from fgloc.vision.calibration_plot import plot_calibration
 
-    result = calibrate_images(args.images, parse_pattern(args.pattern), args.square, progress=True,
+    result = calibrate_images(args.images, parse_pattern(args.pattern), args.square, progress=not args.no_progress,
                               model=args.model, fit_k3=args.fit_k3)
     for line in report_lines(result):
         print(line)
-    print(f"wrote {write_calibration(result, args.out)}")
+    status(f"calibrate: wrote {write_calibration(result, args.out)}")
     figure = Path(args.figure) if args.figure else Path(args.out).with_suffix(".png")
-    print(f"figure {plot_calibration(result, figure)}")
+    status(f"calibrate: figure {plot_calibration(result, figure)}")
     return 0

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from fgloc.cli import status
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("demo", help="simulate the thesis flight, run the estimators, print Table 6.2",
@@ -26,7 +28,7 @@ def run(args) -> int:
                       plots=not args.no_plots, echo=lambda s: print(s, file=sys.stderr))
     print(result.table)
     for name, why in result.skipped.items():
-        print(f"{name}: skipped: {why}")
-    print(f"wrote {result.flight_dir}/ (outputs in out/<estimator>/, table in {result.summary_path}"
+        status(f"demo: {name}: skipped: {why}")
+    status(f"demo: wrote {result.flight_dir}/ (outputs in out/<estimator>/, table in {result.summary_path}"
           + (f", figures in {result.flight_dir / 'plots'}/)" if result.plots else ")"))
     return 0 if result.accuracy else 1

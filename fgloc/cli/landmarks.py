@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fgloc.cli import status
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("landmarks", help="landmark maps, printable landmark sheets and layout sheets",
@@ -24,6 +26,7 @@ def register(subparsers) -> None:
     pr.add_argument("--layout", default=None, help="landmarks.yaml: also write layout.png / layout.pdf")
     pr.add_argument("--dpi", type=float, default=300.0, help="PNG resolution (default 300)")
     pr.add_argument("--page", choices=("A4", "A3"), default="A4", help="paper of the layout sheet (default A4)")
+    pr.add_argument("--no-progress", action="store_true", help="no progress bar")
     pr.set_defaults(func=run)
     la = sub.add_parser("layout", help="write a landmarks.yaml: the thesis layout, a grid or a survey")
     src = la.add_mutually_exclusive_group(required=True)
@@ -62,13 +65,13 @@ def run(args) -> int:
         bad = [i for i in sorted({int(lm.id) for lm in layout.landmarks}) if not 0 <= i < 16]
         if bad:
             raise FglocError(f"{args.layout}: landmark id {bad[0]} cannot be printed (4 id bits: 0..15)")
-    paths = write_landmark_sheets(ids, args.out, dpi=args.dpi, progress=True)
+    paths = write_landmark_sheets(ids, args.out, dpi=args.dpi, progress=not args.no_progress)
     if layout is not None:
         paths += write_layout_sheet(layout, args.out, title=f"{args.layout}: {len(layout.landmarks)} landmarks",
                                     page=args.page)
-    print(f"wrote {len(ids)} landmark sheets (PDF A3 at 100% scale, {args.dpi:g} dpi PNG) -> {args.out}")
+    status(f"landmarks: wrote {len(ids)} landmark sheets (PDF A3 at 100% scale, {args.dpi:g} dpi PNG) -> {args.out}")
     if layout is not None:
-        print(f"layout sheet -> {paths[-2]}, {paths[-1]}")
+        status(f"landmarks: layout sheet -> {paths[-2]}, {paths[-1]}")
     return 0
 
 
