@@ -223,7 +223,7 @@ def full_report(sim_flight, tmp_path_factory):
                                                                          "1": [0.0, 0.002, -0.0005]}}
     summary["warnings"] = ["smoother: a test warning about the flight"]
     summary_path.write_text(json.dumps(summary))
-    res = build_report(fl, models=("propagated",), smoother_modes=("batch", "fixed-lag"), progress=False)
+    res = build_report(fl, models=("corners",), smoother_modes=("batch", "fixed-lag"), progress=False)
     return fl, res
 
 
@@ -244,8 +244,8 @@ def test_first_screen_is_ukf_against_the_default_smoother(full_report):
     assert "thesis Table 6.2" in first
     # duplicates shown once: the report's batch run with the default model is the folder `fgloc smooth` wrote
     assert res.metrics["default_smoother"] == "smoother-batch"
-    assert res.metrics["duplicates"] == {"smoother-batch": ["smoother-batch-propagated"]}
-    assert "smoother-batch-propagated" not in res.metrics["estimators"]
+    assert res.metrics["duplicates"] == {"smoother-batch": ["smoother-batch-corners"]}   # the default: corners
+    assert "smoother-batch-corners" not in res.metrics["estimators"]
     # the head-to-head figures against an independent computation from the two trajectory files
     from fgloc.flight import read_trajectory_csv
     u = read_trajectory_csv(fl / "out" / "ukf" / "trajectory.csv")

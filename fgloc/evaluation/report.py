@@ -253,7 +253,9 @@ def default_smoother_names() -> tuple[str, ...]:
         from fgloc.graph import load_smoother_config
         model = load_smoother_config().measurement.model
     except (ImportError, FglocError, AttributeError):
-        model = "propagated"
+        model = "auto"
+    if model == "auto":                      # corners when the detections have them, else propagated
+        return ("smoother-batch", "smoother-batch-auto", "smoother-batch-corners", "smoother-batch-propagated")
     return ("smoother-batch", f"smoother-batch-{model}")
 
 
