@@ -19,5 +19,6 @@ world:
     K_sigma: [0.0, 0.0, 0.0, 0.0]
     dist_sigma: [0.0, 0.0, 0.0, 0.0, 0.0]
   pixel_sigma: null          # null: the simulation config's detection.pixel_sigma
+  declared_pixel_sigma: null # null: camera.yaml states pixel_sigma
   gyro_sigma: null           # null: no body-rate columns in telemetry.csv (a v1 file)
   reference: null            # null: no groundtruth_rtk.csv

@@ -53,6 +53,13 @@ world:
   # axis 0.021 px), rounded up.  Far below the 0.5 px often assumed: the rendered frames lack
   # a real lens's defocus, chromatic and compression artefacts, so this is a best case.
   pixel_sigma: 0.025
+  # What camera.yaml's pixel_sigma states, px: the reprojection RMS a checkerboard calibration
+  # of this camera reports, which holds the lens model's own error as well as the corners'
+  # noise (what a user writes there).  The lens error above moves corners near the image edge
+  # by 0.1-0.3 px (k1 0.001 at r = 0.5: 0.3 px), so a calibration of it cannot report less
+  # than about 0.1 px; OpenCV's own sample calibration reports 0.41 px (fgloc calibrate on
+  # the 13 photos of its tutorial, VGA).
+  declared_pixel_sigma: 0.1
   # Gyro noise of the body rates p, q, r in telemetry.csv, rad/s (1 sigma per sample): an
   # MPU-6000/ICM-20602 class gyro after the autopilot's low-pass filter (datasheet noise
   # density ~0.005 deg/s/sqrt(Hz) raw; logged rates carry vibration, ~0.005 rad/s).

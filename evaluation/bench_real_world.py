@@ -53,8 +53,9 @@ ESTIMATORS = ("ukf", "smoother --no-calibration", "smoother (default)")
 def _world(source: str, pixel_sigma):
     real = load_world("real")
     w = {"ideal": load_world("ideal"), "all": real}.get(source) or real.only(*SOURCES[source])
-    px = real.pixel_sigma if pixel_sigma is None else pixel_sigma
-    return dataclasses.replace(w, pixel_sigma=px)
+    if pixel_sigma is None:                  # every world sees and states the corners as the real one
+        return dataclasses.replace(w, pixel_sigma=real.pixel_sigma, declared_pixel_sigma=real.declared_pixel_sigma)
+    return dataclasses.replace(w, pixel_sigma=pixel_sigma, declared_pixel_sigma=pixel_sigma)
 
 
 def _score(tr, truth):
@@ -122,7 +123,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--first-seed", type=int, default=1)
     ap.add_argument("--pixel-sigma", type=float, default=None,
-                    help="corner noise of every world, px (default: world_real.yaml's)")
+                    help="corner noise of every world and what camera.yaml states, px (default: world_real.yaml's "
+                    "pixel_sigma and declared_pixel_sigma)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--sources", default=",".join(["ideal", "all", *SOURCES]),
                     help="comma-separated: ideal, all and the source names")
@@ -139,9 +141,10 @@ def main(argv=None) -> int:
             results[key] = out
             print(f"\r{i + 1}/{len(jobs)} flights", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
-    px = load_world("real").pixel_sigma if args.pixel_sigma is None else args.pixel_sigma
+    real = load_world("real")
+    px = (real.pixel_sigma, real.declared_pixel_sigma) if args.pixel_sigma is None else (args.pixel_sigma,) * 2
     print(f"real-world benchmark: {args.seeds} seeds x {len(FLIGHTS)} flights x {len(sources)} worlds, "
-          f"corner noise {px:g} px ({time.perf_counter() - t0:.0f} s)")
+          f"corner noise {px[0]:g} px, camera.yaml states {px[1]:g} px ({time.perf_counter() - t0:.0f} s)")
     ideal = {}
     for est in ESTIMATORS:
         for f in FLIGHTS:

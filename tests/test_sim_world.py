@@ -127,6 +127,7 @@ EXPECTED = {
     "exposure_time": ({"camera"}, set()),
     "lens": (DET, ROWS),
     "pixel_sigma": (DET | {"camera"}, set()),
+    "declared_pixel_sigma": ({"camera"}, set()),
     "gyro_sigma": ({"telemetry.rates"}, set()),
     "reference": ({"reference"}, set()),
 }
@@ -235,7 +236,7 @@ def test_truth_yaml_calibration(tmp_path, real_short):
     assert f.meta.time_offset == 0.0                       # the user does not know it
     assert f.landmarks.placement_sigma == pytest.approx(REAL.placement_sigma)
     assert f.camera.readout_time == 0.05 and f.camera.exposure_time == 0.004
-    assert f.camera.pixel_sigma == pytest.approx(REAL.pixel_sigma)
+    assert f.camera.pixel_sigma == pytest.approx(REAL.declared_pixel_sigma)     # what a calibration would report
     # the true lens differs from camera.yaml's by about the stated sigmas
     dK = np.asarray(truth["camera_true"]["K"]) - f.camera.K
     assert 0 < np.abs(dK[0, 0]) < 5 * REAL.lens.K_sigma[0] and 0 < np.abs(dK[0, 2]) < 5 * REAL.lens.K_sigma[2]

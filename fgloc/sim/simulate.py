@@ -136,7 +136,8 @@ def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progr
     pixel_sigma = det_cfg.pixel_sigma if world.pixel_sigma is None else world.pixel_sigma
     time_offset = config.time_offset + world.time_offset
     # camera.yaml pixel_sigma is optional and positive: a noise-free simulation omits it
-    camera = replace(make_camera(cam_cfg), pixel_sigma=pixel_sigma if pixel_sigma > 0 else None,
+    declared = pixel_sigma if world.declared_pixel_sigma is None else world.declared_pixel_sigma
+    camera = replace(make_camera(cam_cfg), pixel_sigma=declared if declared > 0 else None,
                      readout_time=world.readout_time, exposure_time=world.exposure_time)
     draw = draw_world(world, camera.K, camera.dist, rngs, pixel_scale=cam_cfg.resolution_scale)
     camera_true = camera

@@ -118,8 +118,11 @@ class World:
         centred exposure moves no corner (its blur is symmetric), so it adds nothing there —
         the corner noise measured on blurred renders covers its jitter.
     lens : the true lens minus camera.yaml's (:class:`LensError`).
-    pixel_sigma : px, corner noise (1 sigma per coordinate), also written into camera.yaml;
-        null keeps the simulation config's ``detection.pixel_sigma``.
+    pixel_sigma : px, corner noise (1 sigma per coordinate); null keeps the simulation
+        config's ``detection.pixel_sigma``.
+    declared_pixel_sigma : px, what camera.yaml's ``pixel_sigma`` states (a user writes the
+        reprojection RMS of the camera's calibration, which holds the lens model's own error
+        as well as the corners' noise); null: ``pixel_sigma``.
     gyro_sigma : rad/s, white noise of the body rates p, q, r in telemetry.csv; null writes
         no rate columns (a v1 telemetry.csv).
     reference : groundtruth_rtk.csv's noise (:class:`ReferenceNoise`); null writes no file.
@@ -139,6 +142,7 @@ class World:
     exposure_time: float | None = None
     lens: LensError = field(default_factory=LensError)
     pixel_sigma: float | None = None
+    declared_pixel_sigma: float | None = None
     gyro_sigma: float | None = None
     reference: ReferenceNoise | None = None
 
@@ -172,7 +176,7 @@ def validate_world(world: World, where: str = "world") -> World:
         raise ConfigError(f"{where}.attitude_drift_period: expected seconds > 0, got {world.attitude_drift_period!r}")
     if world.mount_error >= math.pi / 2:
         raise ConfigError(f"{where}.mount_error: expected a small angle in radians, got {world.mount_error!r}")
-    for key in ("exposure_time", "pixel_sigma", "gyro_sigma"):
+    for key in ("exposure_time", "pixel_sigma", "declared_pixel_sigma", "gyro_sigma"):
         v = getattr(world, key)
         if v is not None and v < 0:
             raise ConfigError(f"{where}.{key}: expected a value >= 0 (or null), got {v!r}")
