@@ -146,19 +146,23 @@ class DemoResult:
     table: str = ""
     summary_path: Path | None = None
     plots: list[Path] = field(default_factory=list)
+    ladder: list[dict[str, Any]] = field(default_factory=list)
 
 
 def run_demo(out_dir: str | Path = "fgloc-demo", seed: int = 0, config: str | Path | None = None,
              progress: bool = True, estimators: dict[str, Callable] | None = None,
-             echo: Callable[[str], None] | None = None, plots: bool = True) -> DemoResult:
+             echo: Callable[[str], None] | None = None, plots: bool = True,
+             ladder_seeds: int = 3) -> DemoResult:
     """Simulate the thesis flight (``simulation:`` of ``config``, default
     ``configs/thesis_sim.yaml``) into ``out_dir``, read it back as any flight folder, run the
     estimators (default :func:`available_estimators`) writing ``out_dir/out/<name>/`` and
     ``out_dir/summary.json`` with Table 6.2 for each beside the thesis's figures, and (with
     ``plots``) the figures of :func:`write_plots` for all estimators in ``out_dir/plots/``.
 
-    An estimator that raises :class:`~fgloc.errors.FglocError` is reported in ``skipped``;
-    the others still run.
+    Then the ladder of :mod:`fgloc.ladder` on ``ladder_seeds`` seeds from ``seed`` (0: none):
+    the thesis as stated, as implemented, and in a real flight's world, up to fgloc's default;
+    its first seed's real-world flight is written to ``out_dir/real``.  An estimator that
+    raises :class:`~fgloc.errors.FglocError` is reported in ``skipped``; the others still run.
     """
     from fgloc.config import config_path
     from fgloc.errors import FglocError
@@ -196,11 +200,18 @@ def run_demo(out_dir: str | Path = "fgloc-demo", seed: int = 0, config: str | Pa
     if plots and trajectories:
         result.plots = write_plots(flight, trajectories, out_dir / "plots")
     result.table = format_table(result.accuracy)
+    if ladder_seeds:
+        from fgloc.ladder import format_ladder, run_ladder
+        echo(f"the ladder: the thesis as stated, as implemented and in a real flight ({ladder_seeds} seeds)")
+        lad = run_ladder(out_dir, seeds=tuple(range(seed, seed + ladder_seeds)), echo=echo, progress=progress)
+        result.ladder = lad.rows
+        result.table += "\n\n" + format_ladder(lad.rows)
     demo_summary = {
         "flight": str(out_dir), "seed": int(seed), "config": str(cfg_path),
         "thesis_table_6_2": dict(THESIS_TABLE_6_2),
         "accuracy": result.accuracy, "skipped": result.skipped,
         "landmark_alignment_angle_true": float(sim.truth.o_la),
+        "ladder": result.ladder,
         "estimators": {k: {kk: v[kk] for kk in ("landmark_alignment_angle", "landmark_alignment_sigma",
                                                   "frames", "frames_with_landmarks")}
                        for k, v in result.summaries.items()},

@@ -54,17 +54,13 @@ from fgloc.errors import FglocError
 from fgloc.evaluation import metrics
 from fgloc.evaluation.residuals import LandmarkResiduals, landmark_residuals
 from fgloc.evaluation.settings import EvaluationConfig
-from fgloc.evaluation.table import THESIS_TABLE_6_2
+from fgloc.evaluation.table import THESIS_TABLE_6_2, THESIS_TABLE_7_1
 from fgloc.flight import json_safe
 from fgloc.frames import quat_to_matrix, wrap_angle
 
 MEASUREMENT_MODELS = ("thesis", "propagated", "corners")
 SMOOTHER_MODES = ("batch", "fixed-lag")
 
-#: Thesis Table 7.1 (flight tests; Table 6.2 comes from fgloc.evaluation.table): mean absolute error per L axis
-#: (cm), mean standard deviation (cm) and orientation error (degrees).
-THESIS_TABLE_7_1 = {"x_cm": 6.0, "y_cm": 6.5, "z_cm": 7.8, "sd_x_cm": 7.0, "sd_y_cm": 13.0, "sd_z_cm": 15.0,
-                    "yaw_deg": 0.15, "pitch_deg": 0.23, "roll_deg": 0.19}
 
 
 # --------------------------------------------------------------------------- estimators

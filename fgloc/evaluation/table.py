@@ -17,6 +17,10 @@ from fgloc.frames import quat_to_matrix
 #: Thesis Table 6.2 (simulation mean position and orientation errors).
 THESIS_TABLE_6_2: dict[str, float] = {"x_cm": 2.1, "y_cm": 4.6, "z_cm": 5.0,
                                       "yaw_deg": 0.15, "pitch_deg": 0.23, "roll_deg": 0.19}
+#: Thesis Table 7.1 (flight tests against an RTK receiver): mean absolute error per L axis (cm),
+#: mean standard deviation (cm) and the expected orientation error (degrees).
+THESIS_TABLE_7_1: dict[str, float] = {"x_cm": 6.0, "y_cm": 6.5, "z_cm": 7.8, "sd_x_cm": 7.0, "sd_y_cm": 13.0,
+                                      "sd_z_cm": 15.0, "yaw_deg": 0.15, "pitch_deg": 0.23, "roll_deg": 0.19}
 COLUMNS = (("x_cm", "X-error", "cm"), ("y_cm", "Y-error", "cm"), ("z_cm", "Z-error", "cm"),
            ("yaw_deg", "Yaw error", "deg"), ("pitch_deg", "Pitch error", "deg"), ("roll_deg", "Roll error", "deg"))
 
