@@ -79,6 +79,7 @@ smoother:
     relinearize_skip: 1
     first_pose_sigma: 10.0   # m / rad, weak prior on the first pose
     gate_prediction_sigma: 0.05  # m, position uncertainty of a new frame's initial pose for the gate
+    gate_prediction_rotation_sigma: 0.01  # rad, its rotation uncertainty (the autopilot attitude's few mrad)
 
   optimizer:                 # batch Levenberg-Marquardt (GTSAM's algorithm and parameters either way)
     # python: GTSAM's LM loop driven from Python over vectorised residuals (fgloc.graph.smoother.

@@ -85,18 +85,20 @@ def test_telemetry_gap_is_an_error_or_bridged_and_counted():
     np.testing.assert_allclose(tr.p_L, truth["p_L"], atol=1e-5)
 
 
-def test_fixed_lag_keeps_the_calibration_alive_and_says_what_it_does_not_estimate():
+def test_fixed_lag_holds_the_calibration_of_a_batch_run():
     flight, truth = synthetic_flight()
+    batch = smooth(flight, CFG, progress=False)
     tr = smooth(flight, CFG, mode="fixed-lag", progress=False)
-    cal = tr.info["calibration"]
-    assert {"time_offset", "time_offset_sigma"} <= set(cal) and "camera_misalignment" not in cal
-    assert any(w.startswith("camera_misalignment: not estimated by the fixed-lag") for w in tr.info["warnings"])
-    # constant velocity and attitude: the offset cannot be seen, and it says so
-    assert any(w.startswith("time_offset is not observable") for w in tr.info["warnings"])
+    assert tr.info["calibration_held_from"] == "batch"          # the window cannot calibrate: batch did
+    assert tr.info["calibration"]["time_offset"] == batch.info["calibration"]["time_offset"]
+    assert "camera_misalignment" not in tr.info["calibration"]   # held, not estimated again
+    assert tr.o_la == pytest.approx(batch.o_la, abs=1e-6) and tr.o_la_sigma == pytest.approx(batch.o_la_sigma)
     np.testing.assert_allclose(tr.p_L, truth["p_L"], atol=1e-4)
-    started = smooth(flight, CFG, mode="fixed-lag", progress=False,
-                     calibration={"time_offset": 0.0, "camera_misalignment": [0.0, 0.0, 0.0]})
-    assert "camera_misalignment" in started.info["calibration"]
+    given = smooth(flight, CFG, mode="fixed-lag", progress=False, calibration={"time_offset": 0.0})
+    assert given.info["calibration_held_from"] == "given"
+    np.testing.assert_allclose(given.p_L, truth["p_L"], atol=1e-4)
+    # constant velocity and attitude: the batch run cannot see the offset, and says so
+    assert any(w.startswith("time_offset is not observable") for w in batch.info["warnings"])
 
 
 def test_one_landmark_without_corners_reports_o_la_as_unobservable():

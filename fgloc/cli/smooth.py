@@ -68,9 +68,13 @@ def run(args) -> int:
     start = None
     if args.calibration is not None:
         from fgloc.flight import read_summary
-        start = read_summary(args.calibration).get("calibration")
+        earlier = read_summary(args.calibration)
+        start = earlier.get("calibration")
         if not isinstance(start, dict):
             raise FglocError(f"{args.calibration}: no 'calibration' mapping (write it with fgloc smooth)")
+        start = dict(start, **{k: earlier[k] for k in ("landmark_alignment_angle", "landmark_alignment_sigma")
+                               if k in earlier})
+
     if args.lag is not None and not args.lag > 0:
         raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")
     say = result_printer(args)                       # results: stdout, or stderr under --json

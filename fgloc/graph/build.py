@@ -222,19 +222,27 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     placement = lmap.placement_sigma if lmap.placement_sigma else config.refinement.placement_sigma
     refine = (config.refinement.enabled is True
               or (config.refinement.enabled == "auto" and cal.enabled and lmap.placement_sigma is not None))
-    var = Variables(offset=cal.enabled and cal.time_offset.estimate,
-                    latency=cal.enabled and cal.velocity_latency.estimate,
-                    # fixed-lag: only from an earlier run's estimate (linearised into the marginals
-                    # of the frames leaving the window, a misalignment moving from zero drifts)
-                    misalignment=(cal.enabled and cal.misalignment.estimate
-                                  and (mode == "batch" or "camera_misalignment" in (start or {}))),
-                    readout=cal.enabled and rs.model and rs.estimate_readout,
-                    offset0=offset0, latency0=latency0, readout0=readout0 if (cal.enabled and rs.model) else 0.0)
+    # Fixed-lag: a calibration the window cannot hold steady.  A constant kept alive as a
+    # variable is linearised into the marginals of every frame leaving the window at its
+    # estimate of that moment, so one that starts far from its value (the misalignment from
+    # zero) drags the trajectory.  Started from an earlier (batch) run's calibration, the
+    # fixed-lag smoother holds those constants at its values; without one it estimates the
+    # time offset (and latency) alive, as O_LA, and leaves the misalignment out (warned).
+    held = mode != "batch" and bool(start)
+    m0 = np.asarray((start or {}).get("camera_misalignment", np.zeros(3)), float)
+    var = Variables(offset=cal.enabled and cal.time_offset.estimate and not held,
+                    latency=cal.enabled and cal.velocity_latency.estimate and not held,
+                    misalignment=cal.enabled and cal.misalignment.estimate and mode == "batch",
+                    readout=cal.enabled and rs.model and rs.estimate_readout and not held,
+                    offset0=offset0, latency0=latency0, readout0=readout0 if (cal.enabled and rs.model) else 0.0,
+                    misalignment0=F.so3_exp_matrix(m0) if cal.enabled else np.eye(3))
+    if held:
+        refine = False                                   # the map as the earlier run refined it
     var.intrinsics = (cal.enabled and cal.intrinsics.estimate and _measurement_model(meas_cfg, flight) == "corners"
                       and cam.distortion_model == "plumb_bob" and not np.any(np.asarray(cam.dist)[5:]))
     shutter = cal.enabled and rs.model and (readout0 > 0 or var.readout)
     warnings = []
-    if cal.enabled and cal.misalignment.estimate and not var.misalignment:
+    if cal.enabled and cal.misalignment.estimate and not var.misalignment and not held:
         warnings.append("camera_misalignment: not estimated by the fixed-lag smoother without a start "
                         "(pass --calibration with the summary.json of a batch run)")
 
@@ -254,9 +262,16 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     values = gtsam.Values()
     for k in range(n):
         values.insert(X(k), gtsam.Pose3(gtsam.Rot3(init.R_L_B[k]), init.p_L[k]))
-    values.insert(OLA, np.array([init.o_la]))
     ola_sigma = config.o_la.prior_sigma if init.o_la_source != "none" else config.o_la.unobserved_prior_sigma
-    priors = [F.scalar_prior_factor(OLA, init.o_la, ola_sigma)]
+    o_la0 = init.o_la
+    held_ola = None
+    if held and start.get("landmark_alignment_sigma"):
+        # O_LA trades with the misalignment about the vertical: held with it, at the value and
+        # sigma of the run that estimated both
+        o_la0, held_ola = float(start["landmark_alignment_angle"]), float(start["landmark_alignment_sigma"])
+        ola_sigma = held_ola * PIN_SCALE
+    values.insert(OLA, np.array([o_la0]))
+    priors = [F.scalar_prior_factor(OLA, o_la0, ola_sigma)]
     constants: dict[str, CalibrationPrior] = {}
     if var.offset:
         values.insert(OFFSET, np.array([offset0]))
@@ -310,7 +325,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         camera_model = _corner_camera(cam, src)
         rows_v = det_px[:, :, 1]
         z = det_px
-        offsets = C.offsets_in_L(det_id, lm_by_id, corners_own)
+        offsets = C.offsets_in_L(det_id, lm_by_id, corners_own,
+                                 _start_yaws(start, det_id) if held else 0.0)
     else:
         camera_model = None
         if det_px is not None:
@@ -321,9 +337,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         z = np.concatenate([m.rae for m in per_frame if m is not None])
         offsets = np.zeros((len(det_id), 1, 3))
     if shutter:
-        backward = mode != "batch"                       # fixed-lag: the next frame is not there yet
-        a_idx = np.maximum(det_frame - 1, 0)
-        b_idx = det_frame if backward else np.minimum(det_frame + 1, n - 1)
+        a_idx = np.maximum(det_frame - 1, 0)             # (the fixed-lag smoother adds them a frame late)
+        b_idx = np.minimum(det_frame + 1, n - 1)
         h_ab = np.column_stack([t[det_frame] - t[a_idx], t[b_idx] - t[det_frame]])   # 0: no such neighbour
     else:
         a_idx = b_idx = det_frame
@@ -332,9 +347,11 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                            h_ab=h_ab, row_fraction=np.clip(rows_v, 0.0, H_img) / H_img,
                            omega_B=(omega_B[det_frame] if _rates_from_telemetry(rs.body_rate, tel) else None),
                            landmark_id=det_id,
-                           p_landmark=np.array([lm_by_id[int(i)].position for i in det_id], float),
+                           p_landmark=np.array([lm_by_id[int(i)].position for i in det_id], float)
+                           + (_start_offsets(start, det_id) if held else 0.0),
                            offsets_L=offsets, z=z, rolling_shutter=shutter,
-                           yaw0=C.landmark_yaws(det_id, lm_by_id), points_own=corners_own)
+                           yaw0=C.landmark_yaws(det_id, lm_by_id) + (_start_yaws(start, det_id) if held else 0.0),
+                           points_own=corners_own)
     fs = FactorSet(var, track, att_rows, vel_rows, lm_rows, cam.R_body_camera, cam.t_body_camera, camera_model)
 
     # ---- motion factors
@@ -417,6 +434,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         "landmarks_refined": bool(refine),
         "build_s": time.perf_counter() - t_start,
         "time_offset_start": (float(offset0), float(latency0)),
+        "o_la_held_sigma": held_ola,
     }
     if coarse is not None:
         info["time_offset_coarse"] = {"offset": coarse.offset, "attitude_cue": coarse.attitude_cue,
@@ -433,6 +451,18 @@ def _rpy(R_ned_frd):
     from fgloc.frames import matrix_to_euler_zyx
     roll, pitch, yaw = matrix_to_euler_zyx(R_ned_frd)
     return roll, pitch, yaw
+
+
+def _start_offsets(start: dict, det_id) -> np.ndarray:
+    """Each detection's landmark offset (m, 3) from an earlier run's ``landmark_offsets``."""
+    offs = start.get("landmark_offsets") or {}
+    return np.array([offs.get(str(int(i)), (0.0, 0.0, 0.0)) for i in det_id], float).reshape(-1, 3)
+
+
+def _start_yaws(start: dict, det_id) -> np.ndarray:
+    """Each detection's landmark yaw offset (m,) from an earlier run's ``landmark_yaw_offsets``."""
+    offs = start.get("landmark_yaw_offsets") or {}
+    return np.array([offs.get(str(int(i)), 0.0) for i in det_id], float)
 
 
 def _measurement_model(meas_cfg, flight) -> str:

@@ -156,7 +156,8 @@ def landmark_yaws(landmark_ids, landmarks_by_id) -> np.ndarray:
     return np.array([landmarks_by_id[int(i)].yaw for i in landmark_ids], float)
 
 
-def offsets_in_L(landmark_ids, landmarks_by_id, corners_own) -> np.ndarray:
-    """Each detection's corner offsets from corner 0 in L, (m, c, 3): ``Rz(yaw) c_i``."""
-    yaw = landmark_yaws(landmark_ids, landmarks_by_id)
+def offsets_in_L(landmark_ids, landmarks_by_id, corners_own, yaw_offsets=0.0) -> np.ndarray:
+    """Each detection's corner offsets from corner 0 in L, (m, c, 3): ``Rz(yaw) c_i``, the
+    landmarks' yaws turned by ``yaw_offsets`` (m,) rad."""
+    yaw = landmark_yaws(landmark_ids, landmarks_by_id) + yaw_offsets
     return np.einsum("mij,cj->mci", rot_z(yaw), np.asarray(corners_own, float))

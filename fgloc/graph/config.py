@@ -203,8 +203,9 @@ class FixedLagConfig:
     """``gtsam.IncrementalFixedLagSmoother`` settings; ``lag`` in seconds.
 
     first_pose_sigma : metres / radians of the weak prior on the first pose (its initial value).
-    gate_prediction_sigma : metres, position uncertainty of the prediction used to gate a new
-        frame's detections before insertion.
+    gate_prediction_sigma, gate_prediction_rotation_sigma : metres, radians: uncertainty of
+        the predicted pose used to gate a new frame's detections before insertion (the
+        telemetry attitude's own error is a few mrad).
     """
 
     lag: float = 2.0
@@ -212,6 +213,7 @@ class FixedLagConfig:
     relinearize_skip: int = 1
     first_pose_sigma: float = 10.0
     gate_prediction_sigma: float = 0.05
+    gate_prediction_rotation_sigma: float = 0.01
 
 
 @dataclass(frozen=True)

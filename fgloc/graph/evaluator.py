@@ -27,13 +27,15 @@ class Variables:
     """Which calibration variables the graph has and the fixed values of the others.
 
     offset0 : s, the time offset used when ``OFFSET`` is not a variable (and the start
-    value when it is); readout0 : s, likewise for the readout time."""
+    value when it is); latency0, readout0 : s, likewise for the latency and the readout
+    time; misalignment0 (3, 3) the misalignment when it is not a variable."""
 
     offset: bool = False
     latency: bool = False
     misalignment: bool = False
     readout: bool = False
     intrinsics: bool = False
+    misalignment0: np.ndarray = field(default_factory=lambda: np.eye(3))
     offset0: float = 0.0
     latency0: float = 0.0
     readout0: float = 0.0
@@ -117,7 +119,7 @@ class FactorSet:
         o = float(values.atVector(OLA)[0])
         T = float(values.atVector(OFFSET)[0]) if v.offset else v.offset0
         lat = float(values.atVector(LATENCY)[0]) if v.latency else 0.0
-        Mis = values.atRot3(MISALIGNMENT).matrix() if v.misalignment else np.eye(3)
+        Mis = values.atRot3(MISALIGNMENT).matrix() if v.misalignment else v.misalignment0
         ro = float(values.atVector(READOUT)[0]) if v.readout else v.readout0
         return o, T, lat, Mis, ro
 

@@ -35,6 +35,11 @@ _EZ = np.array([0.0, 0.0, 1.0])
 _R_FLU_FRD = R_FRD_FLU.T
 
 
+def so3_exp_matrix(w) -> np.ndarray:
+    """``Exp(w)`` (3, 3) of one rotation vector (3,)."""
+    return so3_exp(np.asarray(w, float))
+
+
 def R_L_NED_fast(o_la: float) -> np.ndarray:
     """``frames.R_L_NED`` for one scalar angle, written out: ``Rz(o_la)^T R_ENU_NED``."""
     c, s = math.cos(o_la), math.sin(o_la)

@@ -441,6 +441,7 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     update_s = np.zeros(n)
     frame_s = np.zeros(n)
     fallbacks = [0]
+    delay = prob.factors.lm.rolling_shutter
     globals_ = [k for k in (OLA, OFFSET, LATENCY, MISALIGNMENT, READOUT, LENS) if prob.initial.exists(k)]
     globals_ += list(prob.landmark_keys.values()) + list(prob.variables.yaw_keys.values())
 
@@ -490,15 +491,10 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
             stamps[key] = tk
         for f in prob.motion[k]:
             factors.add(f)
-        current = None
-        for lf in prob.landmarks[k]:
-            if current is None:
-                current = gtsam.Values(smoother.calculateEstimate()) if k else gtsam.Values()
-                current.insert(values)
-            if _gate_before_insert(lf, prob, current, cfg):
-                factors.add(lf.factor)
-            else:
-                rejected.add(lf.row)
+        # a rolling-shutter factor needs the next frame's pose: frame k's detections go in with frame k + 1
+        ready = k - 1 if delay else k
+        if ready >= 0:
+            _add_landmarks(prob, ready, smoother, values, factors, rejected, cfg, first=k == 0)
         t0 = time.perf_counter()
         try:
             smoother.update(factors, values, stamps)
@@ -508,6 +504,14 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
         update_s[k] = time.perf_counter() - t0
         window.append(k)
         frame_s[k] = time.perf_counter() - t_frame
+    if delay and n:                                       # the last frame's detections
+        factors = gtsam.NonlinearFactorGraph()
+        _add_landmarks(prob, n - 1, smoother, gtsam.Values(), factors, rejected, cfg, first=False)
+        if factors.size():
+            try:
+                smoother.update(factors, gtsam.Values(), {})
+            except RuntimeError as exc:
+                raise EstimationError(f"fixed-lag smoother failed at the last frame: {exc}") from None
     for k in window:
         record(k)
     assert done.all(), "fixed-lag: a frame was never recorded"
@@ -538,6 +542,20 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
 
 
+def _add_landmarks(prob: Problem, k: int, smoother, new_values, factors, rejected: set, cfg, first: bool) -> None:
+    """Gate frame k's detections at the current estimate (with ``new_values`` not yet in the
+    smoother) and add those that pass to ``factors``."""
+    if not prob.landmarks[k]:
+        return
+    current = gtsam.Values() if first else gtsam.Values(smoother.calculateEstimate())
+    current.insert(new_values)
+    for lf in prob.landmarks[k]:
+        if _gate_before_insert(lf, prob, current, cfg):
+            factors.add(lf.factor)
+        else:
+            rejected.add(lf.row)
+
+
 def _initial(values, key):
     """A copy of one variable of ``values`` as a one-entry Values insertable elsewhere."""
     out = gtsam.Values()
@@ -557,14 +575,16 @@ def _predict(smoother, prob: Problem, k: int) -> gtsam.Pose3:
 
 def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: SmootherConfig) -> bool:
     """Chi-square test of a new detection at the current estimate, the measurement covariance
-    inflated by ``gate_prediction_sigma`` of position uncertainty of its frame (linearised
-    with the factor's own Jacobian)."""
+    inflated by the uncertainty of its frame's predicted pose (``gate_prediction_rotation_sigma``
+    rad, ``gate_prediction_sigma`` m; linearised with the factor's own Jacobian)."""
     if cfg.robust.gate_iterations == 0:
         return True
     e, J = prob.factors.landmark_row(values, lf.index)
     ew = lf.sqrt_info @ e[0]
-    Hw = lf.sqrt_info @ J.pose[0][:, 3:]
-    S = np.eye(len(ew)) + cfg.fixed_lag.gate_prediction_sigma ** 2 * Hw @ Hw.T
+    Hw = lf.sqrt_info @ J.pose[0]                                  # [rotation, translation]
+    fl = cfg.fixed_lag
+    P = np.diag([fl.gate_prediction_rotation_sigma ** 2] * 3 + [fl.gate_prediction_sigma ** 2] * 3)
+    S = np.eye(len(ew)) + Hw @ P @ Hw.T
     return float(ew @ np.linalg.solve(S, ew)) <= prob.gate_chi2[lf.dof]
 
 
@@ -581,7 +601,9 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
         leaves the window of ``lag`` seconds, default ``fixed_lag.lag``)
     progress : show tqdm bars on stderr
     calibration : summary.json ``calibration`` of an earlier run to start from (time offset,
-        latency, misalignment, readout) instead of searching
+        latency, misalignment, readout, landmarks) instead of searching; the fixed-lag
+        smoother holds those constants at its values, and without it (calibration on) runs
+        the batch smoother first to find them
 
     Returns
     -------
@@ -603,6 +625,13 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     if mode == "fixed-lag" and not (np.isfinite(lag) and lag > 0):
         raise EstimationError(f"smooth: the fixed-lag window must be a positive number of seconds, got {lag}")
     t_all = time.perf_counter()
+    calibrated_by = "given" if calibration is not None else None
+    if mode == "fixed-lag" and calibration is None and cfg.calibration.enabled:
+        # the window cannot calibrate a flight (see build_problem): the batch smoother does, first
+        batch = smooth(flight, cfg, "batch", progress=progress)
+        calibration = dict(batch.info["calibration"], landmark_alignment_angle=batch.o_la,
+                           landmark_alignment_sigma=batch.o_la_sigma)
+        calibrated_by = "batch"
     # The graph holds tens of thousands of small Python objects (factor closures); the cyclic
     # garbage collector re-traversing them costs a large share of the run.  Reference counting
     # still frees everything; cycles wait until the collector is switched back on at the end.
@@ -620,7 +649,11 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
             gc.enable()
     info = dict(prob.info)
     info.update(extra)
+    if prob.info.get("o_la_held_sigma"):                    # held at an earlier run's O_LA
+        o_sig = prob.info["o_la_held_sigma"]
     info["o_la"], info["o_la_sigma"] = o_la, o_sig
+    if calibrated_by:
+        info["calibration_held_from"] = calibrated_by
     if not prob.variables.offset:
         info["calibration"].setdefault("time_offset", prob.variables.offset0)
     info["warnings"] = (prob.warnings + _calibration_warnings(info)
