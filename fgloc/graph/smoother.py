@@ -442,6 +442,7 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     frame_s = np.zeros(n)
     fallbacks = [0]
     delay = prob.factors.lm.rolling_shutter
+    last_taken = [float("nan")]
     globals_ = [k for k in (OLA, OFFSET, LATENCY, MISALIGNMENT, READOUT, LENS) if prob.initial.exists(k)]
     globals_ += list(prob.landmark_keys.values()) + list(prob.variables.yaw_keys.values())
 
@@ -494,7 +495,10 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
         # a rolling-shutter factor needs the next frame's pose: frame k's detections go in with frame k + 1
         ready = k - 1 if delay else k
         if ready >= 0:
-            _add_landmarks(prob, ready, smoother, values, factors, rejected, cfg, first=k == 0)
+            # the prediction's uncertainty grows with the time dead-reckoned since a detection was last taken
+            drift = float(prob.t[ready] - last_taken[0]) if np.isfinite(last_taken[0]) else 0.0
+            if _add_landmarks(prob, ready, smoother, values, factors, rejected, cfg, first=k == 0, drift=drift):
+                last_taken[0] = float(prob.t[ready])
         t0 = time.perf_counter()
         try:
             smoother.update(factors, values, stamps)
@@ -542,18 +546,23 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
 
 
-def _add_landmarks(prob: Problem, k: int, smoother, new_values, factors, rejected: set, cfg, first: bool) -> None:
+def _add_landmarks(prob: Problem, k: int, smoother, new_values, factors, rejected: set, cfg, first: bool,
+                   drift: float = 0.0) -> bool:
     """Gate frame k's detections at the current estimate (with ``new_values`` not yet in the
-    smoother) and add those that pass to ``factors``."""
+    smoother; ``drift`` s dead-reckoned since a detection was last taken) and add those that
+    pass to ``factors``.  Returns whether any was taken."""
     if not prob.landmarks[k]:
-        return
+        return False
     current = gtsam.Values() if first else gtsam.Values(smoother.calculateEstimate())
     current.insert(new_values)
+    taken = False
     for lf in prob.landmarks[k]:
-        if _gate_before_insert(lf, prob, current, cfg):
+        if _gate_before_insert(lf, prob, current, cfg, drift):
             factors.add(lf.factor)
+            taken = True
         else:
             rejected.add(lf.row)
+    return taken
 
 
 def _initial(values, key):
@@ -573,17 +582,19 @@ def _predict(smoother, prob: Problem, k: int) -> gtsam.Pose3:
     return gtsam.Pose3(b.rotation(), prev.translation() + (b.translation() - a.translation()))
 
 
-def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: SmootherConfig) -> bool:
+def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: SmootherConfig, drift: float = 0.0) -> bool:
     """Chi-square test of a new detection at the current estimate, the measurement covariance
     inflated by the uncertainty of its frame's predicted pose (``gate_prediction_rotation_sigma``
-    rad, ``gate_prediction_sigma`` m; linearised with the factor's own Jacobian)."""
+    rad; ``gate_prediction_sigma`` m, grown by the telemetry velocity's sigma over ``drift``
+    seconds of dead reckoning; linearised with the factor's own Jacobian)."""
     if cfg.robust.gate_iterations == 0:
         return True
     e, J = prob.factors.landmark_row(values, lf.index)
     ew = lf.sqrt_info @ e[0]
     Hw = lf.sqrt_info @ J.pose[0]                                  # [rotation, translation]
     fl = cfg.fixed_lag
-    P = np.diag([fl.gate_prediction_rotation_sigma ** 2] * 3 + [fl.gate_prediction_sigma ** 2] * 3)
+    pos = fl.gate_prediction_sigma ** 2 + (max(cfg.motion.velocity_sigma) * drift) ** 2   # velocity error, eq. 4.17
+    P = np.diag([fl.gate_prediction_rotation_sigma ** 2] * 3 + [pos] * 3)
     S = np.eye(len(ew)) + Hw @ P @ Hw.T
     return float(ew @ np.linalg.solve(S, ew)) <= prob.gate_chi2[lf.dof]
 
