@@ -82,12 +82,11 @@ smoother:
     gate_prediction_rotation_sigma: 0.01  # rad, its rotation uncertainty (the autopilot attitude's few mrad)
 
   optimizer:                 # batch Levenberg-Marquardt (GTSAM's algorithm and parameters either way)
-    # python: GTSAM's LM loop driven from Python over vectorised residuals (fgloc.graph.smoother.
-    #   levenberg_marquardt); gtsam: gtsam.LevenbergMarquardtOptimizer, each CustomFactor called
-    #   from GTSAM's threads.  Same iterations, solution and covariances (to ~1e-14; a test checks).
-    #   Measured (bench_smoother_speed.py --compare-backends; 2-core machine shared with other jobs,
-    #   two runs): batch solve of 301 frames 0.36-0.38 s python vs 2.4-3.2 s gtsam (6-9x);
-    #   1506 frames 1.5-2.1 s vs 34-60 s (22-29x: GTSAM's threads contend for the Python lock).
+    # python: GTSAM's LM loop driven from Python over GTSAM's own linearisation of the graph,
+    #   the factors answering from one vectorised evaluation (fgloc.graph.evaluator);
+    #   gtsam: gtsam.LevenbergMarquardtOptimizer, each CustomFactor called from C++, several
+    #   times slower per call (bench_smoother_speed.py --compare-backends prints both).  Same
+    #   iterations, solution and covariances (a test checks).
     backend: python
     max_iterations: 100
     relative_error_tol: 1.0e-5   # a relative decrease of the cost below this stops

@@ -1,6 +1,6 @@
 """Print fgloc's APE next to evo's on the real trajectory pairs in ../shared/data/trajectories.
 
-    /tmp/venv/bin/python evaluation/ape_vs_evo.py
+    python evaluation/ape_vs_evo.py
 
 Needs evo (the `test` extra).  For each pair and alignment (none, se3, sim3): the number of
 associated pairs and the APE RMSE (m) by fgloc and by evo's library, and their difference.

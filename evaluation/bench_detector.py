@@ -1,4 +1,4 @@
-"""Detector benchmark (issue 7, items 4 and 5): accuracy and speed, printed.
+"""Detector benchmark: accuracy and speed, printed.
 
 Renders frames with :func:`fgloc.vision.render.render_frame` (the renderer's default blur,
 noise, brightness changes, vignetting, textured ground — some frames on plain ground) at
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-ALT = (1.0, 3.5)   # altitude range of the frames, m (issue 7 item 4)
+ALT = (1.0, 3.5)   # altitude range of the frames, m
 
 
 def make_frames(n, scale=1.0, seed=0, plain_every=4, progress=True):

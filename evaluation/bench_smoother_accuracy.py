@@ -1,4 +1,4 @@
-"""Accuracy benchmark of the factor-graph smoother (issue 3, item 8).
+"""Accuracy benchmark of the factor-graph smoother.
 
 Simulated thesis flights (fgloc.sim, configs/thesis_sim.yaml with the corner noise set to
 0.5 px), over many seeds; per-axis position RMSE (frames with landmarks in view, the thesis's
@@ -9,7 +9,7 @@ flights.  Prints the table and the issue's target ratios.  "batch thesis" is the
 gate rejects about half of the detections, so the same noise without kernel and gate is shown
 too.
 
-    /tmp/venv/bin/python evaluation/bench_smoother_accuracy.py [--seeds 20] [--pixel-sigma 0.5]
+    python evaluation/bench_smoother_accuracy.py [--seeds 20] [--pixel-sigma 0.5]
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Speed benchmark of the factor-graph smoother (issue 3, item 9); figures printed, not a test.
+"""Speed benchmark of the factor-graph smoother; figures printed, not a test.
 
 A 1500-frame flight (5 min at 5 Hz hovering/drifting over a 4 x 4 grid of sheets 1.2 m apart at
 3 m, about 4 landmarks per frame) and a 300-frame one (1 min) of the same kind:
@@ -11,7 +11,7 @@ A 1500-frame flight (5 min at 5 Hz hovering/drifting over a 4 x 4 grid of sheets
 - with ``--compare-backends``, the batch solve with ``optimizer.backend: gtsam`` as well.
 
 The machine is shared with other jobs: run it when it is idle, and read the figures as upper
-bounds.     /tmp/venv/bin/python evaluation/bench_smoother_speed.py [--repeat 1] [--compare-backends]
+bounds.     python evaluation/bench_smoother_speed.py [--repeat 1] [--compare-backends]
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Sweep throughput with 1 and 2 local workers (issue 6 benchmark: 2 workers >= 1.8x 1).
+"""Sweep throughput with 1 and 2 local workers (target: 2 workers >= 1.8x 1).
 
 Runs the same plan (default: configs/sweep_tiny.yaml with --seeds 60, i.e. 120 simulated
 flights, 240 estimator runs) into fresh temporary folders, once in-process (1 worker) and once

@@ -1,6 +1,6 @@
-"""Telemetry import speed on the real autopilot logs (issue 4, item 5), printed.
+"""Telemetry import speed on the real autopilot logs, printed.
 
-    /tmp/venv/bin/python evaluation/bench_telemetry_import.py [--repeat N]
+    python evaluation/bench_telemetry_import.py [--repeat N]
 
 For each log in ../shared/data/mavlink/: file size, messages, rows produced, flight time
 covered, and the wall time of :func:`fgloc.telemetry.read_log` (best of N runs; the machine

@@ -1,4 +1,4 @@
-"""Derive the simulator's corner pixel noise and the UKF's angle sigmas (issue 2, item 7).
+"""Derive the simulator's corner pixel noise and the UKF's angle sigmas.
 
 The thesis (sections 4.3.1, 5.4) measured solvePnP's corner-0 vector with a stationary camera
 at several distances (1-3 m) from one landmark, fitted sigma_R^2 = C R^4 and averaged C over

@@ -3,7 +3,7 @@ findChessboardCorners + cornerSubPix on a crop around each sheet) lands from the
 truth corners, over random poses at 1-3.5 m altitude, roll/pitch up to 15 deg, any yaw, on
 full-resolution 2592x1944 frames with the default blur, noise, vignetting and brightness.
 
-    /tmp/venv/bin/python evaluation/render_corner_accuracy.py [--frames 12] [--scale 1.0] [--seed 0]
+    python evaluation/render_corner_accuracy.py [--frames 12] [--scale 1.0] [--seed 0]
 
 Prints the corner error RMS / 95th percentile / max (px), how many sheets were found and the
 render time per frame (noisy on a shared machine).

@@ -1,6 +1,6 @@
 """The Table 6.2 figures (``fgloc ukf`` / ``fgloc demo``) associate ground truth with the same
 tolerance as the report: ``flight_max_dt`` of configs/evaluation.yaml, not a number of its
-own (added by QA, H10)."""
+own."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""The thesis UKF on the project's simulator (helper H2's `fgloc.sim`): convergence on a
+"""The thesis UKF on the project's simulator (`fgloc.sim`): convergence on a
 noise-free flight and 3-sigma consistency on the noisy thesis flight, against the
 simulator's ground truth."""
 import dataclasses as dc

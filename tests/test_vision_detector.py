@@ -1,4 +1,4 @@
-"""The fast landmark detector against the renderer's truth (issue 7, items 3 and 4).
+"""The fast landmark detector against the renderer's truth.
 
 Frames come from :func:`fgloc.vision.render.render_frame` (the printed artwork through the
 spec's camera model with the simulator camera's distortion, default blur, noise, brightness,
