@@ -1,17 +1,19 @@
 """Speed benchmark of the factor-graph smoother; figures printed, not a test.
 
 A 1500-frame flight (5 min at 5 Hz hovering/drifting over a 4 x 4 grid of sheets 1.2 m apart at
-3 m, about 4 landmarks per frame) and a 300-frame one (1 min) of the same kind:
+3 m, about 4 landmarks per frame; in the real-flight world by default) and a 300-frame one
+(1 min) of the same kind:
 
-- batch smoother time for 1500 frames (target <= 2 % of the flight's 300 s, i.e. 6 s) and the
-  growth time(1500) / time(300) (target <= 6, linear);
+- batch smoother time, calibration on, for 1500 frames (target <= 3 % of the flight's 300 s,
+  i.e. 9 s) and the growth time(1500) / time(300) (target <= 6, linear);
 - fixed-lag (2 s lag) update time per frame: p95 (target <= 10 ms) and flatness: p95 of the
   last 300 frames <= 1.3 x p95 of frames 100-400;
 - the UKF's time on the same flight and the smoother / UKF ratio;
 - with ``--compare-backends``, the batch solve with ``optimizer.backend: gtsam`` as well.
 
-The machine is shared with other jobs: run it when it is idle, and read the figures as upper
-bounds.     python evaluation/bench_smoother_speed.py [--repeat 1] [--compare-backends]
+Run it when the machine is idle, and read the figures as upper bounds.
+
+    python evaluation/bench_smoother_speed.py [--repeat 1] [--compare-backends] [--world real]
 """
 from __future__ import annotations
 
@@ -25,15 +27,15 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fgloc.graph import load_smoother_config, smooth          # noqa: E402
-from fgloc.sim import load_sim_config, simulate               # noqa: E402
+from fgloc.sim import load_sim_config, load_world, simulate   # noqa: E402
 
 
-def flight(hover_time: float, seed: int):
+def flight(hover_time: float, seed: int, world=None):
     cfg = load_sim_config("thesis_sim").replace(
         layout__kind="grid", layout__n_landmarks=16, layout__grid_columns=4, layout__spacing=1.2,
         trajectory__kind="hover", trajectory__hover_time=hover_time, trajectory__hover_radius=0.5,
         detection__pixel_sigma=0.5)
-    return simulate(cfg, seed=seed)
+    return simulate(cfg, seed=seed, world=world)
 
 
 def best_time(fn, repeat):
@@ -51,9 +53,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--compare-backends", action="store_true",
                     help="also time optimizer.backend: gtsam (gtsam.LevenbergMarquardtOptimizer; ~1 min more)")
+    ap.add_argument("--world", default="real", help="the flights' world: ideal, real (default) or a world file")
     args = ap.parse_args(argv)
-    cfg = load_smoother_config()
-    long_, short = flight(290.0, args.seed), flight(49.0, args.seed)
+    cfg = load_smoother_config()                     # calibration on: the default
+    world = load_world(args.world)
+    long_, short = flight(290.0, args.seed, world), flight(49.0, args.seed, world)
     n_long, n_short = len(long_.truth.t), len(short.truth.t)
     dur = float(long_.truth.t[-1] - long_.truth.t[0])
     lpf = len(long_.flight.detections.frame) / n_long
@@ -61,7 +65,9 @@ def main(argv=None) -> int:
 
     tb_long, t_long = best_time(lambda: smooth(long_.flight, cfg, progress=False), args.repeat)
     tb_short, t_short = best_time(lambda: smooth(short.flight, cfg, progress=False), args.repeat)
-    tf, t_fl = best_time(lambda: smooth(long_.flight, cfg, mode="fixed-lag", lag=2.0, progress=False), args.repeat)
+    held = tb_long.info["calibration"]               # the fixed-lag smoother holds the batch run's calibration
+    tf, t_fl = best_time(lambda: smooth(long_.flight, cfg, mode="fixed-lag", lag=2.0, progress=False,
+                                        calibration=held), args.repeat)
     upd = 1e3 * np.asarray(tf.info["frame_s"])          # all per-frame work: gate, update, marginal out
     isam = 1e3 * np.asarray(tf.info["update_s"])        # the iSAM2 update alone
     p95 = float(np.percentile(upd, 95))
@@ -77,14 +83,14 @@ def main(argv=None) -> int:
     def row(name, value, target, ok):
         print(f"  {name:52s} {value:>14s}   target {target:>10s}   {'met' if ok else 'MISSED'}")
 
-    print("\nSmoother speed (wall clock, shared 2-core machine):")
+    print(f"\nSmoother speed, calibration on, world {world.name} (wall clock):")
     for nf, tb, tt in ((n_long, tb_long, t_long), (n_short, tb_short, t_short)):
         i = tb.info
         print(f"  batch {nf} frames: total {tt:.2f} s = build {i['build_s']:.2f} (incl. initialisation) + solve "
               f"{i['solve_s']:.2f} (LM iterations {i['lm_iterations']}, {i['rejected']} gated out) + covariances "
               f"{i['covariance_s']:.2f} s")
-    row(f"batch, {n_long} frames, share of the flight's {dur:.0f} s", f"{100 * t_long / dur:.2f} %", "<= 2 %",
-        t_long <= 0.02 * dur)
+    row(f"batch, {n_long} frames, share of the flight's {dur:.0f} s", f"{100 * t_long / dur:.2f} %", "<= 3 %",
+        t_long <= 0.03 * dur)
     row(f"batch time({n_long}) / time({n_short})", f"{t_long / t_short:.2f}", "<= 6", t_long / t_short <= 6)
     row("fixed-lag (2 s) per-frame time p95", f"{p95:.2f} ms", "<= 10 ms", p95 <= 10)
     row("fixed-lag p95 last 300 / p95 frames 100-400", f"{p95_late / p95_early:.2f}", "<= 1.3",
