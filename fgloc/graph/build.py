@@ -523,7 +523,7 @@ def _landmark_covariances(model, cam, meas_cfg, init, det_frame, det_id, det_v, 
     yaw = C.landmark_yaws(det_id, lm_by_id)
     R_C_lm = np.swapaxes(R_bc, 0, 1) @ np.swapaxes(init.R_L_B[det_frame], 1, 2) @ rot_z(yaw)
     cov_C = N.pnp_translation_covariance_batch((det_v - t_bc) @ R_bc, R_C_lm, corners_own, cam.K, cam.dist,
-                                               pixel_sigma)
+                                               pixel_sigma, cam.distortion_model)
     J = rae_jacobian(det_v)
     return J @ (R_bc @ cov_C @ R_bc.T) @ np.swapaxes(J, 1, 2)
 

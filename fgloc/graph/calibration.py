@@ -58,7 +58,7 @@ def vision_poses(frame_idx, corners_px, landmark_yaw, landmark_p, corners_own, c
         if r is None:
             continue
         R = r[0]
-        res = solve_pnp(corners_px[i], corners_own, camera.K, camera.dist)
+        res = solve_pnp(corners_px[i], corners_own, camera.K, camera.dist, model=camera.distortion_model)
         if res is None:
             continue
         v_B = R_bc @ res.t_C + t_bc

@@ -116,7 +116,8 @@ def vision_attitude(corners_px, corners_own, yaw_lm: float, A, camera) -> tuple[
     (independent of O_LA, a rotation about up) is chosen.  None when PnP fails.
     """
     from fgloc.vision.pnp import solve_pnp_candidates
-    cands = solve_pnp_candidates(corners_px, corners_own, camera.K, camera.dist)
+    cands = solve_pnp_candidates(corners_px, corners_own, camera.K, camera.dist,
+                                 getattr(camera, "distortion_model", "plumb_bob"))
     if not cands:
         return None
     up_tel = np.asarray(A)[2]                       # A^T e_z

@@ -11,6 +11,7 @@ import math
 import gtsam
 import numpy as np
 
+from fgloc import camera as camera_model
 from fgloc.frames import R_FRD_FLU
 from fgloc.graph.factors import skew
 from fgloc.models import MeasurementNoise, measurement_noise, rae_jacobian
@@ -58,33 +59,8 @@ def thesis_rae_covariance(rae, noise: MeasurementNoise) -> np.ndarray:
     return measurement_noise(noise, rae[0])
 
 
-def project_points(X_C, K, dist) -> np.ndarray:
-    """OpenCV pinhole + (k1, k2, p1, p2, k3) distortion: points (n, 3) in C -> pixels (n, 2)."""
-    X_C = np.asarray(X_C, float)
-    d = np.zeros(5)
-    d[: min(5, len(dist))] = np.asarray(dist, float)[:5]
-    k1, k2, p1, p2, k3 = d
-    x, y = X_C[:, 0] / X_C[:, 2], X_C[:, 1] / X_C[:, 2]
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    return np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1)
-
-
-def projection_jacobian(X_C, K, dist, step: float = 1e-7) -> np.ndarray:
-    """d pixels / d X_C, shape (n, 2, 3), by central differences (relative step)."""
-    X_C = np.asarray(X_C, float)
-    J = np.empty((len(X_C), 2, 3))
-    for a in range(3):
-        h = step * np.maximum(np.abs(X_C[:, 2]), 1e-3)
-        dX = np.zeros_like(X_C)
-        dX[:, a] = h
-        J[:, :, a] = (project_points(X_C + dX, K, dist) - project_points(X_C - dX, K, dist)) / (2 * h[:, None])
-    return J
-
-
-def pnp_translation_covariance(p_C, R_C_lm, corners_own, K, dist, pixel_sigma: float) -> np.ndarray:
+def pnp_translation_covariance(p_C, R_C_lm, corners_own, K, dist, pixel_sigma: float,
+                               model: str = "plumb_bob") -> np.ndarray:
     """First-order covariance (3, 3) of a PnP estimate of corner 0 in C (metres^2).
 
     The landmark pose in C is (R_C_lm, p_C); its corners ``X_i = R_C_lm c_i + p_C``
@@ -94,17 +70,18 @@ def pnp_translation_covariance(p_C, R_C_lm, corners_own, K, dist, pixel_sigma: f
     [rotation, translation] perturbation; the translation block is returned.
     """
     return pnp_translation_covariance_batch(np.asarray(p_C, float)[None], np.asarray(R_C_lm, float)[None],
-                                            corners_own, K, dist, pixel_sigma)[0]
+                                            corners_own, K, dist, pixel_sigma, model)[0]
 
 
-def pnp_translation_covariance_batch(p_C, R_C_lm, corners_own, K, dist, pixel_sigma: float) -> np.ndarray:
+def pnp_translation_covariance_batch(p_C, R_C_lm, corners_own, K, dist, pixel_sigma: float,
+                                     model: str = "plumb_bob") -> np.ndarray:
     """:func:`pnp_translation_covariance` for m detections at once: p_C (m, 3), R_C_lm
     (m, 3, 3) -> (m, 3, 3)."""
     p_C = np.asarray(p_C, float)
     m, n = len(p_C), len(corners_own)
     RC = np.einsum("mij,nj->mni", np.asarray(R_C_lm, float), np.asarray(corners_own, float))   # R c_i
     X = (RC + p_C[:, None, :]).reshape(-1, 3)
-    Jp = projection_jacobian(X, K, dist).reshape(m, n, 2, 3)
+    Jp = camera_model.project_jacobian(X, camera_model.Lens(K, dist, model)).reshape(m, n, 2, 3)
     # dX_i = -[R c_i]x dtheta + dt   (left perturbation R <- Exp(dtheta) R)
     J = np.concatenate([-Jp @ skew(RC), Jp], axis=3).reshape(m, 2 * n, 6)
     cov6 = np.linalg.inv(np.swapaxes(J, 1, 2) @ J) * pixel_sigma**2
