@@ -55,6 +55,7 @@ import yaml
 
 from fgloc.atomic import write_text
 from fgloc.errors import FlightFormatError
+from fgloc.fileio import MAX_CSV_BYTES, MAX_LOG_BYTES, MAX_JSON_BYTES, MAX_YAML_BYTES, check_regular, read_limited
 from fgloc.frames import euler_zyx_to_matrix, rot_z
 from fgloc.trajectory import Trajectory
 
@@ -218,6 +219,33 @@ TUM_QUAT_NORM_TOL = 1e-2    # trajectory.tum written by other tools, often with 
 FRAME_TIME_TOL = 1e-3       # s, detections.csv t vs frames.csv t of the same frame
 _MAX_INT = 2**53            # integers must be exactly representable as float64
 
+#: Physical plausibility (what a flight of a small multi-rotor over printed landmarks can be).
+#: A value outside is refused by the reader, naming file, line and key: it is a typo, a unit
+#: mistake or damage, and every estimator is guaranteed finite arithmetic on what passes.
+#: Bounds are generous (orders of magnitude beyond any real flight), never tuning knobs.
+PLAUSIBLE = {
+    "time": 1e10,              # s, |t|, |time_offset| (Unix seconds until the year 2286)
+    "speed": 200.0,            # m/s, |vn|, |ve|, |vd| (the telemetry import drops faster samples too)
+    "rate": 50.0,              # rad/s, |p|, |q|, |r| (gyros saturate near 35 rad/s)
+    "altitude": 1e5,           # m, |alt| of lat,lon,alt
+    "position": 1e5,           # m, |x|, |y|, |z| of landmarks and ground truth in L
+    "camera_distance": 1e4,    # m, |x_c|, |y_c|, z_c of a detected landmark
+    "min_depth": 1e-3,         # m, the smallest z_c of a landmark in front of the camera
+    "body_camera": 10.0,       # m, |t_body_camera|
+    "image_side": 100000,      # px, width and height
+    "focal_min": 0.05,         # x max(width, height): beyond a 220 deg fisheye
+    "focal_max": 1000.0,       # x max(width, height): beyond any telephoto lens
+    "distortion": 1e4,         # |k1..|, OpenCV rational models included
+    "pixel_sigma": (1e-4, 1e3),  # px
+    "shutter": 10.0,           # s, readout_time and exposure_time
+    "square_size": (1e-3, 100.0),  # m
+    "squares": 100,            # columns, rows of squares of a board
+    "placement_sigma": (1e-6, 100.0),  # m
+    "pixel": 1e6,              # px, |u|, |v| of a corner (then within one image size of the frame)
+}
+_ANGLE_TOL = 1e-6              # rad, slack on the angle ranges below (rounding in logs)
+
+
 _NUM = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
 _NUMBER = re.compile(_NUM)
 _NUMBER_COLUMN = re.compile(rf"(?:{_NUM}\n)*{_NUM}")
@@ -245,15 +273,10 @@ def _show(value, limit=40) -> str:
     return s if len(s) <= limit else s[: limit - 3] + "..."
 
 
-def _read_text(path: Path) -> str:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise _err(path, "file not found") from None
-    except IsADirectoryError:
-        raise _err(path, "is a folder, expected a file") from None
-    except OSError as exc:
-        raise _err(path, f"cannot read ({exc.strerror or exc})") from None
+def _read_text(path: Path, limit: int = MAX_CSV_BYTES) -> str:
+    """The UTF-8 text of the regular file ``path`` (at most ``limit`` bytes; FIFOs, devices
+    and folders refused at once, :mod:`fgloc.fileio`)."""
+    data = read_limited(path, limit, FlightFormatError)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -302,6 +325,17 @@ class _Table:
                 raise _err(self.path, f"expected {what}, got {_show(c)}", self.lines[i], name)
             out[i] = v
         return out
+
+    def limit(self, name, values, lo, hi, unit="", why=""):
+        """Refuse the first value of column ``name`` outside [lo, hi] (physical plausibility)."""
+        values = np.asarray(values, float)
+        bad = np.flatnonzero(~((values >= lo) & (values <= hi)))
+        if len(bad):
+            i = int(bad[0])
+            raise _err(self.path, f"{name} = {float(values[i])!r} is outside the plausible range "
+                       f"[{lo:g}, {hi:g}]{' ' + unit if unit else ''}{'; ' + why if why else ''}",
+                       self.lines[i], name)
+        return values
 
     def ints(self, name, minimum=None) -> np.ndarray:
         what = "an integer" if minimum is None else f"an integer >= {minimum}"
@@ -426,7 +460,7 @@ class _Yaml:
 
     def __init__(self, path: Path):
         self.path = path
-        text = _read_text(path)
+        text = _read_text(path, MAX_YAML_BYTES)
         loader = None
         try:                                    # one parse: the node tree (lines), then its data
             loader = yaml.SafeLoader(text)      # (its reader already rejects bad characters)
@@ -486,7 +520,7 @@ class _Yaml:
                 raise self.error(keys, f"missing key '{k}'" if keys else f"missing key '{k}'")
         return value
 
-    def number(self, value, keys, positive=False) -> float:
+    def number(self, value, keys, positive=False, lo=None, hi=None, unit="", why="") -> float:
         if isinstance(value, bool):
             raise self.error(keys, f"expected a number, got {_show(value)}")
         try:
@@ -502,6 +536,10 @@ class _Yaml:
             raise self.error(keys, f"expected a finite number, got {_show(value)}")
         if positive and not v > 0:
             raise self.error(keys, f"expected a positive number, got {_show(value)}")
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            rng = f"[{-math.inf if lo is None else lo:g}, {math.inf if hi is None else hi:g}]"
+            raise self.error(keys, f"{v!r} is outside the plausible range {rng}{' ' + unit if unit else ''}"
+                             f"{'; ' + why if why else ''}")
         return v
 
     def integer(self, value, keys, minimum=None) -> int:
@@ -512,19 +550,21 @@ class _Yaml:
             raise self.error(keys, f"expected an integer >= {minimum}, got {_show(value)}")
         return int(v)
 
-    def vector(self, value, keys, lengths) -> np.ndarray:
+    def vector(self, value, keys, lengths, bound=None, unit="") -> np.ndarray:
         lengths = (lengths,) if isinstance(lengths, int) else tuple(lengths)
         if not isinstance(value, list) or len(value) not in lengths:
             got = f"a list of {len(value)}" if isinstance(value, list) else type(value).__name__
             want = " or ".join(map(str, lengths))
             raise self.error(keys, f"expected a list of {want} numbers, got {got}")
-        return np.array([self.number(v, tuple(keys) + (i,)) for i, v in enumerate(value)], dtype=float)
+        lo = None if bound is None else -bound
+        return np.array([self.number(v, tuple(keys) + (i,), lo=lo, hi=bound, unit=unit) for i, v in enumerate(value)],
+                        dtype=float)
 
-    def matrix(self, value, keys, rows, cols) -> np.ndarray:
+    def matrix(self, value, keys, rows, cols, bound=None) -> np.ndarray:
         if not isinstance(value, list) or len(value) != rows:
             got = f"{len(value)} rows" if isinstance(value, list) else type(value).__name__
             raise self.error(keys, f"expected a {rows}x{cols} matrix (a list of {rows} lists), got {got}")
-        return np.stack([self.vector(r, tuple(keys) + (i,), cols) for i, r in enumerate(value)])
+        return np.stack([self.vector(r, tuple(keys) + (i,), cols, bound) for i, r in enumerate(value)])
 
     def string(self, value, keys, allow_none=True) -> str | None:
         if value is None and allow_none:
@@ -573,13 +613,28 @@ def read_camera(path) -> Camera:
     if not isinstance(d["image_size"], list) or len(d["image_size"]) != 2:
         raise y.error(("image_size",), f"expected [width, height], got {_show(d['image_size'])}")
     size = tuple(y.integer(v, ("image_size", i), minimum=1) for i, v in enumerate(d["image_size"]))
+    for i, v in enumerate(size):
+        if v > PLAUSIBLE["image_side"]:
+            raise y.error(("image_size", i), f"{v} px is outside the plausible range [1, {PLAUSIBLE['image_side']}]")
     K = y.matrix(d["K"], ("K",), 3, 3)
     if not (K[0, 0] > 0 and K[1, 1] > 0 and K[1, 0] == 0 and K[2, 0] == 0 and K[2, 1] == 0 and K[2, 2] == 1):
         raise y.error(("K",), "expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
+    side = max(size)
+    f_lo, f_hi = PLAUSIBLE["focal_min"] * side, PLAUSIBLE["focal_max"] * side
+    for (i, j), name in (((0, 0), "fx"), ((1, 1), "fy")):
+        if not f_lo <= K[i, j] <= f_hi:
+            raise y.error(("K", i, j), f"{name} = {K[i, j]!r} px is outside the plausible range [{f_lo:g}, {f_hi:g}] "
+                          f"px for a {size[0]}x{size[1]} image (focal length against image size)")
+    for (i, j), name, n in (((0, 2), "cx", size[0]), ((1, 2), "cy", size[1])):
+        if not -n <= K[i, j] <= 2 * n:
+            raise y.error(("K", i, j), f"{name} = {K[i, j]!r} px is outside the plausible range [{-n}, {2 * n}] px "
+                          f"for a {size[0]}x{size[1]} image")
+    if abs(K[0, 1]) > K[0, 0]:
+        raise y.error(("K", 0, 1), f"skew {K[0, 1]!r} px is larger than fx = {K[0, 0]!r}")
     model = y.string(d.get("distortion_model"), ("distortion_model",)) or "plumb_bob"
     if model not in DISTORTION_MODELS:
         raise y.error(("distortion_model",), f"expected one of {', '.join(DISTORTION_MODELS)}, got {_show(model)}")
-    dist = y.vector(d["dist"], ("dist",), DISTORTION_MODELS[model])
+    dist = y.vector(d["dist"], ("dist",), DISTORTION_MODELS[model], PLAUSIBLE["distortion"])
     if model == "plumb_bob" and len(dist) == 4:
         dist = np.append(dist, 0.0)
     R = y.matrix(d["R_body_camera"], ("R_body_camera",), 3, 3)
@@ -587,15 +642,20 @@ def read_camera(path) -> Camera:
     if ortho > ROTATION_TOL or abs(np.linalg.det(R) - 1.0) > ROTATION_TOL:
         raise y.error(("R_body_camera",), f"expected a rotation matrix (orthonormal, det +1); "
                       f"max |R^T R - I| = {ortho:.3g}, det = {np.linalg.det(R):.6g}")
-    t = y.vector(d["t_body_camera"], ("t_body_camera",), 3) if "t_body_camera" in d else np.zeros(3)
+    t = (y.vector(d["t_body_camera"], ("t_body_camera",), 3, PLAUSIBLE["body_camera"], "m")
+         if "t_body_camera" in d else np.zeros(3))
     sigma = d.get("pixel_sigma")
-    sigma = None if sigma is None else y.number(sigma, ("pixel_sigma",), positive=True)
+    lo, hi = PLAUSIBLE["pixel_sigma"]
+    sigma = None if sigma is None else y.number(sigma, ("pixel_sigma",), positive=True, lo=lo, hi=hi, unit="px")
     readout = 0.0 if d.get("readout_time") is None else y.number(d["readout_time"], ("readout_time",))
     if readout < 0:
         raise y.error(("readout_time",), f"expected seconds >= 0 (0: global shutter), got {readout!r}")
+    readout = y.number(readout, ("readout_time",), hi=PLAUSIBLE["shutter"], unit="s")
     exposure = None if d.get("exposure_time") is None else y.number(d["exposure_time"], ("exposure_time",))
     if exposure is not None and exposure < 0:
         raise y.error(("exposure_time",), f"expected seconds >= 0, got {exposure!r}")
+    if exposure is not None:
+        exposure = y.number(exposure, ("exposure_time",), hi=PLAUSIBLE["shutter"], unit="s")
     return Camera(image_size=size, K=K, dist=dist, R_body_camera=R, t_body_camera=t, pixel_sigma=sigma,
                   distortion_model=model, readout_time=readout, exposure_time=exposure)
 
@@ -634,15 +694,20 @@ def read_landmarks(path) -> LandmarkMap:
     """Read landmarks.yaml (spec sections 2 and 3): ids unique and < 2**id_bits."""
     y = _Yaml(Path(path))
     d = y.mapping(y.data, (), LANDMARKS_KEYS, ("square_size", "squares", "id_bits", "landmarks"))
-    square = y.number(d["square_size"], ("square_size",), positive=True)
+    lo, hi = PLAUSIBLE["square_size"]
+    square = y.number(d["square_size"], ("square_size",), positive=True, lo=lo, hi=hi, unit="m")
     if not isinstance(d["squares"], list) or len(d["squares"]) != 2:
         raise y.error(("squares",), f"expected [columns, rows], got {_show(d['squares'])}")
     squares = tuple(y.integer(v, ("squares", i), minimum=2) for i, v in enumerate(d["squares"]))
+    for i, v in enumerate(squares):
+        if v > PLAUSIBLE["squares"]:
+            raise y.error(("squares", i), f"{v} squares is outside the plausible range [2, {PLAUSIBLE['squares']}]")
     id_bits = y.integer(d["id_bits"], ("id_bits",), minimum=1)
     if id_bits > 52:
         raise y.error(("id_bits",), f"expected at most 52 bits, got {id_bits}")
     sigma = d.get("placement_sigma")
-    sigma = None if sigma is None else y.number(sigma, ("placement_sigma",), positive=True)
+    lo, hi = PLAUSIBLE["placement_sigma"]
+    sigma = None if sigma is None else y.number(sigma, ("placement_sigma",), positive=True, lo=lo, hi=hi, unit="m")
     items = d["landmarks"]
     if not isinstance(items, list) or not items:
         raise y.error(("landmarks",), f"expected a non-empty list of landmarks, got {_show(items)}")
@@ -655,8 +720,9 @@ def read_landmarks(path) -> LandmarkMap:
         if lid in first:
             raise y.error(("landmarks", i, "id"), f"duplicate landmark id {lid} (also landmarks[{first[lid]}])")
         first[lid] = i
-        pos = y.vector(m["position"], ("landmarks", i, "position"), 3)
-        yaw = y.number(m["yaw"], ("landmarks", i, "yaw")) if "yaw" in m else 0.0
+        pos = y.vector(m["position"], ("landmarks", i, "position"), 3, PLAUSIBLE["position"], "m")
+        yaw = (y.number(m["yaw"], ("landmarks", i, "yaw"), lo=-2 * math.pi - _ANGLE_TOL, hi=2 * math.pi + _ANGLE_TOL,
+                        unit="rad", why="yaw is in radians, not degrees") if "yaw" in m else 0.0)
         out.append(Landmark(id=lid, position=pos, yaw=yaw))
     return LandmarkMap(square_size=square, squares=squares, id_bits=id_bits, landmarks=tuple(out),
                        placement_sigma=sigma)
@@ -687,14 +753,21 @@ def read_telemetry(path) -> Telemetry:
         return _read_log(path)
     tab = _read_csv(path, TELEMETRY_COLUMNS)
     tab.min_rows(2, "telemetry rows")
-    t = tab.floats("t")
+    T, V, W = PLAUSIBLE["time"], PLAUSIBLE["speed"], PLAUSIBLE["rate"]
+    t = tab.limit("t", tab.floats("t"), -T, T, "s")
     tab.increasing("t", t)
-    v = np.stack([tab.floats(c) for c in ("vn", "ve", "vd")], axis=1)
-    rpy = np.stack([tab.floats(c) for c in ("roll", "pitch", "yaw")], axis=1)
-    heading = tab.floats("heading") if tab.has("heading") else None
+    v = np.stack([tab.limit(c, tab.floats(c), -V, V, "m/s") for c in ("vn", "ve", "vd")], axis=1)
+    rpy = np.stack([tab.limit(c, tab.floats(c), -lim - _ANGLE_TOL, lim + _ANGLE_TOL, "rad", why)
+                    for c, lim, why in (("roll", math.pi, "roll is in radians"),
+                                        ("pitch", math.pi / 2, "pitch is in radians"),
+                                        ("yaw", 2 * math.pi, "yaw is in radians"))], axis=1)
+    heading = (tab.limit("heading", tab.floats("heading"), -2 * math.pi - _ANGLE_TOL, 2 * math.pi + _ANGLE_TOL,
+                         "rad", "heading is in radians") if tab.has("heading") else None)
     lla = (np.stack([tab.floats(c) for c in LLA_COLUMNS], axis=1)
            if tab.require_group(LLA_COLUMNS, "position") else None)
-    rates = (np.stack([tab.floats(c) for c in RATE_COLUMNS], axis=1)
+    if lla is not None:
+        tab.limit("alt", lla[:, 2], -PLAUSIBLE["altitude"], PLAUSIBLE["altitude"], "m")
+    rates = (np.stack([tab.limit(c, tab.floats(c), -W, W, "rad/s") for c in RATE_COLUMNS], axis=1)
              if tab.require_group(RATE_COLUMNS, "body rate") else None)
     bad = _latlon_outside(lla)
     if bad is not None:
@@ -717,8 +790,7 @@ def _latlon_outside(lla):
 
 
 def _read_log(path: Path) -> Telemetry:
-    if not path.is_file():
-        raise _err(path, "file not found")
+    check_regular(path, MAX_LOG_BYTES, FlightFormatError)
     try:
         from fgloc.telemetry import read_log
     except ImportError as exc:
@@ -755,7 +827,7 @@ def write_telemetry(telemetry: Telemetry, path) -> Path:
 def _read_frames(path: Path) -> tuple[Frames, list[int]]:
     tab = _read_csv(path, FRAMES_COLUMNS)
     frame = tab.ints("frame")
-    t = tab.floats("t")
+    t = tab.limit("t", tab.floats("t"), -PLAUSIBLE["time"], PLAUSIBLE["time"], "s")
     tab.increasing("t", t)
     files = tab.strings("file")
     seen_frame, seen_file = {}, {}
@@ -811,18 +883,24 @@ def _corner_columns(tab: _Table) -> int:
 def _read_detections(path: Path) -> tuple[Detections, list[int]]:
     tab = _read_csv(path, DETECTIONS_COLUMNS)
     frame = tab.ints("frame")
-    t = tab.floats("t")
+    t = tab.limit("t", tab.floats("t"), -PLAUSIBLE["time"], PLAUSIBLE["time"], "s")
     tab.increasing("t", t, strict=False)
     lid = tab.ints("landmark_id", minimum=0)
+    D = PLAUSIBLE["camera_distance"]
     p_C = np.stack([tab.floats(c) for c in ("x_c", "y_c", "z_c")], axis=1)
     bad = np.flatnonzero(p_C[:, 2] <= 0)
     if len(bad):
         raise _err(path, f"expected z_c > 0 (a landmark the camera sees lies in front of it), got "
                    f"{float(p_C[bad[0], 2])!r}", tab.lines[bad[0]], "z_c")
+    for k, c in enumerate(("x_c", "y_c")):
+        tab.limit(c, p_C[:, k], -D, D, "m")
+    tab.limit("z_c", p_C[:, 2], PLAUSIBLE["min_depth"], D, "m")
     n_c = _corner_columns(tab)
     corners = None
     if n_c:
-        corners = np.stack([np.stack([tab.floats(f"u{k}"), tab.floats(f"v{k}")], axis=1)
+        P = PLAUSIBLE["pixel"]
+        corners = np.stack([np.stack([tab.limit(f"u{k}", tab.floats(f"u{k}"), -P, P, "px"),
+                                      tab.limit(f"v{k}", tab.floats(f"v{k}"), -P, P, "px")], axis=1)
                             for k in range(n_c)], axis=1)
     t_of, line_of = {}, {}      # an id may appear twice in one frame (spec v2): not an error here
     for i, (f, ti, k) in enumerate(zip(frame.tolist(), t.tolist(), lid.tolist())):
@@ -863,9 +941,10 @@ def read_groundtruth(path) -> GroundTruth:
     path = Path(path)
     tab = _read_csv(path, GROUNDTRUTH_COLUMNS)
     tab.min_rows(1)
-    t = tab.floats("t")
+    t = tab.limit("t", tab.floats("t"), -PLAUSIBLE["time"], PLAUSIBLE["time"], "s")
     tab.increasing("t", t)
-    p = np.stack([tab.floats(c) for c in ("x", "y", "z")], axis=1)
+    X = PLAUSIBLE["position"]
+    p = np.stack([tab.limit(c, tab.floats(c), -X, X, "m") for c in ("x", "y", "z")], axis=1)
     q = None
     if tab.require_group(QUAT_COLUMNS, "orientation"):
         q = np.stack([tab.floats(c) for c in QUAT_COLUMNS], axis=1)
@@ -909,8 +988,10 @@ def read_flight_meta(path) -> FlightMeta:
         fm = y.mapping(d["files"], ("files",), tuple(DEFAULT_FILES))
         for k, v in fm.items():
             files[k] = y.string(v, ("files", k), allow_none=False)
-    offset = y.number(d["time_offset"], ("time_offset",)) if d.get("time_offset") is not None else 0.0
-    origin = (y.number(d["time_origin_unix"], ("time_origin_unix",))
+    T = PLAUSIBLE["time"]
+    offset = (y.number(d["time_offset"], ("time_offset",), lo=-T, hi=T, unit="s")
+              if d.get("time_offset") is not None else 0.0)
+    origin = (y.number(d["time_origin_unix"], ("time_origin_unix",), lo=0.0, hi=T, unit="s")
               if d.get("time_origin_unix") is not None else None)
     extra = {k: v for k, v in d.items() if k not in META_KEYS}
     return FlightMeta(name=name, notes=notes, files=files, time_offset=offset, extra=extra,
@@ -1004,6 +1085,15 @@ def read_flight(root) -> Flight:
             raise _err(paths["detections"], f"{detections.corners_px.shape[1]} corner column pairs, but the "
                        f"{landmarks.squares[0]}x{landmarks.squares[1]} board of {paths['landmarks'].name} "
                        f"has {n_c} inner corners (u0,v0..u{n_c - 1},v{n_c - 1})", 1)
+        if detections.corners_px is not None and len(detections.frame):
+            w, h = camera.image_size
+            c = detections.corners_px
+            outside = (c[..., 0] < -w) | (c[..., 0] > 2 * w) | (c[..., 1] < -h) | (c[..., 1] > 2 * h)
+            if np.any(outside):
+                i, k = (int(v[0]) for v in np.nonzero(outside))
+                raise _err(paths["detections"], f"corner {k} at ({float(c[i, k, 0])!r}, {float(c[i, k, 1])!r}) px "
+                           f"lies more than one image size outside the {w}x{h} image of {paths['camera'].name}",
+                           det_lines[i], f"u{k}")
         if frames is not None:
             t_of = dict(zip(frames.frame.tolist(), frames.t.tolist()))
             for f, ti, line in zip(detections.frame.tolist(), detections.t.tolist(), det_lines):
@@ -1029,6 +1119,36 @@ def _check_readout(camera: Camera, path: Path, frames: Frames | None, detections
     if camera.readout_time > interval:
         raise _err(path, f"readout_time = {camera.readout_time!r} s is longer than the shortest frame interval "
                    f"({interval:.6g} s)", key="readout_time")
+
+
+def check_estimable(flight: Flight) -> None:
+    """Raise :class:`FlightFormatError` (one line) when a valid flight folder still cannot be
+    estimated: detections.csv present but no camera frame inside the telemetry span (after
+    ``time_offset``), or no frame inside it that sees a landmark of landmarks.yaml.  What
+    ``fgloc check`` adds to :func:`read_flight`, so that a folder it passes is one every
+    estimator starts on.  A folder with images but no detections.csv passes (the estimators
+    detect first)."""
+    det = flight.detections
+    if det is None:
+        return
+    paths = flight_paths(flight.root, flight.meta)
+    tel = flight.telemetry
+    off = float(flight.meta.time_offset)
+    if flight.frames is not None:
+        t_frames = np.asarray(flight.frames.t, float)
+    else:
+        t_frames = np.unique(np.asarray(det.t, float))
+    inside = (t_frames + off >= tel.t[0] - 1e-9) & (t_frames + off <= tel.t[-1] + 1e-9)
+    if not np.any(inside):
+        raise _err(paths["detections"], f"no camera frame lies inside the telemetry span [{tel.t[0]:.6g}, "
+                   f"{tel.t[-1]:.6g}] s of {Path(tel.source).name} (time_offset {off:g} s): nothing to estimate")
+    ids = np.fromiter(flight.landmarks.by_id(), int)
+    seen = np.isin(np.asarray(det.landmark_id, int), ids)
+    t_det = np.asarray(det.t, float) + off
+    seen &= (t_det >= tel.t[0] - 1e-9) & (t_det <= tel.t[-1] + 1e-9)
+    if not np.any(seen):
+        raise _err(paths["detections"], f"no detection inside the telemetry span names a landmark of "
+                   f"{paths['landmarks'].name}: nothing to estimate")
 
 
 def write_flight(flight: Flight, root) -> Path:
@@ -1163,7 +1283,7 @@ def write_estimator_outputs(trajectory: Trajectory, out_dir, summary: dict | Non
 def read_summary(path) -> dict:
     """Read an estimator's summary.json (a JSON object with the spec's required keys)."""
     path = Path(path)
-    text = _read_text(path)
+    text = _read_text(path, MAX_JSON_BYTES)
     try:
         data = json.loads(text)
     except (ValueError, RecursionError) as exc:

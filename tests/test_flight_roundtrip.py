@@ -133,8 +133,14 @@ def test_file_name_overrides_round_trip(tmp_path):
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
 
+def within(bound):
+    """Any float64 inside the reader's plausible range [-bound, bound] (subnormals included)."""
+    return st.floats(-bound, bound, allow_nan=False, allow_infinity=False, width=64)
+
+
 @settings(deadline=None, max_examples=25)
-@given(v=hnp.arrays(float, (5, 3), elements=finite), rpy=hnp.arrays(float, (5, 3), elements=finite),
+@given(v=hnp.arrays(float, (5, 3), elements=within(fl.PLAUSIBLE["speed"])),
+       rpy=hnp.arrays(float, (5, 3), elements=within(math.pi / 2)),
        dt=hnp.arrays(float, 5, elements=st.floats(1e-9, 1e6)))
 def test_telemetry_round_trip_is_bit_exact_for_any_float(tmp_path_factory, v, rpy, dt):
     path = tmp_path_factory.mktemp("tel") / "telemetry.csv"
@@ -149,12 +155,15 @@ def test_telemetry_round_trip_is_bit_exact_for_any_float(tmp_path_factory, v, rp
 
 
 @settings(deadline=None, max_examples=20)
-@given(vals=hnp.arrays(float, (3, 3), elements=finite), pos=hnp.arrays(float, 3, elements=finite),
-       yaw=finite, sq=st.floats(1e-6, 10.0))
+@given(vals=hnp.arrays(float, (3, 3), elements=within(1.0)), pos=hnp.arrays(float, 3, elements=within(10.0)),
+       yaw=within(2 * math.pi), sq=st.floats(1e-3, 10.0))
 def test_yaml_round_trip_is_bit_exact_for_any_float(tmp_path_factory, vals, pos, yaw, sq):
     d = tmp_path_factory.mktemp("yaml")
-    cam = fl.Camera(image_size=(640, 480), K=np.array([[abs(vals[0, 0]) + 1e-3, vals[0, 1], vals[0, 2]],
-                                                      [0.0, abs(vals[1, 1]) + 1e-3, vals[1, 2]], [0.0, 0.0, 1.0]]),
+    # focal lengths 100..1100 px, principal point and skew anywhere plausible for 640x480
+    cam = fl.Camera(image_size=(640, 480), K=np.array([[1000 * abs(vals[0, 0]) + 100.0, 100 * vals[0, 1],
+                                                        320 + 600 * vals[0, 2]],
+                                                       [0.0, 1000 * abs(vals[1, 1]) + 100.0, 240 + 400 * vals[1, 2]],
+                                                       [0.0, 0.0, 1.0]]),
                     dist=np.append(vals[2], [0.0, yaw]), R_body_camera=np.eye(3), t_body_camera=pos,
                     pixel_sigma=None)
     fl.write_camera(cam, d / "camera.yaml")

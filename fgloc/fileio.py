@@ -1,0 +1,111 @@
+"""Bounded reads of regular files: what every reader of a user's file goes through.
+
+A path a user names may be a FIFO (reading it would wait for ever), a device such as
+``/dev/zero`` (endless bytes), a folder, or a file far larger than any flight file.  These
+are refused at once, with one line naming the file, before any byte is read: the file is
+opened without blocking, checked with ``fstat`` on the descriptor itself (so a symlink is
+judged by what it points to, and nothing can be swapped in between), and read to at most
+``limit`` bytes.  Only the standard library here.
+"""
+from __future__ import annotations
+
+import errno
+import os
+import stat
+from pathlib import Path
+
+#: Size limits per kind of file (bytes).  Far above any real flight (an hour of 50 Hz
+#: telemetry is ~20 MB, a YAML file a few kB) and far below what would exhaust memory.
+MAX_YAML_BYTES = 16 * 2**20
+MAX_CSV_BYTES = 2 * 2**30
+MAX_JSON_BYTES = 256 * 2**20
+MAX_LOG_BYTES = 8 * 2**30
+MAX_IMAGE_BYTES = 512 * 2**20
+
+_KINDS = ((stat.S_ISDIR, "is a folder, expected a file"),
+          (stat.S_ISFIFO, "is a named pipe (FIFO), expected a regular file"),
+          (stat.S_ISCHR, "is a character device, expected a regular file"),
+          (stat.S_ISBLK, "is a block device, expected a regular file"),
+          (stat.S_ISSOCK, "is a socket, expected a regular file"))
+
+
+def _size_text(n: int) -> str:
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("kiB", 2**10)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n} bytes"
+
+
+def special_kind(mode: int) -> str | None:
+    """What is wrong with a file of this ``st_mode`` (None for a regular file)."""
+    for test, msg in _KINDS:
+        if test(mode):
+            return msg
+    return None if stat.S_ISREG(mode) else "is not a regular file"
+
+
+def check_regular(path: str | Path, limit: int, error=OSError) -> int:
+    """Size in bytes of the regular file ``path``; raise ``error(message)`` (the message starts
+    with the path) when it is missing, special (FIFO, device, socket, folder) or over ``limit``.
+    Does not open the file, so it never blocks."""
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise error(f"{path}: file not found") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
+    bad = special_kind(st.st_mode)
+    if bad:
+        raise error(f"{path}: {bad}")
+    if st.st_size > limit:
+        raise error(f"{path}: {_size_text(st.st_size)}, more than the {_size_text(limit)} a file of this kind "
+                    "may have")
+    return int(st.st_size)
+
+
+def read_limited(path: str | Path, limit: int, error=OSError) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them.
+
+    Raises ``error(message)`` (message starting with the path) for a missing or unreadable
+    file, a folder, a FIFO, a device or a socket (refused without waiting on it), and a file
+    larger than ``limit`` (also one that grows past it while being read).
+    """
+    path = Path(path)
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        raise error(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise error(f"{path}: is a folder, expected a file") from None
+    except OSError as exc:
+        if exc.errno == errno.ENXIO:          # a socket, or a FIFO opened without a writer
+            raise error(f"{path}: is not a regular file") from None
+        raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        try:
+            st = os.fstat(fd)
+        except OSError as exc:
+            raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
+        bad = special_kind(st.st_mode)
+        if bad:
+            raise error(f"{path}: {bad}")
+        if st.st_size > limit:
+            raise error(f"{path}: {_size_text(st.st_size)}, more than the {_size_text(limit)} a file of this "
+                        "kind may have")
+        chunks, total = [], 0
+        while True:
+            try:
+                chunk = os.read(fd, min(1 << 24, limit + 1 - total))
+            except OSError as exc:
+                raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > limit:
+                raise error(f"{path}: more than the {_size_text(limit)} a file of this kind may have")
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
