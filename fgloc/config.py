@@ -17,6 +17,7 @@ from typing import Any, TypeVar
 import yaml
 
 from fgloc.errors import ConfigError
+from fgloc.fileio import MAX_YAML_BYTES, read_limited
 
 T = TypeVar("T")
 
@@ -41,15 +42,23 @@ def config_path(name_or_path: str | Path) -> Path:
     raise ConfigError(f"{name_or_path}: no such config file")
 
 
+#: The top-level sections a sectioned config file (``--config``) may hold: one per component
+#: that reads its settings from a shared file.  Any other top-level key in such a file is an
+#: error (a misspelt ``smoothr:`` would otherwise be ignored and every default used).  A
+#: component adding a section adds its name here.
+KNOWN_SECTIONS = ("simulation", "world", "ukf", "smoother", "detector", "pipeline", "telemetry", "plan",
+                  "render", "sweep", "evaluation")
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML mapping; any problem is a ConfigError naming the file."""
+    """Read a YAML mapping; any problem is a ConfigError naming the file.  Only a regular file
+    (not a FIFO or a device) of at most :data:`fgloc.fileio.MAX_YAML_BYTES` is read."""
     path = Path(path)
+    data_bytes = read_limited(path, MAX_YAML_BYTES, ConfigError)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read ({exc})") from None
+        text = data_bytes.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: cannot read (not UTF-8 text: invalid byte at offset {exc.start})") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -141,10 +150,29 @@ def from_mapping(cls: type[T], data: dict[str, Any], where: str = "config") -> T
     return cls(**kwargs)
 
 
+def section_of(data: dict[str, Any], section: str, path: str | Path) -> dict[str, Any]:
+    """The mapping under the top-level key ``section`` of a sectioned config file (``{}`` when
+    absent or null: every default).  Every top-level key must be one of
+    :data:`KNOWN_SECTIONS` (or ``section`` itself): an unknown one is a :class:`ConfigError`
+    naming the file, the key and the closest known section."""
+    import difflib
+
+    known = tuple(KNOWN_SECTIONS) + (() if section in KNOWN_SECTIONS else (section,))
+    for key in data:
+        if key not in known:
+            close = difflib.get_close_matches(str(key), known, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise ConfigError(f"{path}: unknown section '{key}' (expected some of: {', '.join(known)}){hint}")
+    value = data.get(section)
+    return {} if value is None else value
+
+
 def load_section(cls: type[T], path: str | Path, section: str | None = None) -> T:
-    """Load ``cls`` from the YAML file ``path`` (optionally one top-level ``section``)."""
+    """Load ``cls`` from the YAML file ``path``: one top-level ``section`` of it (absent: every
+    default; other top-level keys must be known sections, :func:`section_of`), or with
+    ``section=None`` the whole file."""
     path = Path(path)
     data = load_yaml(path)
-    if section is not None:                 # an absent section: every default
-        return from_mapping(cls, data.get(section, {}), f"{path}: {section}")
+    if section is not None:
+        return from_mapping(cls, section_of(data, section, path), f"{path}: {section}")
     return from_mapping(cls, data, str(path))

@@ -13,7 +13,7 @@ from typing import Literal
 
 import numpy as np
 
-from fgloc.config import config_path, from_mapping, load_yaml
+from fgloc.config import config_path, from_mapping, load_yaml, section_of
 from fgloc.errors import ConfigError
 
 #: The thesis camera mounting (spec section 1): downward camera, image-down pointing forward.
@@ -235,5 +235,5 @@ def load_sim_config(path: str | Path | None = None) -> SimConfig:
     """The ``simulation:`` section of a YAML config (default: the bundled thesis_sim.yaml)."""
     path = config_path(path if path is not None else "thesis_sim.yaml")
     data = load_yaml(path)
-    section = data.get("simulation", {})
-    return sim_config_from_mapping(section if section is not None else {}, f"{path}: simulation", path.parent)
+    section = section_of(data, "simulation", path)     # unknown top-level sections are errors
+    return sim_config_from_mapping(section, f"{path}: simulation", path.parent)

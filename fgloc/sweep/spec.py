@@ -32,7 +32,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from fgloc.config import config_path, from_mapping, load_yaml
+from fgloc.config import config_path, from_mapping, load_yaml, section_of
 from fgloc.errors import ConfigError
 
 ESTIMATORS = ("ukf", "smoother-batch", "smoother-fixed-lag")
@@ -347,9 +347,9 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
             raise ConfigError(f"{where}.estimators: unknown estimator {e!r} (expected {', '.join(ESTIMATORS)})")
     base_path, smoother_path = _find_config(cfg.base, base_dir), _find_config(cfg.smoother, base_dir)
     base = load_yaml(base_path)
-    sim_base = base.get("simulation") or {}
-    ukf_base = base.get("ukf") or {}
-    smoother_base = load_yaml(smoother_path).get("smoother") or {}
+    sim_base = section_of(base, "simulation", base_path)
+    ukf_base = section_of(base, "ukf", base_path)
+    smoother_base = section_of(load_yaml(smoother_path), "smoother", smoother_path)
     base_sim_cfg = sim_config_from_mapping(copy.deepcopy(sim_base), f"{base_path}: simulation", base_path.parent)
 
     for name, values in cfg.grid.items():
