@@ -1,12 +1,14 @@
-"""Atomic file writes: write to a temporary file beside the target, then rename.
+"""Atomic file writes: write to a temporary file beside the target, then rename; and atomic
+sets of files: write a whole folder beside the target, then swap it in.
 
-A crash or an error half way never leaves a half-written file, and never destroys what was
-there before.
+A crash or an error half way never leaves a half-written file (or a folder mixing new files
+with old ones), and never destroys what was there before.
 """
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Iterator
@@ -68,3 +70,37 @@ def append_line(path: str | Path, line: str) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_folder(path: str | Path) -> Iterator[Path]:
+    """Yield a new, empty temporary folder beside ``path``; when the block succeeds it takes
+    the place of ``path`` (the old folder, if any, is removed), so readers see either every
+    old file or every new one, never a mix.  When the block raises (an error, Ctrl-C), the
+    temporary folder is removed and ``path`` is left as it was.
+
+    The swap is two renames in one folder (old out of the way, new in): a reader in between
+    finds no folder at all, never a partial one; if the second rename fails, the old folder
+    is put back.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.new-", dir=path.parent))
+    try:
+        yield tmp
+        os.chmod(tmp, 0o777 & ~_UMASK)          # mkdtemp makes 0700; give the usual mode
+        if path.exists() or path.is_symlink():
+            parked = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
+            old = parked / path.name
+            os.rename(path, old)
+            try:
+                os.rename(tmp, path)
+            except BaseException:
+                os.rename(old, path)
+                raise
+            shutil.rmtree(parked, ignore_errors=True)
+        else:
+            os.rename(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)

@@ -1034,6 +1034,24 @@ def flight_paths(root, meta: FlightMeta | None = None) -> dict[str, Path]:
     return {k: root / v for k, v in names.items()}
 
 
+def flight_inputs(root) -> dict[str, Path]:
+    """{file key: path} of the files :func:`read_flight` reads from the folder ``root`` and that
+    exist (``meta`` for flight.yaml; ``telemetry`` resolved to the CSV or the MAVLink log used;
+    ``images`` the folder).  What :func:`fgloc.runs.input_fingerprint` hashes."""
+    root = Path(root)
+    meta_path = root / "flight.yaml"
+    meta = read_flight_meta(meta_path) if meta_path.exists() else FlightMeta()
+    paths = flight_paths(root, meta)
+    if "telemetry" not in meta.files and not paths["telemetry"].exists():
+        for name in TELEMETRY_LOGS:
+            if (root / name).exists():
+                paths["telemetry"] = root / name
+                break
+    found = {"meta": meta_path} if meta_path.exists() else {}
+    found.update({k: p for k, p in paths.items() if p.exists()})
+    return found
+
+
 def read_flight(root) -> Flight:
     """Read and cross-check a whole flight folder (spec section 2).
 

@@ -19,7 +19,8 @@ class FrameMeasurements:
     """The landmarks seen in one camera frame.
 
     frame : int, t : float (camera clock), landmark_id : (k,) int, v_B : (k, 3) metres,
-    rae : (k, 3), corners_px : (k, 12, 2) or None, rows : (k,) indices into detections.csv.
+    rae : (k, 3), corners_px : (k, 12, 2) or None, rows : (k,) indices into detections.csv,
+    repeated : (k,) bool, True for every row whose id appears more than once in this frame.
     """
 
     frame: int
@@ -29,6 +30,13 @@ class FrameMeasurements:
     rae: np.ndarray
     corners_px: np.ndarray | None
     rows: np.ndarray
+    repeated: np.ndarray | None = None   # (k,) bool: this id appears more than once in the frame
+
+    @property
+    def n_repeated(self) -> int:
+        """Rows of this frame whose id appears more than once in it (spec v2 allows it: a misread
+        id circle; each such row is a possible outlier)."""
+        return 0 if self.repeated is None else int(np.count_nonzero(self.repeated))
 
 
 def frame_times(flight) -> tuple[np.ndarray, np.ndarray]:
@@ -41,16 +49,35 @@ def frame_times(flight) -> tuple[np.ndarray, np.ndarray]:
     return frames, np.asarray(det.t, float)[idx]
 
 
+def repeated_id_rows(detections) -> np.ndarray:
+    """Indices (ascending) of the detections.csv rows whose landmark id appears more than once
+    in their frame -- every occurrence, since none of them can be told right from the image.
+
+    The flight format (v2) allows such rows (a misread id circle in another tool's detector);
+    estimators treat them as possibly wrong ids and report their number as
+    ``repeated_id_detections``.
+    """
+    if detections is None or len(detections.frame) == 0:
+        return np.zeros(0, int)
+    pairs = np.stack([np.asarray(detections.frame, np.int64), np.asarray(detections.landmark_id, np.int64)], axis=1)
+    _, inverse, counts = np.unique(pairs, axis=0, return_inverse=True, return_counts=True)
+    return np.flatnonzero(counts[np.ravel(inverse)] > 1)
+
+
 def group_by_frame(detections, camera, known_ids=None) -> tuple[dict[int, FrameMeasurements], np.ndarray]:
     """Detections grouped per frame -> ({frame: FrameMeasurements}, unknown-id row indices).
 
     Rows whose ``landmark_id`` is not in ``known_ids`` (when given) are left out and their
-    row indices returned, so callers can count and report them.
+    row indices returned, so callers can count and report them.  Rows that repeat an id within
+    their frame are kept and flagged in ``FrameMeasurements.repeated``
+    (:func:`repeated_id_rows`).
     """
     if detections is None or len(detections.frame) == 0:
         return {}, np.zeros(0, int)
     ids = np.asarray(detections.landmark_id, int)
     keep = np.ones(len(ids), bool) if known_ids is None else np.isin(ids, list(known_ids))
+    repeated = np.zeros(len(ids), bool)
+    repeated[repeated_id_rows(detections)] = True
     v_B = camera_to_body(detections.p_C, camera.R_body_camera, camera.t_body_camera)
     rae = cartesian_to_rae(v_B)
     out: dict[int, FrameMeasurements] = {}
@@ -64,5 +91,5 @@ def group_by_frame(detections, camera, known_ids=None) -> tuple[dict[int, FrameM
             frame=int(f), t=float(detections.t[rows[0]]), landmark_id=ids[rows], v_B=v_B[rows],
             rae=rae[rows],
             corners_px=None if detections.corners_px is None else detections.corners_px[rows],
-            rows=rows)
+            rows=rows, repeated=repeated[rows])
     return out, np.flatnonzero(~keep)

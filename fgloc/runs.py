@@ -3,19 +3,86 @@ accuracy table; and the demo: simulate the thesis flight, run every estimator av
 print Table 6.2.
 
 The library calls behind ``fgloc ukf``, ``fgloc smooth`` (:func:`run_on_flight`) and
-``fgloc demo`` (:func:`run_demo`).  The smoother is optional here:
+``fgloc demo`` (:func:`run_demo`).  The outputs of one run appear together or not at all:
+they are written into a temporary folder that then takes the output folder's place
+(:func:`fgloc.atomic.atomic_folder`).  summary.json carries ``input_fingerprint``, a hash
+of the flight's input files (:func:`input_fingerprint`), so a later reader can tell whether
+an output still belongs to the flight as it is now (:func:`output_is_current`).  The smoother is optional here:
 :func:`available_estimators` finds ``fgloc.graph.smooth`` when it is importable.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from fgloc.atomic import write_text
+
+from fgloc.atomic import atomic_folder, write_text
+from fgloc.errors import FglocError
 from fgloc.evaluation.table import THESIS_TABLE_6_2, accuracy, format_table
-from fgloc.flight import json_safe, write_estimator_outputs
+from fgloc.fileio import MAX_LOG_BYTES, check_regular
+from fgloc.flight import flight_inputs, json_safe, read_summary, write_estimator_outputs
+from fgloc.measurements import repeated_id_rows
+
+#: Files an estimator writes into its output folder (spec section 4) and the figures beside
+#: them; a folder holding anything else is not replaced by a run (it is not an output folder).
+OUTPUT_SUFFIXES = (".tum", ".csv", ".json", ".png", ".pdf", ".txt", ".md")
+
+
+# --------------------------------------------------------------------------- fingerprints
+def input_fingerprint(flight_dir: str | Path) -> str:
+    """``"sha256:<hex>"`` of a flight folder's inputs as they are now: the name, size and
+    bytes of every file :func:`fgloc.flight.read_flight` reads (flight.yaml, camera,
+    landmarks, telemetry, frames, detections, ground truth) and the name and size of every
+    image in images/.  Any change to what an estimator would read changes it."""
+    root = Path(flight_dir)
+    h = hashlib.sha256(b"fgloc flight inputs v1\0")
+    for key, path in sorted(flight_inputs(root).items()):
+        if key == "images":
+            if path.is_dir():
+                for img in sorted(path.iterdir()):
+                    if img.is_file():
+                        h.update(f"image\0{img.name}\0{img.stat().st_size}\0".encode())
+            continue
+        size = check_regular(path, MAX_LOG_BYTES, FglocError)
+        h.update(f"{key}\0{path.name}\0{size}\0".encode())
+        with open(path, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+    return "sha256:" + h.hexdigest()
+
+
+def output_is_current(flight_dir: str | Path, out_dir: str | Path) -> bool:
+    """True when ``out_dir/summary.json`` was written from the flight folder as it is now (its
+    ``input_fingerprint`` equals :func:`input_fingerprint` of ``flight_dir``); False when the
+    inputs changed since, or the summary is missing, unreadable or has no fingerprint."""
+    summary_path = Path(out_dir) / "summary.json"
+    if not summary_path.is_file():
+        return False
+    try:
+        recorded = read_summary(summary_path).get("input_fingerprint")
+        return isinstance(recorded, str) and recorded == input_fingerprint(flight_dir)
+    except FglocError:
+        return False
+
+
+def _replaceable(out: Path) -> None:
+    """Refuse to replace a folder that is not an estimator's output folder (it would be deleted
+    by the swap): it must not exist, be empty, or hold a summary.json and only output files."""
+    if not out.exists() and not out.is_symlink():
+        return
+    if not out.is_dir() or out.is_symlink():
+        raise FglocError(f"{out}: exists and is not a folder; choose a new or empty output folder")
+    entries = list(out.iterdir())
+    if not entries:
+        return
+    others = [e.name for e in entries if not (e.is_file() and e.suffix.lower() in OUTPUT_SUFFIXES)]
+    if not (out / "summary.json").is_file() or others:
+        what = f" ({others[0]})" if others else " (no summary.json)"
+        raise FglocError(f"{out}: holds files that are not an estimator's outputs{what}; a run replaces "
+                         "its whole output folder, so choose a new or empty one")
 
 
 def estimator_summary(trajectory, flight=None, accuracy_figures: dict | None = None) -> dict[str, Any]:
@@ -31,19 +98,45 @@ def estimator_summary(trajectory, flight=None, accuracy_figures: dict | None = N
     }
     if flight is not None:
         summary["flight"] = str(flight.root)
+        info = getattr(trajectory, "info", None) or {}
+        if "repeated_id_detections" not in info:      # spec v2: ids repeated within a frame, counted
+            summary["repeated_id_detections"] = int(len(repeated_id_rows(flight.detections)))
     if accuracy_figures is not None:
         summary["accuracy"] = accuracy_figures
         summary["thesis_table_6_2"] = dict(THESIS_TABLE_6_2)
     return summary
 
 
-def write_run(flight, trajectory, out_dir: str | Path) -> tuple[dict[str, Any], dict[str, Any] | None]:
-    """Write ``trajectory`` (spec section 4) into ``out_dir`` with the Table 6.2 figures in
-    summary.json when the flight has ground truth.  Returns (summary, accuracy or None)."""
+def _fingerprint_or_none(flight) -> str | None:
+    root = getattr(flight, "root", None)
+    if root is None or not Path(root).is_dir():
+        return None
+    try:
+        return input_fingerprint(root)
+    except (FglocError, OSError):
+        return None
+
+
+def _write_run_files(flight, trajectory, folder: Path, fingerprint: str | None):
     acc = accuracy(trajectory, flight.groundtruth) if flight.groundtruth is not None else None
     summary = estimator_summary(trajectory, flight, acc)
-    write_estimator_outputs(trajectory, Path(out_dir), summary)
+    if fingerprint is not None:
+        summary["input_fingerprint"] = fingerprint
+    write_estimator_outputs(trajectory, folder, summary)
     return summary, acc
+
+
+def write_run(flight, trajectory, out_dir: str | Path,
+              fingerprint: str | None = None) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """Write ``trajectory`` (spec section 4) into ``out_dir`` with the Table 6.2 figures in
+    summary.json when the flight has ground truth, and ``input_fingerprint`` (``fingerprint``,
+    default :func:`input_fingerprint` of ``flight.root``).  The files replace ``out_dir`` as
+    one set (:func:`fgloc.atomic.atomic_folder`).  Returns (summary, accuracy or None)."""
+    out = Path(out_dir)
+    _replaceable(out)
+    fp = fingerprint if fingerprint is not None else _fingerprint_or_none(flight)
+    with atomic_folder(out) as tmp:
+        return _write_run_files(flight, trajectory, tmp, fp)
 
 
 def write_plots(flight, trajectories, out_dir: str | Path, prefix: str = "") -> list[Path]:
@@ -122,18 +215,26 @@ def run_on_flight(flight_dir: str | Path, estimate: Callable, out_dir: str | Pat
     Detection first when the flight has images but no current detections.csv
     (:func:`fgloc.vision.pipeline.ensure_detections`; ``on_detect`` gets its report), then
     ``estimate(flight) -> Trajectory``, the spec's outputs in ``out_dir`` (default
-    ``FLIGHT/out/<estimator>/``) and, with ``plots``, the figures of :func:`write_plots`.
+    ``FLIGHT/out/<estimator>/``) and, with ``plots``, the figures of :func:`write_plots` --
+    all written into a temporary folder that then replaces ``out_dir`` (an interrupted run
+    leaves the previous outputs whole).  ``out_dir`` must be new, empty or an earlier output
+    folder (:class:`~fgloc.errors.FglocError` otherwise, before estimating).
     """
     from fgloc.flight import read_flight
     from fgloc.vision.pipeline import ensure_detections
 
     ensure_detections(flight_dir, progress=progress, on_report=on_detect)
+    fingerprint = input_fingerprint(flight_dir)          # the inputs as the estimator reads them
     flight = read_flight(flight_dir)
+    if out_dir is not None:
+        _replaceable(Path(out_dir))                      # refuse before a long estimation
     traj = estimate(flight)
     out = Path(out_dir) if out_dir is not None else Path(flight_dir) / "out" / traj.estimator
-    summary, acc = write_run(flight, traj, out)
-    if plots:
-        write_plots(flight, [traj], out)
+    _replaceable(out)
+    with atomic_folder(out) as tmp:                      # every output appears at once, or none
+        summary, acc = _write_run_files(flight, traj, tmp, fingerprint)
+        if plots:
+            write_plots(flight, [traj], tmp)
     return FlightRun(flight, traj, out, summary, acc)
 
 
