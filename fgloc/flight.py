@@ -623,21 +623,21 @@ def read_camera(path) -> Camera:
     f_lo, f_hi = PLAUSIBLE["focal_min"] * side, PLAUSIBLE["focal_max"] * side
     for (i, j), name in (((0, 0), "fx"), ((1, 1), "fy")):
         if not f_lo <= K[i, j] <= f_hi:
-            raise y.error(("K", i, j), f"{name} = {K[i, j]!r} px is outside the plausible range [{f_lo:g}, {f_hi:g}] "
+            raise y.error(("K", i, j), f"{name} = {float(K[i, j])!r} px is outside the plausible range [{f_lo:g}, {f_hi:g}] "
                           f"px for a {size[0]}x{size[1]} image (focal length against image size)")
     for (i, j), name, n in (((0, 2), "cx", size[0]), ((1, 2), "cy", size[1])):
         if not -n <= K[i, j] <= 2 * n:
-            raise y.error(("K", i, j), f"{name} = {K[i, j]!r} px is outside the plausible range [{-n}, {2 * n}] px "
+            raise y.error(("K", i, j), f"{name} = {float(K[i, j])!r} px is outside the plausible range [{-n}, {2 * n}] px "
                           f"for a {size[0]}x{size[1]} image")
     if abs(K[0, 1]) > K[0, 0]:
-        raise y.error(("K", 0, 1), f"skew {K[0, 1]!r} px is larger than fx = {K[0, 0]!r}")
+        raise y.error(("K", 0, 1), f"skew {float(K[0, 1])!r} px is larger than fx = {float(K[0, 0])!r}")
     model = y.string(d.get("distortion_model"), ("distortion_model",)) or "plumb_bob"
     if model not in DISTORTION_MODELS:
         raise y.error(("distortion_model",), f"expected one of {', '.join(DISTORTION_MODELS)}, got {_show(model)}")
     dist = y.vector(d["dist"], ("dist",), DISTORTION_MODELS[model], PLAUSIBLE["distortion"])
     if model == "plumb_bob" and len(dist) == 4:
         dist = np.append(dist, 0.0)
-    R = y.matrix(d["R_body_camera"], ("R_body_camera",), 3, 3)
+    R = y.matrix(d["R_body_camera"], ("R_body_camera",), 3, 3, bound=1.5)     # a rotation's entries
     ortho = float(np.max(np.abs(R.T @ R - np.eye(3))))
     if ortho > ROTATION_TOL or abs(np.linalg.det(R) - 1.0) > ROTATION_TOL:
         raise y.error(("R_body_camera",), f"expected a rotation matrix (orthonormal, det +1); "

@@ -1,0 +1,133 @@
+"""Property: ``fgloc check`` and the estimators agree on every numeric field of every flight file.
+
+Hypothesis puts an arbitrary number (huge, tiny, negative, zero, NaN, inf, integers, plain
+values) into one numeric field of one file of a tiny hand-written flight
+(tests/foreign_flight.py, six frames), then runs ``fgloc check``, ``fgloc ukf`` and
+``fgloc smooth`` in-process.  When check passes, both estimators finish without a traceback
+(exit 0, or exit 1 with one ``fgloc: error:`` line: an estimator may still refuse a flight,
+e.g. one whose only landmarks are now out of view, but it says so in one line).  When check
+fails, it says so in one line naming the file -- and so does every estimator, which reads the
+folder through the same validation.
+"""
+from __future__ import annotations
+
+import math
+import shutil
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from fgloc.cli import main
+from tests.foreign_flight import write_foreign_flight
+
+#: Numbers a user (or damage) can put into a field: the pathological ones of the hardening
+#: review, the edges of float64, and ordinary values of every sign and size.
+SPECIAL = [0.0, -0.0, 1e-300, -1e-300, 5e-324, 1e308, -1e308, 1.7976931348623157e308, math.inf, -math.inf,
+           math.nan, 1e10, -1e10, 1e5, 100000, -1, 1, 2, 3, 0.5, 1e-9, 7, 15, 16]
+NUMBERS = st.one_of(st.sampled_from(SPECIAL),
+                    st.floats(allow_nan=True, allow_infinity=True, width=64),
+                    st.floats(-10.0, 10.0),
+                    st.integers(-10**6, 10**6))
+
+# (file, field): YAML fields as key paths; CSV fields as column names (a data row is drawn)
+YAML_FIELDS = {
+    "camera.yaml": [("K", 0, 0), ("K", 1, 1), ("K", 0, 2), ("K", 1, 2), ("K", 0, 1), ("dist", 0), ("dist", 4),
+                    ("t_body_camera", 0), ("t_body_camera", 2), ("pixel_sigma",), ("image_size", 0),
+                    ("image_size", 1), ("readout_time",), ("exposure_time",), ("R_body_camera", 0, 1)],
+    "landmarks.yaml": [("square_size",), ("squares", 0), ("squares", 1), ("id_bits",), ("placement_sigma",),
+                       ("landmarks", 0, "position", 0), ("landmarks", 1, "position", 2), ("landmarks", 0, "yaw"),
+                       ("landmarks", 2, "id")],
+    "flight.yaml": [("time_offset",), ("time_origin_unix",)],
+}
+CSV_FIELDS = {
+    "telemetry.csv": ["t", "roll", "pitch", "yaw", "vn", "ve", "vd", "heading"],
+    "frames.csv": ["frame", "t"],
+    "detections.csv": ["frame", "t", "landmark_id", "x_c", "y_c", "z_c", "u0", "v5", "u11"],
+    "groundtruth.csv": ["t", "x", "y", "z", "qx", "qw"],
+}
+FIELDS = [(f, k) for f, ks in YAML_FIELDS.items() for k in ks] + [(f, c) for f, cs in CSV_FIELDS.items() for c in cs]
+
+
+@pytest.fixture(scope="module")
+def tiny_flight(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tiny") / "flight"
+    write_foreign_flight(root, n_frames=6)
+    return root
+
+
+def _number_text(x) -> str:
+    if isinstance(x, float) and math.isnan(x):
+        return "nan"
+    if isinstance(x, float) and math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return repr(x)
+
+
+def _set_yaml(path, keys, value):
+    data = yaml.safe_load(path.read_text())
+    node = data
+    for k in keys[:-1]:
+        node = node[k]
+    node[keys[-1]] = value
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+
+
+def _set_csv(path, column, row, value):
+    lines = path.read_bytes().decode().replace("\r\n", "\n").split("\n")
+    head = lines[0].split(",")
+    data_lines = [i for i, line in enumerate(lines) if i > 0 and line.strip()]
+    i = data_lines[row % len(data_lines)]
+    cells = lines[i].split(",")
+    cells[head.index(column)] = _number_text(value)
+    lines[i] = ",".join(cells)
+    path.write_text("\n".join(lines))
+
+
+def _run(argv, capsys):
+    code = main(argv)              # any exception other than the CLI's own handling fails the test
+    err = capsys.readouterr().err.strip().splitlines()
+    return code, err
+
+
+def _one_line(code, err, argv):
+    assert code == 1, argv
+    assert len([e for e in err if e.startswith("fgloc: error: ")]) == 1 and err[-1].startswith("fgloc: error: "), err
+    assert "Traceback" not in "\n".join(err)
+
+
+def test_premise_the_tiny_flight_is_estimated(tiny_flight, tmp_path, capsys):
+    root = tmp_path / "flight"
+    shutil.copytree(tiny_flight, root)
+    assert _run(["check", str(root)], capsys)[0] == 0
+    assert _run(["ukf", str(root), "--no-progress", "--no-plots"], capsys)[0] == 0
+    assert _run(["smooth", str(root), "--no-progress", "--no-plots"], capsys)[0] == 0
+
+
+@pytest.mark.parametrize("name,field", FIELDS, ids=[f"{f}:{k}" for f, k in FIELDS])
+def test_check_and_estimators_agree(tiny_flight, tmp_path_factory, capsys, name, field):
+    @settings(max_examples=3, deadline=None, database=None,
+              suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+    @given(value=NUMBERS, row=st.integers(0, 50))
+    def prop(value, row):
+        root = tmp_path_factory.mktemp("case") / "flight"
+        shutil.copytree(tiny_flight, root)
+        path = root / name
+        if name.endswith(".yaml"):
+            _set_yaml(path, field, value)
+        else:
+            _set_csv(path, field, row, value)
+        code, err = _run(["check", str(root)], capsys)
+        if code != 0:
+            _one_line(code, err, "check")
+            assert str(root) in err[-1], err[-1]          # names the file (or the cross-checked one)
+        for argv in (["ukf", str(root), "--no-progress", "--no-plots"],
+                     ["smooth", str(root), "--no-progress", "--no-plots"]):
+            c, e = _run(argv, capsys)
+            if code != 0:
+                _one_line(c, e, argv)          # the same validation: the same refusal
+            elif c != 0:
+                _one_line(c, e, argv)          # accepted by check: no traceback, at most one line
+
+    prop()
