@@ -17,8 +17,17 @@ from typing import Any
 import numpy as np
 
 from fgloc.config import config_path, load_section
+from fgloc.errors import FglocError
 from fgloc.flight import Camera, Landmark, LandmarkMap
 from fgloc.sim.layouts import staggered_positions
+
+
+#: Bounds of the work one plan may ask for (the map is evaluated point by point): beyond them
+#: the request is refused with one line instead of running for hours or exhausting memory.
+MAX_MAP_POINTS = 4e6
+MAX_PATH_SAMPLES = 1e6
+#: Metres: the highest altitude a plan is made for (fgloc.flight.PLAUSIBLE camera_distance).
+MAX_ALTITUDE = 1e4
 
 
 @dataclass(frozen=True)
@@ -144,10 +153,16 @@ def coverage_map(landmarks: LandmarkMap, camera: Camera, altitude: float, config
     from fgloc.sim.layouts import layout_extent
 
     cfg = config or PlanConfig()
-    if not altitude > 0:
-        raise ValueError(f"coverage_map: altitude must be > 0 metres, got {altitude!r}")
+    if not 0 < altitude <= MAX_ALTITUDE:
+        raise ValueError(f"coverage_map: altitude must be in (0, {MAX_ALTITUDE:g}] metres, got {altitude!r}")
     yaw = math.radians(cfg.yaw_deg) if yaw is None else float(yaw)
     lo, hi = layout_extent(landmarks)
+    n_x = (hi[0] - lo[0] + 2 * cfg.margin) / cfg.grid_step + 1
+    n_y = (hi[1] - lo[1] + 2 * cfg.margin) / cfg.grid_step + 1
+    if not n_x * n_y <= MAX_MAP_POINTS:
+        raise FglocError(f"coverage map: the layout spans {hi[0] - lo[0]:.6g} x {hi[1] - lo[1]:.6g} m; at plan.grid_step "
+                         f"{cfg.grid_step:g} m that is {n_x * n_y:.3g} grid points, more than {MAX_MAP_POINTS:g} "
+                         "(raise plan.grid_step)")
     x = np.arange(lo[0] - cfg.margin, hi[0] + cfg.margin + 1e-9, cfg.grid_step)
     y = np.arange(lo[1] - cfg.margin, hi[1] + cfg.margin + 1e-9, cfg.grid_step)
     R = level_attitude(yaw)
@@ -184,6 +199,10 @@ def path_coverage(landmarks: LandmarkMap, camera: Camera, t, p_L, R_L_B=None, co
     p_L = np.asarray(p_L, float)
     if len(t) < 1:
         raise ValueError("path_coverage: the path has no samples")
+    n_samples = (t[-1] - t[0]) / cfg.path_step + 1
+    if not n_samples <= MAX_PATH_SAMPLES:
+        raise FglocError(f"path: {t[-1] - t[0]:.6g} s long; at plan.path_step {cfg.path_step:g} s that is "
+                         f"{n_samples:.3g} samples, more than {MAX_PATH_SAMPLES:g} (raise plan.path_step)")
     ts = np.arange(t[0], t[-1] + 1e-9, cfg.path_step) if t[-1] > t[0] else t[:1]
     ps = np.column_stack([np.interp(ts, t, p_L[:, i]) for i in range(3)])
     if R_L_B is None:

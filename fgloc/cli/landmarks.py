@@ -4,6 +4,10 @@ sheet of a landmarks.yaml."""
 from __future__ import annotations
 
 import argparse
+import re
+
+#: --dpi range of the PNG sheets.
+MIN_DPI, MAX_DPI = 10.0, 600.0
 
 
 def register(subparsers) -> None:
@@ -23,13 +27,17 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from fgloc.errors import FglocError
     from fgloc.flight import read_landmarks
-    from fgloc.vision.artwork import parse_ids, write_landmark_sheets
+    from fgloc.vision.artwork import ID_BITS, parse_ids, write_landmark_sheets
     from fgloc.vision.layout_sheet import write_layout_sheet
 
     layout = read_landmarks(args.layout) if args.layout else None
-    if not args.dpi > 0:
-        raise FglocError(f"--dpi: expected a positive number, got {args.dpi}")
+    if not MIN_DPI <= args.dpi <= MAX_DPI:           # an A3 page at 600 dpi is 70 Mpx already
+        raise FglocError(f"--dpi: expected a resolution in [{MIN_DPI:g}, {MAX_DPI:g}], got {args.dpi}")
     if args.ids is not None:
+        for number in re.findall(r"\d+", args.ids):   # before any range is expanded
+            if len(number) > 6 or int(number) >= 2**ID_BITS:
+                raise FglocError(f"--ids: id {number if len(number) <= 12 else number[:12] + '...'} is outside "
+                                 f"0..{2**ID_BITS - 1} ({ID_BITS} id bits)")
         try:
             ids = parse_ids(args.ids)
         except ValueError as exc:

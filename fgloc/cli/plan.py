@@ -35,8 +35,12 @@ def run(args) -> int:
     from fgloc.plan import load_plan_config, plan_landmarks, thesis_camera
     from fgloc.sweep.plots import plot_coverage
 
-    if not (math.isfinite(args.altitude) and args.altitude > 0):
-        raise FglocError(f"--altitude: expected metres > 0, got {args.altitude}")
+    from fgloc.plan import MAX_ALTITUDE
+
+    if not (math.isfinite(args.altitude) and 0 < args.altitude <= MAX_ALTITUDE):
+        raise FglocError(f"--altitude: expected metres in (0, {MAX_ALTITUDE:g}], got {args.altitude}")
+    if args.yaw is not None and not (math.isfinite(args.yaw) and abs(args.yaw) <= 360):
+        raise FglocError(f"--yaw: expected degrees in [-360, 360], got {args.yaw}")
     cfg = load_plan_config(args.config)
     landmarks = read_landmarks(args.landmarks)
     if not landmarks.landmarks:

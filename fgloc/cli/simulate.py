@@ -23,7 +23,11 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from fgloc.errors import FglocError
     from fgloc.sim import load_sim_config, simulate, write_simulation
+
+    if not 0 <= args.seed < 2**63:
+        raise FglocError(f"--seed: expected an integer in [0, 2**63), got {args.seed}")
 
     config = load_sim_config(args.config)
     render_config = None

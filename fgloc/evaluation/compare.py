@@ -80,6 +80,8 @@ def compare_files(ref_path: str | Path, est_path: str | Path, align: str | None 
     cfg = config or EvaluationConfig()
     align = cfg.align if align is None else align
     max_dt = cfg.max_dt if max_dt is None else float(max_dt)
+    if not (np.isfinite(max_dt) and max_dt >= 0):
+        raise FglocError(f"max_dt (--max-dt): expected seconds >= 0, got {max_dt}")
     ref = read_poses(ref_path)
     est = read_poses(est_path)
     i_ref, i_est = metrics.associate(ref.t, est.t, max_dt=max_dt, offset=offset)

@@ -22,6 +22,7 @@ one :class:`~fgloc.errors.VisionError`.
 from __future__ import annotations
 
 import concurrent.futures as cf
+from concurrent.futures.process import BrokenProcessPool   # imported: cf.process exists only once a pool ran
 import dataclasses
 import hashlib
 import json
@@ -36,6 +37,7 @@ import numpy as np
 
 from fgloc.config import config_path, load_section
 from fgloc.errors import FglocError, VisionError
+from fgloc.fileio import MAX_IMAGE_BYTES, MAX_YAML_BYTES, read_limited
 from fgloc.vision.detector import REJECT_REASONS, Detector, DetectorConfig
 
 log = logging.getLogger(__name__)
@@ -136,12 +138,12 @@ def read_image(path) -> np.ndarray:
     import cv2
 
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise _skip("missing", f"{path}: image file not found") from None
-    except OSError as exc:
-        raise _skip("unreadable", f"{path}: cannot read ({exc.strerror or exc})") from None
+    if not path.exists() and not path.is_symlink():
+        raise _skip("missing", f"{path}: image file not found")
+    try:                                    # a regular file only: a FIFO or device is refused at once
+        data = read_limited(path, MAX_IMAGE_BYTES, VisionError)
+    except VisionError as exc:
+        raise _skip("missing" if "file not found" in str(exc) else "unreadable", str(exc)) from None
     if not data:
         raise _skip("zero_bytes", f"{path}: image file is empty (0 bytes)")
     if data[:8] == b"\x89PNG\r\n\x1a\n":
@@ -232,7 +234,7 @@ def _detect_file(path: str) -> dict:
 # --------------------------------------------------------------------------- cache
 def _sha256(path: Path) -> str | None:
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
+        return hashlib.sha256(read_limited(path, MAX_IMAGE_BYTES)).hexdigest()
     except OSError:
         return None
 
@@ -241,7 +243,7 @@ def _setup_key(paths: dict, config: DetectorConfig) -> str:
     h = hashlib.sha256()
     h.update(f"fgloc-detect-cache-v{CACHE_VERSION}\n".encode())
     for name in ("camera", "landmarks"):
-        h.update(paths[name].read_bytes())
+        h.update(read_limited(paths[name], MAX_YAML_BYTES, VisionError))
     h.update(json.dumps(dataclasses.asdict(config), sort_keys=True).encode())
     return h.hexdigest()
 
@@ -363,7 +365,7 @@ def detect_flight(root, config: DetectorConfig | None = None, workers: int | Non
             for i, rec in zip(todo, results):
                 records[i] = rec
                 bar.update(1)
-        except cf.process.BrokenProcessPool:
+        except BrokenProcessPool:
             # e.g. a script without the ``if __name__ == "__main__":`` guard that the
             # forkserver / spawn start methods need: finish in this process instead
             log.warning("the detection process pool failed; detecting the remaining frames in this process")
