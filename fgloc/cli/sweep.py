@@ -1,5 +1,6 @@
 """``fgloc sweep CONFIG [--workers N] [--scheduler ADDRESS] [--out DIR]``: a Monte Carlo sweep
-over simulation and estimator parameters (issue 6), resumable, locally or on Dask."""
+over simulation and estimator parameters, resumable, locally or on Dask; one sweep at a time
+per output folder."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -27,14 +28,23 @@ def run(args) -> int:
     from fgloc.sweep import ResultsLog, load_sweep, run_sweep, write_report
     from fgloc.sweep.results import RESULTS_NAME
 
-    plan = load_sweep(args.config, seeds=args.seeds)
+    from fgloc.sweep.runner import sweep_lock
+
+    if args.seeds is not None and args.seeds < 1:
+        raise FglocError(f"--seeds: expected an integer >= 1, got {args.seeds}")
+    if args.workers is not None and args.workers < 1:
+        raise FglocError(f"--workers: expected an integer >= 1, got {args.workers}")
+    plan = load_sweep(args.config, seeds=args.seeds, progress=True)
     out = args.out if args.out is not None else Path(f"sweep-{plan.config.name}")
     if args.report_only:
-        log = ResultsLog(out / RESULTS_NAME).load()
-        rows = log.ordered(plan.keys)
-        if not rows:
-            raise FglocError(f"{out / RESULTS_NAME}: no rows of this sweep logged yet")
-        outputs = write_report(plan, rows, out)
+        if not (out / RESULTS_NAME).is_file():
+            raise FglocError(f"{out / RESULTS_NAME}: no rows of this sweep logged yet (no such file)")
+        with sweep_lock(out):
+            log = ResultsLog(out / RESULTS_NAME).load()
+            rows = log.ordered(plan.keys)
+            if not rows:
+                raise FglocError(f"{out / RESULTS_NAME}: no rows of this sweep logged yet")
+            outputs = write_report(plan, rows, out)
         print(f"report of {len(rows)}/{len(plan.keys)} runs -> {outputs['summary']}")
     else:
         res = run_sweep(plan, out, workers=args.workers, scheduler=args.scheduler, progress=True)

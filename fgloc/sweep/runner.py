@@ -4,11 +4,20 @@ existing Dask distributed cluster (``scheduler=ADDRESS``, the ``fgloc[cluster]``
 The parent process is the only writer of the results log: each job's rows are appended as
 the job finishes, so an interruption loses at most the jobs in flight, which a restart
 re-runs (their keys are not in the log).  Rows do not depend on where a job ran.
+
+One sweep at a time per output folder: :func:`sweep_lock` holds an exclusive ``flock`` on
+``OUT/.lock`` while it runs (the kernel releases it when the process dies, however it dies),
+so a second sweep on the same folder refuses with one line.  Local workers die with the
+sweep: each asks the kernel for SIGKILL when its parent goes (Linux ``PR_SET_PDEATHSIG``;
+the pool's fork server exits when the sweep does) and also watches the sweep's pid.  At most
+a few jobs per worker are queued at a time, so a large plan starts at once.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import threading
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -65,12 +74,69 @@ def _serial(jobs: list[Job]) -> Iterator[list[dict]]:
         yield run_job(job)
 
 
-def _worker_init() -> None:                           # pragma: no cover - runs in the children
+LOCK_NAME = ".lock"
+#: Jobs queued per local worker at any time (the rest wait in this process, unpickled).
+QUEUE_PER_WORKER = 2
+#: Seconds between a worker's checks that the sweep process is still alive.
+PARENT_POLL_S = 1.0
+
+
+@contextlib.contextmanager
+def sweep_lock(out_dir: Path):
+    """Hold an exclusive lock on the sweep folder ``out_dir`` (``out_dir/.lock``, ``flock``);
+    raise :class:`FglocError` at once when another sweep holds it.  The lock file keeps the
+    holder's pid for the message; the kernel drops the lock when its holder dies."""
+    import fcntl
+
+    path = Path(out_dir) / LOCK_NAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "?"
+            raise FglocError(f"{out_dir}: another fgloc sweep (pid {holder}) is running on this folder; "
+                             "wait for it to finish or use another --out") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield path
+    finally:
+        os.close(fd)                                   # releases the lock
+
+
+def _die_with_parent(parent_pid: int) -> None:        # pragma: no cover - runs in the children
+    """SIGKILL this process when its parent (the pool's fork server) dies, and exit when the
+    sweep process ``parent_pid`` is gone (a kill -9 of the sweep leaves no worker behind)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass                                          # not Linux: the watcher below still works
+
+    def watch():
+        while True:
+            time.sleep(PARENT_POLL_S)
+            try:
+                os.kill(parent_pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:
+                pass
+
+    threading.Thread(target=watch, name="fgloc-sweep-parent-watch", daemon=True).start()
+
+
+def _worker_init(parent_pid: int | None = None) -> None:   # pragma: no cover - runs in the children
     for var in _THREAD_VARS:
         os.environ.setdefault(var, "1")
     # Ctrl-C reaches the whole process group: the parent stops the sweep (its finished runs are
     # logged); a worker ends quietly (SystemExit), without a KeyboardInterrupt traceback of its own
     signal.signal(signal.SIGINT, _quiet_exit)
+    if parent_pid is not None:
+        _die_with_parent(parent_pid)
 
 
 def _quiet_exit(signum, frame):                       # pragma: no cover - runs in the children
@@ -91,12 +157,23 @@ def _pool(jobs: list[Job], workers: int) -> Iterator[list[dict]]:
         ctx = mp.get_context("forkserver")
         ctx.set_forkserver_preload(["fgloc.sweep.job", "fgloc.sim", "fgloc.graph", "ukf_baseline",
                                     "fgloc.evaluation.metrics"])
-        ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+        ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                                    initargs=(os.getpid(),))
         finished = False
         try:
-            futures = [ex.submit(run_job, job) for job in jobs]
-            for fut in cf.as_completed(futures):
-                yield fut.result()
+            queue = iter(jobs)
+            running = set()
+            for job in queue:                          # a bounded window of queued jobs
+                running.add(ex.submit(run_job, job))
+                if len(running) >= QUEUE_PER_WORKER * workers:
+                    break
+            while running:
+                done, running = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    yield fut.result()
+                    nxt = next(queue, None)
+                    if nxt is not None:
+                        running.add(ex.submit(run_job, nxt))
             finished = True
         finally:
             # interrupted: drop the queued jobs and return at once (the jobs in flight are lost and
@@ -152,6 +229,11 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path, workers: int | None = None, 
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    with sweep_lock(out_dir):
+        return _run_locked(plan, out_dir, workers, scheduler, progress, on_row, report)
+
+
+def _run_locked(plan, out_dir, workers, scheduler, progress, on_row, report) -> SweepRun:
     log = ResultsLog(out_dir / RESULTS_NAME).load()
     keys = plan.keys
     done = log.keys & set(keys)

@@ -26,6 +26,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -36,6 +37,11 @@ from fgloc.config import config_path, from_mapping, load_yaml, section_of
 from fgloc.errors import ConfigError
 
 ESTIMATORS = ("ukf", "smoother-batch", "smoother-fixed-lag")
+#: The most runs one sweep may plan (cells x estimators x seeds): a bigger sweep is refused at
+#: once, before anything is expanded, instead of planning for minutes and queueing for hours.
+MAX_RUNS = 100_000
+#: A sweep's name becomes its default output folder ``sweep-<name>``: a plain file name.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 SMOOTHERS = ("smoother-batch", "smoother-fixed-lag")
 
 
@@ -102,7 +108,7 @@ def parameter(name: str) -> Parameter:
     if name in PARAMETERS:
         return PARAMETERS[name]
     section, _, path = name.partition(".")
-    if section in ("simulation", "smoother", "ukf") and path:
+    if section in ("simulation", "smoother", "ukf") and re.fullmatch(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*", path):
         applies = {"simulation": ESTIMATORS, "smoother": SMOOTHERS, "ukf": ("ukf",)}[section]
         return Parameter(name, section, path, applies=applies, label=name)
     raise ConfigError(f"unknown sweep parameter {name!r} (expected one of: {', '.join(PARAMETERS)}, "
@@ -169,9 +175,9 @@ class SweepConfig:
     plot_metrics: tuple[str, ...] = ("rmse_3d", "orientation_deg_mean", "nees_mean")
 
 
-def load_sweep(path: str | Path, seeds: int | None = None) -> "SweepPlan":
-    """Read a sweep YAML strictly and expand it (:func:`expand`); ``seeds`` overrides the
-    replicate count (e.g. for a quick look)."""
+def load_sweep(path: str | Path, seeds: int | None = None, progress: bool = False) -> "SweepPlan":
+    """Read a sweep YAML strictly and expand it (:func:`expand`, with a progress bar when
+    ``progress``); ``seeds`` overrides the replicate count (e.g. for a quick look)."""
     p = config_path(path)
     data = load_yaml(p)
     if set(data) != {"sweep"}:
@@ -181,7 +187,7 @@ def load_sweep(path: str | Path, seeds: int | None = None) -> "SweepPlan":
     cfg = from_mapping(SweepConfig, data["sweep"] or {}, f"{p}: sweep")
     if seeds is not None:
         cfg = dataclasses.replace(cfg, seeds=int(seeds))
-    return expand(cfg, p.parent, where=f"{p}: sweep")
+    return expand(cfg, p.parent, where=f"{p}: sweep", progress=progress)
 
 
 # --------------------------------------------------------------------------- runs and jobs
@@ -330,16 +336,28 @@ def _scaled_ukf_noise(ukf_map: dict, sim_cfg, base_sim_cfg) -> dict:
     return out
 
 
-def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep") -> SweepPlan:
+def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep", progress: bool = False) -> SweepPlan:
     """Resolve ``cfg`` into jobs and runs; every run's configs are built with the strict
-    loaders here, so a bad value fails before any run starts (naming the key)."""
+    loaders here, so a bad value fails before any run starts (naming the key).  A plan of
+    more than :data:`MAX_RUNS` runs is refused before anything is expanded; ``progress``
+    shows a bar while the cells are resolved."""
+    from tqdm import tqdm
+
     from fgloc.graph.config import SmootherConfig
     from fgloc.sim.config import sim_config_from_mapping
     from ukf_baseline.config import UkfConfig
 
     base_dir = Path(base_dir) if base_dir is not None else Path(".")
+    if not NAME_PATTERN.fullmatch(cfg.name):
+        raise ConfigError(f"{where}.name: expected a plain name of letters, digits, '.', '_' or '-' (it names the "
+                          f"output folder sweep-<name>), got {cfg.name!r}")
     if cfg.seeds < 1:
         raise ConfigError(f"{where}.seeds: expected an integer >= 1, got {cfg.seeds}")
+    n_cells = math.prod(len(v) if isinstance(v, list) else 1 for v in cfg.grid.values()) * max(1, cfg.random.samples)
+    n_runs = n_cells * len(cfg.estimators) * cfg.seeds
+    if n_runs > MAX_RUNS:
+        raise ConfigError(f"{where}: {n_cells} cells x {len(cfg.estimators)} estimators x {cfg.seeds} seeds = "
+                          f"{n_runs} runs, more than the {MAX_RUNS} one sweep may plan; lower seeds or split the sweep")
     if not cfg.estimators:
         raise ConfigError(f"{where}.estimators: expected at least one of {list(ESTIMATORS)}")
     for e in cfg.estimators:
@@ -381,7 +399,8 @@ def expand(cfg: SweepConfig, base_dir: Path | None = None, where: str = "sweep")
     # resolve (and validate) every distinct cell x estimator once, grouped by simulated flight
     sims: dict[str, dict] = {}                           # sim digest -> resolved simulation mapping
     runs_of: dict[str, dict[str, tuple]] = {}            # sim digest -> {run digest: (estimator, cell, config)}
-    for values in cells:
+    for values in tqdm(cells, desc="planning", unit="cell", disable=(not progress or len(cells) < 50) or None,
+                       leave=False):
         sim_map = copy.deepcopy(sim_base)
         est_maps = {est: copy.deepcopy(ukf_base if est == "ukf" else smoother_base) for est in cfg.estimators}
         for name, v in values.items():

@@ -7,6 +7,7 @@ import csv
 import io
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -159,7 +160,7 @@ def write_report(plan: SweepPlan, rows: Sequence[dict], out_dir: str | Path) -> 
     plots = []
     for x in plan.swept:
         for m in plan.config.plot_metrics:
-            p = plot_metric(cells, x, m, out_dir / "plots" / f"{m}_vs_{x.replace('.', '_')}.png", thresholds.get(m, ()))
+            p = plot_metric(cells, x, m, out_dir / "plots" / f"{m}_vs_{re.sub(r'[^A-Za-z0-9_-]', '_', x)}.png", thresholds.get(m, ()))
             if p is not None:
                 plots.append(p)
     out = {
