@@ -12,6 +12,7 @@ telemetry:
   heading: [GLOBAL_POSITION_INT]          # DataFlash has no heading apart from ATT.Yaw
   position: [GLOBAL_POSITION_INT, POS, GPS]
   camera: [CAMERA_FEEDBACK, CAMERA_TRIGGER, CAM, TRIG]
+  rates: [ATTITUDE, IMU, RATE]            # body rates p, q, r (FRD): tlog ATTITUDE *speed, DataFlash IMU Gyr / RATE
   ekf_core: null          # XKF1/NKF1 core; null = follow the primary core (XKF4/NKF4 PI)
   gps_instance: 0         # DataFlash GPS instance (field I)
   gps_min_status: 3       # DataFlash GPS fix type needed: 3 = 3-D fix
@@ -19,4 +20,6 @@ telemetry:
   max_gap: 1.0            # s: longer row spacing is a reported gap; velocity is not bridged across it
   reboot_min_span: 2.0    # s: see split_boots - tells a reboot from late packets
   max_speed: 150.0        # m/s: faster velocity components are implausible, dropped and counted
+  max_angular_rate: 20.0  # rad/s: an attitude sample leaving its neighbours faster and coming back is damage
+  max_acceleration: 50.0  # m/s^2: the same for velocity samples (about 5 g; multi-rotors stay below 3 g)
   system_id: null         # tlog: vehicle system id; null = the one sending the most attitude

@@ -119,7 +119,7 @@ def _rows_to_array(rows, width):
 
 
 _TLOG_FIELDS = {
-    "ATTITUDE": ("time_boot_ms", "roll", "pitch", "yaw"),
+    "ATTITUDE": ("time_boot_ms", "roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed"),
     "ATTITUDE_QUATERNION": ("time_boot_ms", "q1", "q2", "q3", "q4"),
     "LOCAL_POSITION_NED": ("time_boot_ms", "vx", "vy", "vz"),
     "GLOBAL_POSITION_INT": ("time_boot_ms", "vx", "vy", "vz", "lat", "lon", "alt", "hdg"),
@@ -195,7 +195,7 @@ def _scan_tlog(path: Path, config: TelemetryConfig):
 
 def _tlog_streams(raw, config: TelemetryConfig):
     """tlog raw arrays -> {quantity: {message: _Stream}} in spec units, plus clock streams."""
-    out = {q: {} for q in ("attitude", "velocity", "heading", "position")}
+    out = {q: {} for q in QUANTITIES}
     clock = {}
 
     if "ATTITUDE" in raw:
@@ -206,6 +206,9 @@ def _tlog_streams(raw, config: TelemetryConfig):
         from fgloc.frames import wrap_angle
         rpy = np.column_stack([rpy[:, :2], wrap_angle(rpy[:, 2])])
         out["attitude"]["ATTITUDE"] = _valid_stream("ATTITUDE", a, a[:, 3] * 1e-3, rpy, ok)
+        pqr = a[:, 7:10]                                    # rollspeed, pitchspeed, yawspeed: FRD, rad/s
+        out["rates"]["ATTITUDE"] = _valid_stream("ATTITUDE", a, a[:, 3] * 1e-3, pqr,
+                                                 np.all(np.abs(pqr) <= config.max_angular_rate, axis=1))
     if "ATTITUDE_QUATERNION" in raw:
         a = raw["ATTITUDE_QUATERNION"]
         q = a[:, 4:8]
@@ -250,7 +253,10 @@ def _lla_ok(lla):
 
 _BAD_HEADER = re.compile(r"bad header 0x[0-9a-fA-F]+(?: 0x[0-9a-fA-F]+)? at (\d+)")
 _SKIPPED = re.compile(r"Skipped \d+ bad bytes in log at offset (\d+)")
-_DF_WANTED = ("ATT", "AHR2", "XKF1", "NKF1", "XKF6", "NKF6", "XKF4", "NKF4", "GPS", "GPS2", "POS", "CAM", "TRIG")
+_DF_WANTED = ("ATT", "AHR2", "XKF1", "NKF1", "XKF6", "NKF6", "XKF4", "NKF4", "GPS", "GPS2", "POS", "CAM", "TRIG",
+              "IMU", "IMU2", "RATE")
+#: The quantities a log can feed (TelemetryConfig fields of the same names).
+QUANTITIES = ("attitude", "velocity", "heading", "position", "rates")
 
 
 def _df_time(m):
@@ -305,6 +311,7 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
         _check_units(path, fmts)
         has_core = {k: ("C" in fmts[k].columns) for k in ("XKF1", "NKF1", "XKF4", "NKF4") if k in fmts}
         has_inst = "GPS" in fmts and "I" in fmts["GPS"].columns
+        has_imu_inst = "IMU" in fmts and "I" in fmts["IMU"].columns
         wanted = [k for k in _DF_WANTED if k in names]
         tail_counts: collections.Counter = collections.Counter()
         tail_bytes = tail_skipped = 0
@@ -332,6 +339,11 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
                 rows[ty].append((n, t, g("Lat"), g("Lng"), g("Alt")))
             elif ty in ("CAM", "TRIG"):
                 rows[ty].append((n, t, g("Img", n)))
+            elif ty in ("IMU", "IMU2"):
+                inst = g("I", 0) if has_imu_inst else (1 if ty == "IMU2" else 0)
+                rows["IMU"].append((n, t, inst, g("GyrX"), g("GyrY"), g("GyrZ")))
+            elif ty == "RATE":
+                rows[ty].append((n, t, g("R"), g("P"), g("Y")))
 
         try:
             while True:
@@ -406,7 +418,8 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
     if skipped:
         first = f", from offset {offsets.min()}" if len(offsets) else ""
         meta["notes"].append(f"{skipped} corrupt bytes in {chunks} chunk(s) skipped{first}")
-    widths = {"ATT": 5, "AHR2": 5, "XKF1": 6, "NKF1": 6, "XKF4": 4, "NKF4": 4, "GPS": 12, "POS": 5, "CAM": 3, "TRIG": 3}
+    widths = {"ATT": 5, "AHR2": 5, "XKF1": 6, "NKF1": 6, "XKF4": 4, "NKF4": 4, "GPS": 12, "POS": 5, "CAM": 3, "TRIG": 3,
+              "IMU": 6, "RATE": 5}
     return {k: _rows_to_array(v, widths[k]) for k, v in rows.items()}, meta
 
 
@@ -427,7 +440,7 @@ def _check_units(path, fmts):
 
 
 def _df_streams(raw, config: TelemetryConfig):
-    out = {q: {} for q in ("attitude", "velocity", "heading", "position")}
+    out = {q: {} for q in QUANTITIES}
     clock = {}
     ekf_cores = {}
 
@@ -481,6 +494,15 @@ def _df_streams(raw, config: TelemetryConfig):
         if name in raw:
             a = raw[name]
             clock[name] = _Stream(name, a[:, 0].astype(int), a[:, 1], a[:, 2:3])
+    if "IMU" in raw:                                         # the first IMU: gyro rad/s, FRD
+        a = raw["IMU"]
+        a = a[a[:, 2] == 0]
+        g = a[:, 3:6]
+        out["rates"]["IMU"] = mk("IMU", a, g, np.all(np.abs(g) <= config.max_angular_rate, axis=1))
+    if "RATE" in raw:                                        # achieved body rates, deg/s -> rad/s
+        a = raw["RATE"]
+        g = np.deg2rad(a[:, 2:5])
+        out["rates"]["RATE"] = mk("RATE", a, g, np.all(np.abs(g) <= config.max_angular_rate, axis=1))
     return out, clock, ekf_cores
 
 
@@ -504,7 +526,7 @@ def _select_boot(stream: _Stream, config, a_range=None):
 def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConfig, ekf_cores):
     order = TLOG if kind == "tlog" else DATAFLASH
     notes = list(meta["notes"])
-    late, dups, spikes, bad, other = {}, {}, {}, {}, {}
+    late, dups, spikes, bad, other, jumps = {}, {}, {}, {}, {}, {}
     available = {}
     used = {}
 
@@ -527,12 +549,24 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
                 bad[m] = max(bad.get(m, 0), streams[q][m].n_bad)
         return [streams[q][m] for m in names if m in streams[q]]
 
+    def drop_jumps(s, q):
+        """Damaged records that jump physically (attitude, velocity): dropped and counted."""
+        limit = {"attitude": config.max_angular_rate, "velocity": config.max_acceleration}.get(q)
+        if limit is None or len(s) < 3:
+            return s
+        jump = tl.physical_jumps(s.t, s.values, limit, angular=(q == "attitude"))
+        if np.any(jump):
+            jumps[s.name] = jumps.get(s.name, 0) + int(np.count_nonzero(jump))
+            s = s.take(np.flatnonzero(~jump))
+        return s
+
     # ---- attitude: the first source with >= 2 valid samples; its boots define the flight
     att = None
     for s in candidates("attitude"):
         if len(s) >= 2:
             kept, labels, segs, k = _select_boot(s, config)
             account(s, labels, segs, k)
+            kept = drop_jumps(kept, "attitude")
             if len(kept) >= 2:
                 att, att_labels, att_segs, att_k = kept, labels, segs, k
                 break
@@ -555,6 +589,7 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
                 continue
             kept, labels, segs, k = _select_boot(s, config, a_range)
             account(s, labels, segs, k)
+            kept = drop_jumps(kept, q)
             if len(kept) >= min_n:
                 return kept
         return None
@@ -605,8 +640,18 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
             # the spec's units: radians unless the column name says otherwise (section 1)
             lla = np.column_stack([np.deg2rad(lla[:, 0]), np.deg2rad(lla[:, 1]), lla[:, 2]])
             used["position"] = ps.name
+    rates = None
+    rs = pick("rates")
+    if rs is not None:
+        if not tl.covers(rs.t, t, config.max_gap) or np.any(tl.bracket_gap(rs.t, t) > config.max_gap):
+            notes.append(f"body rates from {rs.name} do not cover every row (gaps over {config.max_gap:g} s): "
+                         "p,q,r left out")
+        else:
+            rates = tl.resample_linear(rs.t, rs.values, t)
+            used["rates"] = rs.name
     used.setdefault("heading", None)
     used.setdefault("position", None)
+    used.setdefault("rates", None)
 
     # ---- clock: Unix offset and camera triggers
     unix_offset = spread = None
@@ -650,7 +695,7 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
         camera = CameraTriggers(name, t_cam, t_unix, c.values[:, 0].astype(int))
         used["camera"] = name
 
-    tele = Telemetry(t=t, v_ned=v_ned, rpy=rpy, heading=heading, lla=lla, source=path.name)
+    tele = Telemetry(t=t, v_ned=v_ned, rpy=rpy, heading=heading, lla=lla, source=path.name, rates_frd=rates)
     gaps = [(float(t[k]), float(t[k + 1])) for k in np.flatnonzero(np.diff(t) > config.max_gap)]
     cores = {}
     if vel.name in ekf_cores:
@@ -666,7 +711,7 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
         t_start=float(t[0]), t_end=float(t[-1]), rows=len(t), rate_hz=float(1.0 / np.median(np.diff(t))),
         max_gap=config.max_gap, gaps=gaps, rows_dropped_velocity_gap=rows_gap, rows_outside_velocity=rows_outside,
         unix_offset=unix_offset, unix_offset_source=unix_source, unix_offset_spread=spread, camera=camera,
-        system=meta["system"], ekf_cores=cores, notes=tuple(notes))
+        system=meta["system"], ekf_cores=cores, notes=tuple(notes), jumps={k: v for k, v in jumps.items() if v})
     return TelemetryImport(tele, report)
 
 

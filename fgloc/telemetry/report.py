@@ -64,6 +64,7 @@ class ImportReport:
     ekf_cores: dict[int, int] = field(default_factory=dict)   # core -> XKF1/NKF1 samples used
     notes: tuple[str, ...] = ()
     elapsed_s: float = 0.0
+    jumps: dict[str, int] = field(default_factory=dict)   # message -> damaged records that jump physically
 
     def format(self) -> str:
         """A human-readable summary, several lines."""
@@ -72,7 +73,7 @@ class ImportReport:
         if self.system is not None:
             head += f" (vehicle system {self.system[0]}, component {self.system[1]})"
         lines = [head]
-        for q in ("attitude", "velocity", "heading", "position"):
+        for q in ("attitude", "velocity", "heading", "position", "rates"):
             used = self.used.get(q)
             avail = self.available.get(q, {})
             others = ", ".join(f"{m} {n}" for m, n in avail.items() if m != used)
@@ -91,7 +92,8 @@ class ImportReport:
         dropped = []
         for label, d in (("late (out-of-order)", self.late), ("duplicate time", self.duplicates),
                          ("corrupt time", self.spikes), ("bad value", self.bad_values),
-                         ("in other boots", self.other_boots_dropped)):
+                         ("in other boots", self.other_boots_dropped),
+                         ("physical jump (damaged record)", self.jumps)):
             for m, n in d.items():
                 if n:
                     dropped.append(f"{n} {m} {label}")

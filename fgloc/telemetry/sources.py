@@ -31,6 +31,9 @@ Unit table (what the logs carry -> what fgloc uses)::
                         Lat, Lng [deg]; Alt [m] AMSL; GWk, GMS [ms of GPS week]
     POS                 TimeUS [us]; Lat, Lng [deg]; Alt [m] AMSL
     CAM, TRIG           TimeUS [us]; Img (image number)
+    ATTITUDE (rates)    rollspeed, pitchspeed, yawspeed [rad/s]: body rates p, q, r (FRD)
+    IMU (DataFlash)     TimeUS [us]; I (instance, newer logs; IMU2 older); GyrX, GyrY, GyrZ [rad/s] FRD
+    RATE                TimeUS [us]; R, P, Y [deg/s]: achieved body rates (FRD)
 
 Where a DataFlash log declares units (FMTU), they are checked against this table: a log that
 says anything else raises :class:`~fgloc.errors.TelemetryError` instead of being converted
@@ -59,8 +62,9 @@ class TelemetryConfig:
 
     Attributes
     ----------
-    attitude, velocity, heading, position, camera : tuple of str
-        Message names in priority order, for each quantity (see the module docstring).
+    attitude, velocity, heading, position, rates, camera : tuple of str
+        Message names in priority order, for each quantity (see the module docstring);
+        ``rates`` are the body angular rates p, q, r (FRD, rad/s; spec v2).
     ekf_core : int or None
         EKF core whose XKF1/NKF1 velocity is used; None follows the primary core that
         XKF4/NKF4 ``PI`` reports over time (core 0 when the log has no XKF4/NKF4).
@@ -79,6 +83,12 @@ class TelemetryConfig:
         this); otherwise they are late (out-of-order) packets, dropped and counted.
     max_speed : float
         m/s. Velocities with a component above this are implausible: dropped and counted.
+    max_angular_rate : float
+        rad/s. An attitude sample that departs from its neighbours faster than this and
+        comes straight back is a damaged record: dropped and counted; body rates above it
+        are implausible values.
+    max_acceleration : float
+        m/s^2. The same for velocity samples.
     system_id : int or None
         tlog: the MAVLink system id of the vehicle; None takes the (system, component)
         that sends the most attitude messages (a GCS or a second vehicle is ignored).
@@ -89,6 +99,7 @@ class TelemetryConfig:
     heading: tuple[str, ...] = ("GLOBAL_POSITION_INT",)
     position: tuple[str, ...] = ("GLOBAL_POSITION_INT", "POS", "GPS")
     camera: tuple[str, ...] = ("CAMERA_FEEDBACK", "CAMERA_TRIGGER", "CAM", "TRIG")
+    rates: tuple[str, ...] = ("ATTITUDE", "IMU", "RATE")
     ekf_core: int | None = None
     gps_instance: int = 0
     gps_min_status: int = 3
@@ -96,11 +107,13 @@ class TelemetryConfig:
     max_gap: float = 1.0
     reboot_min_span: float = 2.0
     max_speed: float = 150.0
+    max_angular_rate: float = 20.0
+    max_acceleration: float = 50.0
     system_id: int | None = None
 
     def __post_init__(self):
         from fgloc.errors import ConfigError
-        for name in ("attitude", "velocity", "heading", "position", "camera"):
+        for name in ("attitude", "velocity", "heading", "position", "rates", "camera"):
             for msg in getattr(self, name):
                 if msg not in KNOWN[name]:
                     raise ConfigError(
@@ -108,8 +121,9 @@ class TelemetryConfig:
                         f"{', '.join(KNOWN[name])})")
         if not self.attitude or not self.velocity:
             raise ConfigError("telemetry: attitude and velocity need at least one source each")
-        if self.max_gap <= 0 or self.reboot_min_span <= 0 or self.max_speed <= 0:
-            raise ConfigError("telemetry: max_gap, reboot_min_span and max_speed must be > 0")
+        if min(self.max_gap, self.reboot_min_span, self.max_speed, self.max_angular_rate, self.max_acceleration) <= 0:
+            raise ConfigError("telemetry: max_gap, reboot_min_span, max_speed, max_angular_rate and "
+                              "max_acceleration must be > 0")
 
 
 def load_telemetry_config(path=None) -> TelemetryConfig:
@@ -131,6 +145,7 @@ TLOG = {
     "heading": ("GLOBAL_POSITION_INT",),
     "position": ("GLOBAL_POSITION_INT",),
     "camera": ("CAMERA_FEEDBACK", "CAMERA_TRIGGER"),
+    "rates": ("ATTITUDE",),
 }
 DATAFLASH = {
     "attitude": ("ATT", "AHR2"),
@@ -138,6 +153,7 @@ DATAFLASH = {
     "heading": (),
     "position": ("POS", "GPS"),
     "camera": ("CAM", "TRIG"),
+    "rates": ("IMU", "RATE"),
 }
 KNOWN = {k: TLOG[k] + DATAFLASH[k] for k in TLOG}
 
@@ -150,6 +166,8 @@ DATAFLASH_UNITS = {
     "GPS": {"Spd": ("m/s",), "GCrs": ("deg", "degheading"), "VZ": ("m/s",), "Lat": ("deglatitude", "deg"),
             "Lng": ("deglongitude", "deg"), "Alt": ("m",)},
     "POS": {"Lat": ("deglatitude", "deg"), "Lng": ("deglongitude", "deg"), "Alt": ("m",)},
+    "IMU": {"GyrX": ("rad/s",), "GyrY": ("rad/s",), "GyrZ": ("rad/s",)},
+    "RATE": {"R": ("deg/s",), "P": ("deg/s",), "Y": ("deg/s",)},
 }
 
 

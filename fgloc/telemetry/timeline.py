@@ -158,3 +158,43 @@ def hold_resample(t_src, values, t_query, tolerance: float):
     """Linear interpolation inside the source span, holding the end values up to ``tolerance``
     seconds beyond it; returns None when a query time lies further outside."""
     return resample_linear(t_src, values, t_query) if covers(t_src, t_query, tolerance) else None
+
+
+def physical_jumps(t, values, limit: float, angular: bool = False) -> np.ndarray:
+    """(n,) bool: samples that jump away from their neighbours faster than the airframe can
+    move -- damaged records that passed the log's checksum-free parse.
+
+    ``values`` (n, k) at increasing times ``t`` (n,); ``limit`` is the largest physical rate of
+    change (rad/s for attitude, m/s^2 for velocity), per component; ``angular`` compares
+    components the short way round the circle (yaw crossing +-pi is not a jump).  A sample is
+    a jump when it departs from the last good sample faster than ``limit``, the sample after it
+    departs from it as fast and is consistent with the good one (out and back); a change that
+    persists is kept (it is the motion, or a real step, not one damaged record).  The first
+    sample is judged against the two after it; the last one against the last good one.
+    """
+    t = np.asarray(t, float)
+    x = np.asarray(values, float).reshape(len(t), -1)
+    n = len(t)
+    bad = np.zeros(n, bool)
+    if n < 3:
+        return bad
+
+    def rate(i, j):
+        d = x[j] - x[i]
+        if angular:
+            d = (d + np.pi) % (2 * np.pi) - np.pi
+        return float(np.max(np.abs(d))) / max(abs(t[j] - t[i]), 1e-6)
+
+    if rate(0, 1) > limit and rate(0, 2) > limit and rate(1, 2) <= limit:
+        bad[0] = True
+    good = 1 if bad[0] else 0
+    for i in range(good + 1, n):
+        if rate(good, i) <= limit:
+            good = i
+        elif i + 1 < n and rate(i, i + 1) > limit and rate(good, i + 1) <= limit:
+            bad[i] = True                       # out and straight back: one damaged record
+        elif i + 1 == n:
+            bad[i] = True                       # the last sample, away from everything before it
+        else:
+            good = i                            # a change that persists
+    return bad

@@ -39,8 +39,9 @@ def write_tlog(telemetry, path, *, velocity=_VELOCITY_MESSAGES, attitude="ATTITU
     Parameters
     ----------
     telemetry : Telemetry
-        t (n,) s, v_ned (n, 3) m/s, rpy (n, 3) rad; heading (n,) rad and lla (n, 3)
-        (rad, rad, m AMSL, the spec's units) when present.
+        t (n,) s, v_ned (n, 3) m/s, rpy (n, 3) rad; heading (n,) rad, lla (n, 3)
+        (rad, rad, m AMSL, the spec's units) and rates_frd (n, 3) rad/s (ATTITUDE's
+        rollspeed, pitchspeed, yawspeed; NaN when None) when present.
     path : str or Path
         Output file, written atomically.
     velocity : sequence of str
@@ -80,6 +81,10 @@ def write_tlog(telemetry, path, *, velocity=_VELOCITY_MESSAGES, attitude="ATTITU
                              "time_boot_ms (0 .. 49 days); pass boot_offset")
     v = np.asarray(telemetry.v_ned, float)
     rpy = np.asarray(telemetry.rpy, float)
+    # ATTITUDE rollspeed, pitchspeed, yawspeed: the body rates when known, else NaN (which the
+    # import reads as "no rates" -- zeros would be read as a vehicle that does not rotate)
+    rates = getattr(telemetry, "rates_frd", None)
+    pqr = np.full((len(t), 3), np.nan) if rates is None else np.asarray(rates, float)
     ms = np.round(t * 1e3).astype(np.int64)
     if attitude == "ATTITUDE_QUATERNION":        # TUM order qx, qy, qz, qw of R_NED_FRD
         quat = matrix_to_quat(euler_zyx_to_matrix(rpy[:, 0], rpy[:, 1], rpy[:, 2]))
@@ -100,7 +105,7 @@ def write_tlog(telemetry, path, *, velocity=_VELOCITY_MESSAGES, attitude="ATTITU
     for i in range(len(t)):
         tb = int(ms[i])
         if attitude == "ATTITUDE":
-            events.append((t[i], 2, mav2.MAVLink_attitude_message(tb, rpy[i, 0], rpy[i, 1], rpy[i, 2], 0.0, 0.0, 0.0)))
+            events.append((t[i], 2, mav2.MAVLink_attitude_message(tb, rpy[i, 0], rpy[i, 1], rpy[i, 2], *pqr[i])))
         elif attitude == "ATTITUDE_QUATERNION":
             qx, qy, qz, qw = quat[i]
             events.append((t[i], 2, mav2.MAVLink_attitude_quaternion_message(
