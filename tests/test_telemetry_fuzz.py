@@ -93,7 +93,8 @@ def test_mutated_dataflash(tmp_path_factory, ops):
 
 def test_corrupt_format_length_does_not_hang(tmp_path):
     # found by the fuzz test above: a FMT whose Length is 0 made pymavlink's DataFlash reader
-    # re-read the same bytes for ever; now the import ends with a clear error
+    # re-read the same bytes for ever; now that FMT is skipped and counted, and the messages
+    # after it are read
     import struct
     import threading
 
@@ -110,8 +111,7 @@ def test_corrupt_format_length_does_not_hang(tmp_path):
 
     def run():
         try:
-            read_log(p)
-            outcome.append("ok")
+            outcome.append(read_log(p))
         except TelemetryError as exc:
             outcome.append(str(exc))
 
@@ -119,4 +119,7 @@ def test_corrupt_format_length_does_not_hang(tmp_path):
     th.start()
     th.join(30)
     assert outcome, "read_log did not return within 30 s"
-    assert "fmt0.bin: no attitude" in outcome[0] and "could not be read" in outcome[0]
+    report = outcome[0].report
+    assert report.counts["ATT"] == 20 and report.rows >= 19
+    assert any("1 message(s) with a corrupt format (length below 3 bytes) skipped" in n for n in report.notes)
+    assert report.bad_data >= 1 and report.bad_bytes >= 89

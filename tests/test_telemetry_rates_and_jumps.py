@@ -140,3 +140,32 @@ def test_a_damaged_copy_of_a_real_log(shared_data, tmp_path):
     res = read_log(tmp_path / "damaged.BIN")
     assert res.report.jumps == {"ATT": 1} and not clean.report.jumps
     assert np.max(np.abs(np.diff(res.telemetry.rpy[:, 0]))) < 0.5
+
+
+def test_dataflash_damage_is_counted_without_touching_file_descriptors(tmp_path, capfd, monkeypatch):
+    w = standard_writer()
+    for i in range(60):
+        w.write("ATT", 1_000_000 + 100_000 * i, 1.0, 2.0, 3.0)
+        w.write("XKF1", 1_000_100 + 100_000 * i, 0, 1.0, 2.0, 3.0)
+    data = bytearray(w.buf)
+    att_id = w.types["ATT"][0]
+    pos = [i for i in range(len(data) - 2) if data[i:i + 3] == bytes([0xA3, 0x95, att_id])]
+    data[pos[20]:pos[20] + 2] = b"\x00\x00"                   # one wiped header: 23 bad bytes
+    (tmp_path / "d.bin").write_bytes(bytes(data))
+
+    import os
+
+    touched = []
+    real_dup2 = os.dup2
+
+    def recording_dup2(fd, fd2, *args, **kwargs):
+        touched.append(fd2)
+        return real_dup2(fd, fd2, *args, **kwargs)
+
+    monkeypatch.setattr(os, "dup2", recording_dup2)
+    r = read_log(tmp_path / "d.bin").report
+    monkeypatch.undo()
+    assert not [fd for fd in touched if fd in (1, 2)]          # no process-wide redirection
+    out, err = capfd.readouterr()                              # what reached file descriptors 1 and 2
+    assert out == "" and err == ""                             # pymavlink's diagnostics went nowhere
+    assert r.bad_bytes == 3 + 8 + 3 * 4 and r.bad_data == 1 and r.counts["ATT"] == 59

@@ -4,20 +4,26 @@
 telemetry (:class:`fgloc.flight.Telemetry`, ``source`` = the file name) and a report of what
 was used, dropped and found.  The steps:
 
-1. *Scan* the log once with pymavlink (tlog: ``mavutil.mavlogfile`` with robust parsing,
-   corrupt chunks come back as ``BAD_DATA`` and are counted; DataFlash:
-   ``DFReader.DFReader_binary``, whose index skips bad bytes - they are counted as the bytes
-   not covered by any indexed message).  pymavlink's own diagnostics are silenced and
-   summarised.  The log kind is sniffed from the first bytes, not the file name.
+1. *Scan* the log once with pymavlink's public readers (tlog: ``mavutil.mavlogfile`` with
+   robust parsing, corrupt chunks come back as ``BAD_DATA`` and are counted; DataFlash:
+   ``DFReader.DFReader_binary`` indexed by pymavlink's Python indexer, ``recv_match`` for the
+   wanted types, then ``recv_msg`` from where the index stops).  DataFlash damage is counted
+   from the messages' offsets: bytes inside no message, in contiguous chunks; a FMT with a
+   length below its header is skipped and counted.  pymavlink's own prints are discarded at
+   the Python level, never parsed, and no file descriptor is redirected.  The log kind is
+   sniffed from the first bytes, not the file name.
 2. *Convert* each message to the spec's units (table in :mod:`fgloc.telemetry.sources`),
-   dropping samples with non-finite or implausible values (counted per message).
+   dropping samples with non-finite or implausible values (counted per message), and
+   damaged records that jump physically -- attitude or velocity leaving its neighbours
+   faster than the airframe can and coming straight back (counted as ``jumps``).
 3. *Choose* a source per quantity by the configured priority (first with >= 2 valid samples).
 4. *Boots*: the attitude stream is split where the autopilot clock restarts
    (:func:`~fgloc.telemetry.timeline.split_boots`); late packets are dropped; the boot
    with the most attitude samples is used and every other stream keeps the boot that sits
    in the same stretch of the log.
 5. *Merge on the attitude time base*: one row per attitude sample (attitude is never
-   interpolated), velocity linearly interpolated at attitude times.  Attitude rows outside
+   interpolated), velocity and body rates p, q, r (spec v2) linearly interpolated at
+   attitude times.  Attitude rows outside
    the velocity span are dropped, and so are rows whose bracketing velocity samples are
    more than ``max_gap`` apart - the gap stays visible (and is reported) instead of being
    bridged by a straight line.  Heading and position are optional columns: interpolated
@@ -35,8 +41,6 @@ import collections
 import contextlib
 import io
 import os
-import re
-import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -45,6 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from fgloc.errors import TelemetryError
+from fgloc.fileio import MAX_LOG_BYTES, check_regular
 from fgloc.flight import Telemetry
 from fgloc.telemetry import timeline as tl
 from fgloc.telemetry.report import CameraTriggers, ImportReport, TelemetryImport
@@ -86,32 +91,13 @@ def _valid_stream(name, a, t, values, valid) -> _Stream:
 
 # =============================================================================== scanning
 @contextlib.contextmanager
-def _quiet():
-    """Silence pymavlink's prints (Python and its C indexer, which writes to fd 2) and yield
-    a list that receives the captured text when the block ends."""
-    captured: list[str] = []
-    py_buf = io.StringIO()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = []
-    tmp = tempfile.TemporaryFile(mode="w+b")
-    try:
-        for fd in (1, 2):
-            try:
-                saved.append((fd, os.dup(fd)))
-                os.dup2(tmp.fileno(), fd)
-            except OSError:
-                pass
-        with contextlib.redirect_stdout(py_buf), contextlib.redirect_stderr(py_buf):
-            yield captured
-    finally:
-        for fd, old in saved:
-            os.dup2(old, fd)
-            os.close(old)
-        tmp.seek(0)
-        captured.append(tmp.read().decode("utf-8", "replace"))
-        tmp.close()
-        captured.append(py_buf.getvalue())
+def _discard_prints():
+    """pymavlink reports what it skips with ``print()``: discard those lines at the Python level
+    (this block's ``sys.stdout`` / ``sys.stderr``; no file descriptor is touched).  They are
+    never parsed -- damage is counted from the messages' offsets."""
+    sink = io.StringIO()
+    with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+        yield
 
 
 def _rows_to_array(rows, width):
@@ -137,7 +123,7 @@ def _scan_tlog(path: Path, config: TelemetryConfig):
     counts = collections.Counter()
     n_msgs = bad_chunks = bad_bytes = 0
     tail = 0
-    with _quiet():
+    with _discard_prints():
         try:
             conn = mavutil.mavlogfile(str(path), robust_parsing=True)
         except Exception as exc:  # pymavlink's own errors on unreadable files
@@ -251,8 +237,6 @@ def _lla_ok(lla):
     return (np.abs(lla[:, 0]) <= 90) & (np.abs(lla[:, 1]) <= 180) & (np.abs(lla[:, 2]) < 1e5)
 
 
-_BAD_HEADER = re.compile(r"bad header 0x[0-9a-fA-F]+(?: 0x[0-9a-fA-F]+)? at (\d+)")
-_SKIPPED = re.compile(r"Skipped \d+ bad bytes in log at offset (\d+)")
 _DF_WANTED = ("ATT", "AHR2", "XKF1", "NKF1", "XKF6", "NKF6", "XKF4", "NKF4", "GPS", "GPS2", "POS", "CAM", "TRIG",
               "IMU", "IMU2", "RATE")
 #: The quantities a log can feed (TelemetryConfig fields of the same names).
@@ -267,45 +251,96 @@ def _df_time(m):
     return t * 1e-3 if t is not None else float("nan")
 
 
-_SAFE_READER = None
+_FMT_HEAD = b"\xa3\x95\x80"
+_FMT_LEN = 89
 
 
-def _safe_reader_class():
-    """pymavlink's DataFlash reader, guarded against a corrupt format that would make it loop
-    for ever: a FMT whose Length is below the 3 header bytes moves the read offset backwards
-    (or not at all), and ``DFReader`` would parse the same bytes again and again.  Such a
-    message ends the sequential pass (the indexed reading then resumes at the next message
-    of a wanted type); the damage is counted."""
-    global _SAFE_READER
-    if _SAFE_READER is None:
-        from pymavlink import DFReader
+def _corrupt_formats(data: bytes) -> list[int]:
+    """Offsets of FMT messages that declare a Length below the 3 header bytes (named in ASCII,
+    so a chance ``A3 95 80`` inside another message's body is not taken for one).  pymavlink's
+    indexer would step by that length -- by nothing, for 0 -- and loop for ever."""
+    out = []
+    i = data.find(_FMT_HEAD)
+    while 0 <= i <= len(data) - _FMT_LEN:
+        name = data[i + 5:i + 9]
+        if data[i + 4] < 3 and all(32 <= c < 127 or c == 0 for c in name):
+            out.append(i)
+        i = data.find(_FMT_HEAD, i + 1)
+    return out
 
-        class SafeDFReader(DFReader.DFReader_binary):
-            stuck = 0
 
-            def _parse_next(self):
-                start = self.offset
-                m = super()._parse_next()
-                if m is not None and self.offset <= start:
-                    self.stuck += 1
-                    self.offset = self.data_len
-                    self.remaining = 0
-                    return None
-                return m
+@contextlib.contextmanager
+def _dataflash_reader(path: Path):
+    """A ``pymavlink.DFReader.DFReader_binary`` on ``path`` (its public interface), indexed by
+    pymavlink's Python indexer (``PYMAVLINK_FAST_INDEX=0``: the compiled one writes its
+    diagnostics straight to file descriptor 2).  Yields (reader, corrupt FMT count): a log
+    with FMT messages of Length < 3 is read from a temporary copy where their headers are
+    blanked (they become skipped bytes)."""
+    from pymavlink import DFReader
 
-        _SAFE_READER = SafeDFReader
-    return _SAFE_READER
+    data = path.read_bytes()
+    corrupt = _corrupt_formats(data)
+    tmp = None
+    source = path
+    if corrupt:
+        fixed = bytearray(data)
+        for i in corrupt:
+            fixed[i:i + 2] = b"\x00\x00"
+        fd, tmp = tempfile.mkstemp(prefix=".fgloc-df-", suffix=".bin")
+        with os.fdopen(fd, "wb") as f:
+            f.write(fixed)
+        source = Path(tmp)
+    del data
+    saved = os.environ.get("PYMAVLINK_FAST_INDEX")
+    os.environ["PYMAVLINK_FAST_INDEX"] = "0"
+    reader = None
+    try:
+        try:
+            reader = DFReader.DFReader_binary(str(source))
+        except Exception as exc:
+            raise TelemetryError(f"{path}: cannot read as a DataFlash log ({exc})") from None
+        finally:
+            if saved is None:
+                os.environ.pop("PYMAVLINK_FAST_INDEX", None)
+            else:
+                os.environ["PYMAVLINK_FAST_INDEX"] = saved
+        yield reader, len(corrupt)
+    finally:
+        if reader is not None:
+            with contextlib.suppress(Exception):
+                reader.close()
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+
+
+def _index_coverage(reader) -> tuple[int, int, int, int]:
+    """(end of the indexed messages, bytes in them, bytes before that end in no message, number
+    of such gaps) from the reader's index (``offsets``, ``counts``, ``formats``)."""
+    starts, lengths = [], []
+    for i in range(256):
+        if reader.counts[i] and i in reader.formats:
+            o = np.asarray(reader.offsets[i][: int(reader.counts[i])], np.int64)
+            starts.append(o)
+            lengths.append(np.full(len(o), int(reader.formats[i].len), np.int64))
+    if not starts:
+        return 0, 0, 0, 0
+    st = np.concatenate(starts)
+    ln = np.concatenate(lengths)
+    order = np.argsort(st, kind="stable")
+    st, ln = st[order], ln[order]
+    ends = np.maximum.accumulate(st + ln)
+    gaps = st[1:] - ends[:-1]
+    gaps = np.concatenate([[st[0]], gaps[gaps > 0]])
+    gaps = gaps[gaps > 0]
+    return int(ends[-1]), int(ln.sum()), int(gaps.sum()), int(len(gaps))
 
 
 def _scan_dataflash(path: Path, config: TelemetryConfig):
     rows = collections.defaultdict(list)
     n = 0
     stuck = 0
-    with _quiet() as captured:
-        try:
-            reader = _safe_reader_class()(str(path))
-        except Exception as exc:
-            raise TelemetryError(f"{path}: cannot read as a DataFlash log ({exc})") from None
+    with _discard_prints(), _dataflash_reader(path) as (reader, corrupt_fmts):
         names = reader.name_to_id
         fmts = {name: reader.formats[i] for name, i in names.items() if i in reader.formats}
         _check_units(path, fmts)
@@ -313,9 +348,12 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
         has_inst = "GPS" in fmts and "I" in fmts["GPS"].columns
         has_imu_inst = "IMU" in fmts and "I" in fmts["IMU"].columns
         wanted = [k for k in _DF_WANTED if k in names]
+        counts = {name: int(reader.counts[i]) for name, i in names.items() if reader.counts[i]}
+        index_end, indexed, gap_bytes, gap_chunks = _index_coverage(reader)
+        data_len = int(reader.data_len)
         tail_counts: collections.Counter = collections.Counter()
         tail_bytes = tail_skipped = 0
-        tail_chunks: set[int] = set()                  # offsets where the read-on skipped bytes
+        tail_chunks = 0                                # runs of bytes the read-on skipped
 
         def take(m):
             nonlocal n
@@ -345,66 +383,45 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
             elif ty == "RATE":
                 rows[ty].append((n, t, g("R"), g("P"), g("Y")))
 
-        try:
-            while True:
-                try:
-                    m = reader.recv_match(type=wanted)
-                except Exception:
-                    break
-                if m is None:
-                    break
+        # the indexed pass: every wanted message up to where pymavlink's indexer stopped
+        while True:
+            try:
+                m = reader.recv_match(type=wanted)
+            except Exception:
+                break
+            if m is None:
+                break
+            take(m)
+        # the indexer stops at the first header of an unknown type (one damaged type byte), so
+        # the rest of the log would be lost: read on from there message by message (the
+        # sequential parse skips unknown bytes), counting what it skips from the offsets
+        reader.offset = index_end
+        reader.remaining = data_len - index_end
+        while data_len - reader.offset >= 3:
+            start = reader.offset
+            try:
+                m = reader.recv_msg()
+            except Exception:
+                break
+            if m is None:
+                break
+            if reader.offset <= start:                 # a format that does not advance: stop here
+                stuck += 1
+                break
+            skip = reader.offset - start - m.fmt.len
+            if skip > 0:
+                tail_skipped += skip
+                tail_chunks += 1
+            tail_bytes += m.fmt.len
+            tail_counts[m.get_type()] += 1
+            if m.get_type() in _DF_WANTED:
                 take(m)
-            # pymavlink's indexer stops at the first message header of an unknown type (one
-            # damaged type byte), so the indexed pass above ends there and the rest of the log
-            # would be lost; read on from that point with the sequential parser, which skips
-            # unknown bytes.  Its skipped bytes and chunks are counted here (its own prints
-            # are discarded so the indexer's diagnostics below stay as they were).
-            ends = [reader.offsets[i][int(reader.counts[i]) - 1] + reader.formats[i].len for i in range(256)
-                    if reader.counts[i] and i in reader.formats]
-            reader.offset = max(ends, default=0)
-            reader.remaining = reader.data_len - reader.offset
-            sink = io.StringIO()
-            with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
-                while reader.data_len - reader.offset >= 3:
-                    start = reader.offset
-                    try:
-                        m = reader.recv_msg()
-                    except Exception:
-                        break
-                    if m is None:
-                        break
-                    skip = reader.offset - start - m.fmt.len
-                    tail_skipped += max(skip, 0)
-                    if skip > 0:
-                        tail_chunks.add(start)
-                    tail_bytes += m.fmt.len
-                    tail_counts[m.get_type()] += 1
-                    if m.get_type() in _DF_WANTED:
-                        take(m)
-        finally:
-            counts = {name: int(reader.counts[i]) for name, i in names.items() if reader.counts[i]}
-            for name, k in tail_counts.items():
-                counts[name] = counts.get(name, 0) + k
-            indexed = tail_bytes + sum(int(reader.counts[i]) * reader.formats[i].len for i in range(256)
-                                       if reader.counts[i] and i in reader.formats)
-            n_total = int(getattr(reader, "_count", n))
-            stuck = reader.stuck
-            data_len = int(reader.data_len)
-            with contextlib.suppress(Exception):
-                reader.close()
-    text = "".join(captured)
-    # pymavlink's indexer reports every byte it skips ("bad header ... at OFFSET"): count the
-    # bytes and the contiguous runs of them (the corrupt chunks)
-    offsets = np.array([int(o) for o in _BAD_HEADER.findall(text)], dtype=np.int64)
-    skipped = len(offsets)
-    chunks = int(1 + np.count_nonzero(np.diff(np.sort(offsets)) > 1)) if skipped else 0
-    if not skipped:           # the reading pass reports the same damage once per chunk
-        chunks = len(set(int(o) for o in _SKIPPED.findall(text)) | tail_chunks)
-    else:                     # the read-on starts where the indexer stopped: disjoint chunks
-        chunks += len(tail_chunks)
-    unread = data_len - indexed - skipped - tail_skipped
-    skipped += tail_skipped
-    n_total += sum(tail_counts.values())
+    for name, k in tail_counts.items():
+        counts[name] = counts.get(name, 0) + k
+    n_total = sum(counts.values())
+    skipped = gap_bytes + tail_skipped
+    chunks = gap_chunks + tail_chunks
+    unread = data_len - indexed - tail_bytes - skipped
     meta = dict(n_messages=n_total, counts=counts, bad_data=chunks, bad_bytes=skipped + max(unread, 0),
                 truncated=unread < 0, system=None, notes=[])
     if unread < 0:
@@ -412,12 +429,11 @@ def _scan_dataflash(path: Path, config: TelemetryConfig):
     if unread > 0:
         meta["notes"].append(f"{unread} bytes could not be read as messages (unknown message type or "
                              "damaged data, at the end or after a corrupt header)")
-    if stuck:
-        meta["bad_data"] += stuck
-        meta["notes"].append(f"{stuck} message(s) with a corrupt format (length below 3 bytes) skipped")
+    if stuck or corrupt_fmts:
+        meta["bad_data"] += stuck + corrupt_fmts
+        meta["notes"].append(f"{stuck + corrupt_fmts} message(s) with a corrupt format (length below 3 bytes) skipped")
     if skipped:
-        first = f", from offset {offsets.min()}" if len(offsets) else ""
-        meta["notes"].append(f"{skipped} corrupt bytes in {chunks} chunk(s) skipped{first}")
+        meta["notes"].append(f"{skipped} corrupt bytes in {chunks} chunk(s) skipped")
     widths = {"ATT": 5, "AHR2": 5, "XKF1": 6, "NKF1": 6, "XKF4": 4, "NKF4": 4, "GPS": 12, "POS": 5, "CAM": 3, "TRIG": 3,
               "IMU": 6, "RATE": 5}
     return {k: _rows_to_array(v, widths[k]) for k, v in rows.items()}, meta
@@ -762,10 +778,8 @@ def read_log(path, config=None) -> TelemetryImport:
         config = load_telemetry_config()
     elif not isinstance(config, TelemetryConfig):
         config = load_telemetry_config(config)
-    if not path.is_file():
-        raise TelemetryError(f"{path}: file not found")
+    size = check_regular(path, MAX_LOG_BYTES, TelemetryError)     # a FIFO or device: refused at once
     try:
-        size = path.stat().st_size
         kind = sniff_kind(path)
     except OSError as exc:
         raise TelemetryError(f"{path}: cannot read ({exc})") from None
