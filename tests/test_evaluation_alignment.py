@@ -47,7 +47,7 @@ def test_umeyama_degenerate_and_bad_shapes():
 
 
 def test_umeyama_matches_evo():
-    geometry = pytest.importorskip("evo.core.geometry")
+    from evo.core import geometry
     rng = np.random.default_rng(9)
     x = _points(rng)
     y = 1.3 * x @ rot_z(0.4).T + rng.normal(scale=0.1, size=x.shape)

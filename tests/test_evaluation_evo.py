@@ -41,7 +41,7 @@ def test_se3_ape_matches_recorded_evo_output(shared_data, kind):
 @pytest.mark.parametrize("kind", sorted(PAIRS))
 @pytest.mark.parametrize("mode", ["none", "se3", "sim3"])
 def test_ape_matches_evo_library(shared_data, kind, mode):
-    file_interface = pytest.importorskip("evo.tools.file_interface")
+    from evo.tools import file_interface
     from evo.core import metrics as evo_metrics, sync
     ref_name, est_name, _ = PAIRS[kind]
     d = shared_data / "trajectories"
@@ -63,7 +63,7 @@ def test_ape_matches_evo_library(shared_data, kind, mode):
 
 
 def test_rpe_matches_evo_library(shared_data):
-    file_interface = pytest.importorskip("evo.tools.file_interface")
+    from evo.tools import file_interface
     from evo.core import metrics as evo_metrics, sync
     d = shared_data / "trajectories"
     ref = file_interface.read_euroc_csv_trajectory(str(d / "V102_groundtruth.csv"))

@@ -48,7 +48,7 @@ def test_associate_offset_and_bad_input():
        st.lists(st.floats(0, 20, allow_nan=False), min_size=1, max_size=40),
        st.floats(0.0, 1.0))
 def test_associate_matches_evo_matching_time_indices(a, b, max_dt):
-    sync = pytest.importorskip("evo.core.sync")
+    from evo.core import sync
     t_ref, t_est = np.sort(a), np.sort(b)
     if len(t_est) > len(t_ref):
         exp_ref, exp_est = sync.matching_time_indices(t_ref, t_est, max_dt)

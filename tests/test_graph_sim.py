@@ -52,7 +52,7 @@ def test_accuracy_modes_and_honest_covariance(thesis_flight):
     err = th.p_L - res.truth.p_L
     assert np.einsum("ni,nij,nj->n", err, np.linalg.inv(th.position_cov), err).mean() > 3 * nees.mean()
     assert abs(tr.o_la - res.truth.o_la) < 3 * tr.o_la_sigma + 1e-4
-    ukf = pytest.importorskip("ukf_baseline")
+    import ukf_baseline as ukf
     u = ukf.run_ukf(res.flight, ukf.load_ukf_config(), progress=False)
     assert rm["propagated"] < 0.6 * _rmse(u, res.truth)
 

@@ -61,7 +61,7 @@ def test_serial_sweep_writes_rows_and_report(tiny_plan, serial_rows):
 
 @pytest.mark.slow
 def test_dask_and_process_pool_give_identical_rows(tiny_plan, serial_rows, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed
     rows, _ = serial_rows
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
                                   host="127.0.0.1", protocol="tcp") as cluster:

@@ -227,7 +227,7 @@ def test_pdf_reads_in_an_independent_parser(landmark_id):
     import io
     from collections import Counter
 
-    pypdf = pytest.importorskip("pypdf")
+    import pypdf
     reader = pypdf.PdfReader(io.BytesIO(artwork.landmark_pdf(landmark_id)), strict=True)
     assert len(reader.pages) == 1
     page = reader.pages[0]

@@ -271,7 +271,7 @@ def test_render_flight_writes_images_frames_and_truth(tmp_path):
 def test_render_flight_agrees_with_the_simulator(tmp_path):
     """Two implementations of the same projection: the simulator's noise-free corners of
     every detection row equal the renderer's truth corners."""
-    sim = pytest.importorskip("fgloc.sim")
+    from fgloc import sim
     cfg = sim.load_sim_config()
     cfg = replace(cfg, camera=replace(cfg.camera, resolution_scale=0.2),
                   trajectory=replace(cfg.trajectory, kind="hover", hover_time=1.0, climb_time=1.0, altitude=1.5))

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from fgloc.errors import FlightFormatError
+from fgloc.fileio import MAX_CSV_BYTES, read_limited
 from fgloc.frames import euler_zyx_to_matrix, quat_to_matrix
 
 FORMATS = ("tum", "euroc", "groundtruth", "trajectory")
@@ -103,12 +104,11 @@ def detect_format(path: str | Path) -> str:
 
 
 def _read_lines(path: Path) -> list[str]:
+    data = read_limited(path, MAX_CSV_BYTES, FlightFormatError)   # regular files only, bounded
     try:
-        return path.read_text(encoding="utf-8").splitlines()
-    except FileNotFoundError:
-        raise FlightFormatError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FlightFormatError(f"{path}: cannot read ({exc})") from None
+        return data.decode("utf-8-sig").splitlines()
+    except UnicodeDecodeError as exc:
+        raise FlightFormatError(f"{path}: cannot read (not UTF-8 text: invalid byte at offset {exc.start})") from None
 
 
 def _detect(path: Path, lines: list[str]) -> str:
