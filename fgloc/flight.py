@@ -146,6 +146,21 @@ class Detections:
     corners_px: np.ndarray | None = None  # (m, 12, 2) pixels, or None when the columns are absent
 
 
+def repeated_id_rows(detections) -> np.ndarray:
+    """Indices (ascending) of the detections.csv rows whose landmark id appears more than once
+    in their frame -- every occurrence, since none of them can be told right from the image.
+
+    The flight format (v2) allows such rows (a misread id circle in another tool's detector);
+    estimators treat them as possibly wrong ids and report their number as
+    ``repeated_id_detections``.
+    """
+    if detections is None or len(detections.frame) == 0:
+        return np.zeros(0, int)
+    pairs = np.stack([np.asarray(detections.frame, np.int64), np.asarray(detections.landmark_id, np.int64)], axis=1)
+    _, inverse, counts = np.unique(pairs, axis=0, return_inverse=True, return_counts=True)
+    return np.flatnonzero(counts[np.ravel(inverse)] > 1)
+
+
 @dataclass(frozen=True)
 class GroundTruth:
     """groundtruth.csv."""
@@ -1058,7 +1073,7 @@ def read_flight(root) -> Flight:
     Beyond each file's own checks: telemetry from telemetry.csv, else telemetry.tlog /
     telemetry.bin; frames.csv is required when images/ exists, and every listed image must be
     there unless detections.csv is (the detector skips and counts frames whose image is
-    missing or unreadable, issue 7; the estimators then need only detections.csv); every
+    missing or unreadable; the estimators then need only detections.csv); every
     detection's frame must be in frames.csv (when present) at the same time (to 1 ms);
     corner columns must match the board's inner-corner count.
     """
@@ -1232,6 +1247,10 @@ def describe_flight(flight: Flight) -> list[str]:
         if not np.all(known):
             out.append(f"  warning      {int(np.sum(~known))} detections name ids not in landmarks.yaml: "
                        f"{sorted(set(d.landmark_id[~known].tolist()))[:10]}")
+        repeated = len(repeated_id_rows(d))
+        if repeated:
+            out.append(f"  note         {repeated} detections repeat an id within their frame (allowed, spec v2: "
+                       "possibly misread ids, counted by the estimators as repeated_id_detections)")
     if flight.groundtruth is not None:
         g = flight.groundtruth
         out.append(f"  groundtruth  {len(g.t)} rows" + (", with orientation" if g.q_L_B is not None else ""))

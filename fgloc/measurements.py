@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fgloc.flight import repeated_id_rows
 from fgloc.frames import camera_to_body
 from fgloc.models import cartesian_to_rae
 
@@ -47,21 +48,6 @@ def frame_times(flight) -> tuple[np.ndarray, np.ndarray]:
     det = flight.detections
     frames, idx = np.unique(np.asarray(det.frame, int), return_index=True)
     return frames, np.asarray(det.t, float)[idx]
-
-
-def repeated_id_rows(detections) -> np.ndarray:
-    """Indices (ascending) of the detections.csv rows whose landmark id appears more than once
-    in their frame -- every occurrence, since none of them can be told right from the image.
-
-    The flight format (v2) allows such rows (a misread id circle in another tool's detector);
-    estimators treat them as possibly wrong ids and report their number as
-    ``repeated_id_detections``.
-    """
-    if detections is None or len(detections.frame) == 0:
-        return np.zeros(0, int)
-    pairs = np.stack([np.asarray(detections.frame, np.int64), np.asarray(detections.landmark_id, np.int64)], axis=1)
-    _, inverse, counts = np.unique(pairs, axis=0, return_inverse=True, return_counts=True)
-    return np.flatnonzero(counts[np.ravel(inverse)] > 1)
 
 
 def group_by_frame(detections, camera, known_ids=None) -> tuple[dict[int, FrameMeasurements], np.ndarray]:

@@ -1,4 +1,4 @@
-"""Landmark planning (issue 6, item 4; thesis section 7.1): where, and how often along a
+"""Landmark planning (thesis section 7.1): where, and how often along a
 planned path, at least three landmarks are *fully* in view of the camera, and which spacing
 of the thesis's staggered pattern keeps three in view at a given altitude.
 

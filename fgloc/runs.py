@@ -23,8 +23,7 @@ from fgloc.atomic import atomic_folder, write_text
 from fgloc.errors import FglocError
 from fgloc.evaluation.table import THESIS_TABLE_6_2, accuracy, format_table
 from fgloc.fileio import MAX_LOG_BYTES, check_regular
-from fgloc.flight import flight_inputs, json_safe, read_summary, write_estimator_outputs
-from fgloc.measurements import repeated_id_rows
+from fgloc.flight import flight_inputs, json_safe, read_summary, repeated_id_rows, write_estimator_outputs
 
 #: Files an estimator writes into its output folder (spec section 4) and the figures beside
 #: them; a folder holding anything else is not replaced by a run (it is not an output folder).
@@ -182,7 +181,7 @@ def _run_ukf(flight, progress: bool, ukf_config=None):
 def available_estimators() -> dict[str, Callable]:
     """{output name: callable(flight, progress) -> Trajectory} of the estimators installed:
     always the thesis UKF; the factor-graph smoother (batch) when ``fgloc.graph`` provides
-    ``smooth`` and ``load_smoother_config`` (the hook for helper-built smoothers)."""
+    ``smooth`` and ``load_smoother_config`` (the smoother package's hook)."""
     found: dict[str, Callable] = {"ukf": lambda flight, progress: _run_ukf(flight, progress)}
     try:
         from fgloc.graph import load_smoother_config, smooth   # optional: the smoother package

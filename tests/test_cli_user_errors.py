@@ -1,5 +1,5 @@
 """User errors through every estimator command: one line on stderr naming the file (and the
-line or key), exit status 1, never a traceback (added by QA, H10).
+line or key), exit status 1, never a traceback.
 
 The flight folders are written by hand (tests/foreign_flight.py), then broken the way users
 break them: a missing camera.yaml, NaN in telemetry.csv, telemetry time going backwards, a

@@ -153,6 +153,7 @@ def test_repeated_id_in_a_frame_is_accepted_flagged_and_counted(flight, capsys, 
     lines[2] = ",".join(second)
     (flight / "detections.csv").write_text("\n".join(lines) + "\n")
     assert main(["check", str(flight)]) == 0
+    assert "2 detections repeat an id within their frame" in capsys.readouterr().out
     det = read_detections(flight / "detections.csv")
     assert repeated_id_rows(det).tolist() == [0, 1]    # both rows: neither can be told right
     f = read_flight(flight)

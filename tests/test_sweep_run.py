@@ -162,7 +162,7 @@ def test_interrupting_the_process_pool_then_resuming(tiny_plan, serial_rows, tmp
 
 
 def test_fixed_lag_runs_are_the_fixed_lag_smoother(tmp_path):
-    """The third estimator of issue 6 goes through a sweep too: its rows are scored, and they
+    """The third estimator goes through a sweep too: its rows are scored, and they
     are not the batch smoother's (each frame's estimate when it leaves a 1 s window)."""
     from fgloc.sweep import run_job
     cfg = from_mapping(SweepConfig, {"name": "lag", "seeds": 1, "estimators": ["smoother-batch", "smoother-fixed-lag"],

@@ -1,5 +1,5 @@
 """fgloc.align: telemetry at frame times (linear velocity, slerp attitude) and gap flags,
-against hand-computed values (issue 4, item 3, interpolation side)."""
+against hand-computed values (interpolation side)."""
 import numpy as np
 import pytest
 

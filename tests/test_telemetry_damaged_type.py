@@ -1,4 +1,4 @@
-"""A DataFlash log with one damaged message-type byte in the middle (added by QA, H10).
+"""A DataFlash log with one damaged message-type byte in the middle.
 
 pymavlink's indexer stops at the first header of an unknown type, so without a sequential
 read-on everything after one flipped byte was lost (60 % of center_0003.bin, reported only

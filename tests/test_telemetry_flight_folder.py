@@ -1,4 +1,4 @@
-"""A flight folder whose telemetry is a tlog (issue 4, item 2 and "done when"): read by
+"""A flight folder whose telemetry is a tlog: read by
 read_flight and used by the estimators exactly like the CSV it was made from."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Monte Carlo sweeps over simulation and estimator parameters (issue 6).
+"""Monte Carlo sweeps over simulation and estimator parameters.
 
 ``load_sweep(path, seeds=None) -> SweepPlan`` (:mod:`~fgloc.sweep.spec`);
 ``run_sweep(plan, out_dir, workers=None, scheduler=None) -> SweepRun`` (:mod:`~fgloc.sweep.runner`:

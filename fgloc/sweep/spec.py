@@ -1,5 +1,5 @@
 """Sweep configs -> run specs: a grid (and optional random samples) over simulation and
-estimator parameters, N seeds per cell (issue 6, item 1).
+estimator parameters, N seeds per cell.
 
 A sweep YAML has one top-level ``sweep:`` mapping (see ``configs/sweep_placement.yaml``).
 :func:`load_sweep` reads it strictly into a :class:`SweepConfig`; :func:`expand` resolves
@@ -75,7 +75,7 @@ class Parameter:
         return f"{text} {self.display_unit}".strip()
 
 
-#: The named knobs of issue 6; any other ``simulation.a.b`` / ``smoother.a.b`` / ``ukf.a.b``
+#: The named knobs; any other ``simulation.a.b`` / ``smoother.a.b`` / ``ukf.a.b``
 #: dotted key is accepted too.
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
     Parameter("placement_sigma", "simulation", "layout.placement_error_sigma", "m", "mm", 1e3,

@@ -1,4 +1,4 @@
-"""Telemetry from real autopilot logs: MAVLink ``.tlog`` and DataFlash ``.bin`` (issue 4).
+"""Telemetry from real autopilot logs: MAVLink ``.tlog`` and DataFlash ``.bin``.
 
 ``read_log(path, config=None)`` returns a :class:`TelemetryImport` (``.telemetry``, the
 spec's :class:`fgloc.flight.Telemetry`; ``.report``, what was used and dropped).
