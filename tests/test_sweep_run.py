@@ -61,7 +61,7 @@ def test_serial_sweep_writes_rows_and_report(tiny_plan, serial_rows):
 
 @pytest.mark.slow
 def test_dask_and_process_pool_give_identical_rows(tiny_plan, serial_rows, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed
     rows, _ = serial_rows
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
                                   host="127.0.0.1", protocol="tcp") as cluster:
@@ -162,7 +162,7 @@ def test_interrupting_the_process_pool_then_resuming(tiny_plan, serial_rows, tmp
 
 
 def test_fixed_lag_runs_are_the_fixed_lag_smoother(tmp_path):
-    """The third estimator of issue 6 goes through a sweep too: its rows are scored, and they
+    """The third estimator goes through a sweep too: its rows are scored, and they
     are not the batch smoother's (each frame's estimate when it leaves a 1 s window)."""
     from fgloc.sweep import run_job
     cfg = from_mapping(SweepConfig, {"name": "lag", "seeds": 1, "estimators": ["smoother-batch", "smoother-fixed-lag"],

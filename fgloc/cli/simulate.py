@@ -32,9 +32,13 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from fgloc.errors import FglocError
     from fgloc.sim import load_sim_config, load_world, simulate, write_simulation
     from fgloc.sim.simulate import check_world
     from fgloc.sim.world import world_path
+
+    if not 0 <= args.seed < 2**63:
+        raise FglocError(f"--seed: expected an integer in [0, 2**63), got {args.seed}")
 
     config = load_sim_config(args.config)
     world = load_world(args.world)
