@@ -152,9 +152,6 @@ def test_check_and_estimators_agree(tiny_flight, tmp_path_factory, capsys, name,
     prop()
 
 
-@pytest.mark.xfail(reason="the smoother's corners mode lets GTSAM's CheiralityException escape when a landmark "
-                          "lies above the camera (fgloc/graph/factors.py): an estimator issue, not check's",
-                   raises=RuntimeError, strict=False)
 def test_a_landmark_above_the_camera_in_corners_mode(tiny_flight, tmp_path, capsys):
     """Found by the property test: landmark 1 placed 7 m up (above the 2.5 m flight) is a valid
     landmarks.yaml, and a plausible one (a landmark on a roof); its detections then put it

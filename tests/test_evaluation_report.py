@@ -350,3 +350,21 @@ def test_report_names_the_ukf_preset_and_its_warning(sim_flight, tmp_path):
     assert "thesis defects switched on: attitude_lag_frames, velocity: frame" in text
     warnings = text.split("Warnings", 1)[1]
     assert "inconsistent innovations" in warnings               # the one-frame-late attitude shows in the NIS
+
+
+def test_report_reruns_an_output_older_than_the_flight(tmp_path):
+    """An estimator output written from other inputs (the flight re-simulated since) is not
+    reused: the report runs it again on the flight as it is now."""
+    from fgloc.cli import main
+    from fgloc.sim import SimConfig, simulate, write_simulation
+    flight = tmp_path / "flight"
+    write_simulation(simulate(SimConfig().replace(duration=12.0), seed=1), flight)
+    assert main(["ukf", str(flight), "--no-progress", "--no-plots"]) == 0
+    old = json.loads((flight / "out" / "ukf" / "summary.json").read_text())
+    write_simulation(simulate(SimConfig().replace(duration=16.0), seed=2), flight)     # the flight changed
+    messages = []
+    res = build_report(flight, models=(), smoother_modes=(), progress=False, echo=messages.append)
+    new = json.loads((flight / "out" / "ukf" / "summary.json").read_text())
+    assert any("written from other inputs" in m for m in messages)
+    assert new["frames"] == 81 != old["frames"] and new["input_fingerprint"] != old["input_fingerprint"]
+    assert res.metrics is not None

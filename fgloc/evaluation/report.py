@@ -121,13 +121,22 @@ def make_runner(name: str, ukf_config_path: str | Path | None = None,
     return run_smoother
 
 
+class StaleOutput(FglocError):
+    """An estimator output folder written from other inputs than the flight folder's now."""
+
+
 def _reuse(flight_dir: Path, name: str):
     """The trajectory in ``FLIGHT/out/<name>/`` with its summary.json (when present) as
-    ``info`` (calibration, warnings, counts), or None."""
+    ``info`` (calibration, warnings, counts), or None.  Raises :class:`StaleOutput` when its
+    summary.json's input fingerprint is not the flight's as it is now."""
     from fgloc.flight import read_summary, read_trajectory_csv
+    from fgloc.runs import output_is_current
     path = flight_dir / "out" / name / "trajectory.csv"
     if not path.is_file():
         return None
+    if not output_is_current(flight_dir, path.parent):
+        raise StaleOutput(f"{path.parent}: written from other inputs than {flight_dir} holds now "
+                          "(summary.json input_fingerprint)")
     tr = read_trajectory_csv(path)
     summary_path = path.with_name("summary.json")
     info = read_summary(summary_path) if summary_path.is_file() else {}
@@ -147,6 +156,9 @@ def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], es
         if not rerun and flight_dir is not None:
             try:
                 tr = _reuse(flight_dir, name)
+            except StaleOutput as exc:
+                echo(f"report: {exc}: running it again")
+                tr = None
             except FglocError as exc:
                 skipped[name] = f"cannot reuse {flight_dir / 'out' / name}: {exc}"
                 continue

@@ -325,7 +325,8 @@ def _marginals(prob: Problem, graph, values) -> gtsam.Marginals:
         with _Prepared(prob, values):
             return gtsam.Marginals(graph, values)
     except RuntimeError as exc:
-        raise EstimationError(f"smoother: the solution's covariance is singular ({exc}); "
+        raise EstimationError(f"smoother: the solution's covariance is singular "
+                              f"({str(exc).strip().splitlines()[0]}); "
                               "is some frame or the landmark alignment unconstrained?") from None
 
 
