@@ -4,7 +4,7 @@ Simulated thesis flights (fgloc.sim, configs/thesis_sim.yaml with the corner noi
 0.5 px), over many seeds; per-axis position RMSE (frames with landmarks in view, the thesis's
 rule; and over all frames), orientation error, and the position NEES, for the UKF (thesis
 noise) and the batch and fixed-lag smoothers in each measurement mode, all on the same
-flights.  Prints the table and the issue's target ratios.  "batch thesis" is the smoother as configured
+flights.  Prints the table and the target ratios.  "batch thesis" is the smoother as configured
 (Cauchy kernel, chi-square gate) with the thesis noise; since that noise is over-confident the
 gate rejects about half of the detections, so the same noise without kernel and gate is shown
 too.

@@ -1,4 +1,4 @@
-"""images/ -> detections.csv: pool, cache, bad input, CLI, wiring (issue 7, items 7 and 8)."""
+"""images/ -> detections.csv: pool, cache, bad input, CLI, wiring."""
 from __future__ import annotations
 
 import json

@@ -1,4 +1,4 @@
-"""A flight's camera frames -> detections.csv (issue 7, item 7).
+"""A flight's camera frames -> detections.csv.
 
 ``images/`` (listed in frames.csv) are spread over a process pool, each frame through
 :class:`fgloc.vision.detector.Detector`, with a tqdm progress bar; the rows are written to
@@ -10,7 +10,7 @@ everything else the result depends on (camera.yaml, landmarks.yaml, the detector
 this module's cache version).  A rerun detects only new or changed images; while nothing
 changed, :func:`ensure_detections` reuses detections.csv as it is.
 
-Decision where the issue is silent: a detections.csv that this cache does not describe
+A detections.csv that this cache does not describe
 (no cache file, or a detections.csv whose SHA-256 differs from the one recorded — e.g. the
 simulator's direct detections, or a file the user edited) was provided by someone else, and
 :func:`ensure_detections` keeps it; ``fgloc detect`` always (re)writes it.
