@@ -24,37 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from fgloc.frames import so3_exp, so3_log   # noqa: F401 (the rotations of this module's sources)
 from fgloc.config import config_dir, config_path, from_mapping, load_yaml
 from fgloc.errors import ConfigError
 
 #: The worlds shipped in configs/ (``world_<name>.yaml``).
 BUNDLED_WORLDS = ("ideal", "real")
-
-
-# --------------------------------------------------------------------------- SO(3)
-def so3_exp(w) -> np.ndarray:
-    """Rotation vector (..., 3), rad -> rotation matrix (..., 3, 3) (Rodrigues)."""
-    w = np.asarray(w, float)
-    theta = np.linalg.norm(w, axis=-1)[..., None, None]
-    W = np.zeros(w.shape[:-1] + (3, 3))
-    W[..., 0, 1], W[..., 0, 2], W[..., 1, 2] = -w[..., 2], w[..., 1], -w[..., 0]
-    W[..., 1, 0], W[..., 2, 0], W[..., 2, 1] = w[..., 2], -w[..., 1], w[..., 0]
-    small = theta < 1e-8
-    t = np.where(small, 1.0, theta)
-    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(t) / t)
-    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(t)) / t**2)
-    return np.eye(3) + a * W + b * (W @ W)
-
-
-def so3_log(R) -> np.ndarray:
-    """Rotation matrix (3, 3) -> rotation vector (3,), rad (angles below pi)."""
-    R = np.asarray(R, float)
-    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    theta = math.acos(c)
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if theta < 1e-8:
-        return 0.5 * v
-    return theta / (2.0 * math.sin(theta)) * v
 
 
 def effective_misalignment(R_body_camera, mount_error, attitude_bias) -> np.ndarray:
