@@ -94,7 +94,6 @@ smoother:
     lambda_initial: 1.0e-5     # damping lambda I; x factor on a rejected step, / factor on an accepted one
     lambda_factor: 10.0
     lambda_upper_bound: 1.0e+5  # LM gives up when lambda reaches this (GTSAM's default)
-    warm_start_pixel_sigma: 0.5  # px: tighter corner noise is first solved at this noise (a warm start)
 
   initialisation:
     cluster_radius: 0.25     # m, per-detection position hypotheses closer than this agree

@@ -147,13 +147,11 @@ def _calibration_start(flight, config, per_det, track, t_all, frames_all, src, s
 
 
 def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress: bool = False,
-                  start: dict | None = None, pixel_sigma: float | None = None,
-                  coarse: tuple[float, float] | None = None) -> Problem:
+                  start: dict | None = None) -> Problem:
     """Turn ``flight`` into a :class:`Problem` (see module doc).
 
     ``start``: calibration results of an earlier run (summary.json ``calibration``) to start
-    from instead of searching; ``coarse``: (offset, latency) of a coarse search already made;
-    ``pixel_sigma``: corner noise to use instead of camera.yaml's (px).  Bad input: no landmark ever seen -> :class:`EstimationError`;
+    from instead of searching (the fixed-lag smoother holds them).  Bad input: no landmark ever seen -> :class:`EstimationError`;
     frames outside the telemetry span are left out and counted (``frames_outside_telemetry``);
     detections of ids missing from landmarks.yaml are skipped and counted
     (``unknown_id_detections``, ``unknown_ids``); a telemetry gap longer than
@@ -187,10 +185,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         per_det = (np.concatenate([np.full(len(m.landmark_id), m.frame) for m in known]),
                    np.concatenate([m.landmark_id for m in known]),
                    np.concatenate([m.corners_px for m in known]))
-    if coarse is not None:
-        (offset0, latency0), coarse = coarse, None
-    else:
-        offset0, latency0, coarse = _calibration_start(flight, config, per_det, track, t_all, frames_all, src, start)
+    offset0, latency0, coarse = _calibration_start(flight, config, per_det, track, t_all, frames_all, src, start)
 
     inside = (t_all + offset0 >= t_tel[0] - 1e-9) & (t_all + offset0 <= t_tel[-1] + 1e-9)
     frames, t = frames_all[inside], t_all[inside]
@@ -386,8 +381,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         motion[k].append(fs.velocity_factor(k - 1, gtsam.noiseModel.Diagonal.Sigmas(sig)))
 
     # ---- landmark factors
-    if pixel_sigma is None:
-        pixel_sigma = float(cam.pixel_sigma) if cam.pixel_sigma else meas_cfg.pixel_sigma
+    pixel_sigma = float(cam.pixel_sigma) if cam.pixel_sigma else meas_cfg.pixel_sigma
     dof = 2 * len(corners_own) if model == "corners" else 3
     cov_all = _landmark_covariances(model, cam, meas_cfg, init, det_frame, det_id, det_v, z, lm_by_id,
                                     corners_own, pixel_sigma)
@@ -433,7 +427,6 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         "rolling_shutter_modelled": bool(shutter),
         "landmarks_refined": bool(refine),
         "build_s": time.perf_counter() - t_start,
-        "time_offset_start": (float(offset0), float(latency0)),
         "o_la_held_sigma": held_ola,
     }
     if coarse is not None:

@@ -227,8 +227,6 @@ class OptimizerConfig:
         cost before and after each iteration.  lambda_initial, lambda_factor,
         lambda_upper_bound : damping ``lambda I``, multiplied by the factor after a rejected
         step and divided after an accepted one; at the upper bound LM gives up.
-    warm_start_pixel_sigma : px; a flight whose corner noise is below it is first solved with
-        this noise, and that solution starts the real solve (null: never).
     """
 
     backend: Literal["python", "gtsam"] = "python"
@@ -238,7 +236,6 @@ class OptimizerConfig:
     lambda_initial: float = 1.0e-5
     lambda_factor: float = 10.0
     lambda_upper_bound: float = 1.0e5
-    warm_start_pixel_sigma: float | None = 0.5
 
 
 @dataclass(frozen=True)

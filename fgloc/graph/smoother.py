@@ -262,9 +262,9 @@ def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, start=None)
     return values, graph, rejected, iterations, stops
 
 
-def _batch(prob: Problem, cfg: SmootherConfig, progress: bool, start=None):
+def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     t0 = time.perf_counter()
-    values, graph, rejected, iterations, stops = _solve_gated(prob, cfg, progress, start)
+    values, graph, rejected, iterations, stops = _solve_gated(prob, cfg, progress)
     solves = len(iterations)
     marg = _marginals(prob, graph, values)
     pinned = _unobserved(prob, marg, cfg.calibration.observability)
@@ -301,23 +301,6 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool, start=None):
     info["calibration"] = _calibration(prob, values, marg.marginalCovariance)
     info["calibration_pinned"] = {name: [bool(b) for b in mask] for name, mask in pinned.items()}
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
-
-
-def _warm_start(flight, cfg: SmootherConfig, prob: Problem, progress: bool, calibration):
-    """Start values for a problem whose landmark noise is much tighter than
-    ``optimizer.warm_start_pixel_sigma``: the solution of the same graph with that noise.
-    From the initial values the model errors a calibration removes (rolling shutter,
-    misalignment, map) are hundreds of such sigmas, where the robust kernel would switch
-    every landmark off; the looser solve brings them within a few.  None when not needed."""
-    ws = cfg.optimizer.warm_start_pixel_sigma
-    if not ws or prob.info["pixel_sigma"] >= ws:
-        return None
-    loose = build_problem(flight, cfg, "batch", progress, start=calibration, pixel_sigma=ws,
-                          coarse=prob.info.get("time_offset_start"))
-    values = _solve_gated(loose, cfg, progress)[0]
-    start = gtsam.Values(prob.initial)
-    start.update(values)
-    return start
 
 
 def _marginals(prob: Problem, graph, values) -> gtsam.Marginals:
@@ -652,8 +635,7 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     try:
         prob = build_problem(flight, cfg, mode, progress, start=calibration)
         if mode == "batch":
-            R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress,
-                                                                _warm_start(flight, cfg, prob, progress, calibration))
+            R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress)
         else:
             R, p, pos_cov, att_sig, o_la, o_sig, extra = _fixed_lag(prob, cfg, lag, progress)
     finally:
