@@ -270,7 +270,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     constants: dict[str, CalibrationPrior] = {}
     if var.offset:
         values.insert(OFFSET, np.array([offset0]))
-        found = coarse is None or coarse.attitude_cue is not None or coarse.velocity_cue is not None
+        found = coarse is None or coarse.attitude_cue is not None
         sigma_T = cal.time_offset.prior_sigma if found else max(cal.time_offset.prior_sigma,
                                                                  0.5 * cal.time_offset.search_range)
         constants["time_offset"] = CalibrationPrior(OFFSET, np.array([offset0]), np.array([sigma_T]))
@@ -432,9 +432,9 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     if coarse is not None:
         info["time_offset_coarse"] = {"offset": coarse.offset, "attitude_cue": coarse.attitude_cue,
                                       "velocity_cue": coarse.velocity_cue, "frames": coarse.frames}
-    if var.offset and coarse is not None and coarse.attitude_cue is None and coarse.velocity_cue is None:
-        warnings.append("time_offset: the coarse search found no clear minimum (too little motion or too few "
-                        "frames with corners); it starts from flight.yaml's value")
+    if var.offset and coarse is not None and coarse.attitude_cue is None:
+        warnings.append("time_offset: the coarse search found no clear minimum (too little rotation or too few "
+                        "frames with corners); it starts from flight.yaml's value with a wide prior")
     return Problem(t=t, frame=frames, initial=values, priors=priors, motion=motion, landmarks=landmarks,
                    factors=fs, variables=var, init=init, gate_chi2=gate_chi2, constants=constants,
                    warnings=warnings, info=info)

@@ -9,7 +9,9 @@ offsets, without needing O_LA or the velocity scale:
   ``Rz(O_LA)`` at every frame (spec section 1: ``R_L_B = Rz(O_LA)^T A``), so the spread of those
   rotations is smallest there;
 - velocity: the vision positions' velocity against the telemetry velocity, through the
-  O_LA-free horizontal speed and vertical rate; it sees offset + velocity latency.
+  O_LA-free horizontal speed and vertical rate; it sees offset + velocity latency, and starts
+  only the latency (alone it is not trusted: gentle flights put its minimum tenths of a
+  second off).
 Both costs are minimised on a coarse then a fine grid, with a parabola through the best three
 fine points.  Only numpy here (PnP through ``fgloc.vision.pnp`` in :func:`vision_poses`).
 """
@@ -146,7 +148,10 @@ def coarse_time_offset(track, t_frames, vis_frames, R_vis, p_vis, offset0: float
             vel, vel_curv = _grid_min(vel_cost, offset0, search_range, step)
     att_ok = np.isfinite(att_curv)
     vel_ok = vel is not None and np.isfinite(vel_curv)
-    offset = att if att_ok or not vel_ok else vel
+    # The velocity cue alone is not trusted for the offset: on gentle flights (a hover, straight
+    # lanes) its minimum sits tenths of a second off (it also sees the velocity latency); it
+    # only starts the latency, next to an attitude cue.
+    offset = att if att_ok else offset0
     latency = float(vel - att) if att_ok and vel_ok and abs(vel - att) < MAX_LATENCY else 0.0
     return CoarseOffset(float(offset), latency, len(t), att if att_ok else None, vel if vel_ok else None)
 
