@@ -7,10 +7,10 @@ Writes the spec's outputs (section 4; the same files as ``fgloc ukf``) into
 from __future__ import annotations
 
 import dataclasses
-import sys
 from pathlib import Path
 
 import numpy as np
+
 from fgloc.cli import add_json_flag, emit_json, result_printer, status
 
 
