@@ -425,7 +425,7 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     frame_s = np.zeros(n)
     fallbacks = [0]
     delay = prob.factors.lm.rolling_shutter
-    last_taken = [float("nan")]
+    last_taken = [float(prob.t[0]) if len(prob.t) else 0.0]      # dead-reckoned from the first frame
     globals_ = [k for k in (OLA, OFFSET, LATENCY, MISALIGNMENT, READOUT, LENS) if prob.initial.exists(k)]
     globals_ += list(prob.landmark_keys.values()) + list(prob.variables.yaw_keys.values())
 
@@ -479,7 +479,7 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
         ready = k - 1 if delay else k
         if ready >= 0:
             # the prediction's uncertainty grows with the time dead-reckoned since a detection was last taken
-            drift = float(prob.t[ready] - last_taken[0]) if np.isfinite(last_taken[0]) else 0.0
+            drift = float(prob.t[ready] - last_taken[0])
             if _add_landmarks(prob, ready, smoother, values, factors, rejected, cfg, first=k == 0, drift=drift):
                 last_taken[0] = float(prob.t[ready])
         t0 = time.perf_counter()
