@@ -106,6 +106,7 @@ class Problem:
     init: InitialEstimate
     gate_chi2: dict[int, float]
     constants: dict[str, CalibrationPrior] = field(default_factory=dict)
+    pinned: dict[str, np.ndarray] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     info: dict = field(default_factory=dict)
 
@@ -268,12 +269,15 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     values.insert(OLA, np.array([o_la0]))
     priors = [F.scalar_prior_factor(OLA, o_la0, ola_sigma)]
     constants: dict[str, CalibrationPrior] = {}
+    pinned: dict[str, np.ndarray] = {}
     if var.offset:
         values.insert(OFFSET, np.array([offset0]))
-        found = coarse is None or coarse.attitude_cue is not None
-        sigma_T = cal.time_offset.prior_sigma if found else max(cal.time_offset.prior_sigma,
-                                                                 0.5 * cal.time_offset.search_range)
-        constants["time_offset"] = CalibrationPrior(OFFSET, np.array([offset0]), np.array([sigma_T]))
+        constants["time_offset"] = CalibrationPrior(OFFSET, np.array([offset0]),
+                                                    np.array([cal.time_offset.prior_sigma]))
+        if coarse is not None and coarse.attitude_cue is None:
+            # the camera saw too little rotation to time it against the autopilot: the graph's own
+            # curvature in T then comes from the telemetry's noise, not from the flight
+            pinned["time_offset"] = np.array([True])
     if var.latency:
         values.insert(LATENCY, np.array([latency0]))
         constants["velocity_latency"] = CalibrationPrior(LATENCY, np.array([latency0]),
@@ -432,11 +436,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     if coarse is not None:
         info["time_offset_coarse"] = {"offset": coarse.offset, "attitude_cue": coarse.attitude_cue,
                                       "velocity_cue": coarse.velocity_cue, "frames": coarse.frames}
-    if var.offset and coarse is not None and coarse.attitude_cue is None:
-        warnings.append("time_offset: the coarse search found no clear minimum (too little rotation or too few "
-                        "frames with corners); it starts from flight.yaml's value with a wide prior")
     return Problem(t=t, frame=frames, initial=values, priors=priors, motion=motion, landmarks=landmarks,
-                   factors=fs, variables=var, init=init, gate_chi2=gate_chi2, constants=constants,
+                   factors=fs, variables=var, init=init, gate_chi2=gate_chi2, constants=constants, pinned=pinned,
                    warnings=warnings, info=info)
 
 

@@ -232,12 +232,13 @@ def _graph(prob: Problem, rejected: set, pinned: dict | None = None) -> gtsam.No
     return g
 
 
-def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, start=None):
-    """Levenberg-Marquardt from ``start`` (default the problem's initial values), then the
-    chi-square gate and re-solves.  Returns (values, graph, rejected rows, iterations, stops)."""
-    start = prob.initial if start is None else start
+def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, pinned: dict):
+    """Levenberg-Marquardt from the problem's initial values, then the chi-square gate and
+    re-solves, the ``pinned`` components held.  Returns (values, graph, rejected rows,
+    iterations, stops)."""
+    start = prob.initial
     rejected: set = set()
-    graph = _graph(prob, rejected)
+    graph = _graph(prob, rejected, pinned)
     with _Prepared(prob, start):
         cost0 = graph.error(start)
     if not np.isfinite(cost0):
@@ -253,7 +254,7 @@ def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, start=None)
         if not new:
             break
         rejected |= new
-        graph = _graph(prob, rejected)
+        graph = _graph(prob, rejected, pinned)
         stats = {}
         values, iters = optimise(prob, graph, values, cfg, progress, stats)
         iterations.append(iters)
@@ -263,11 +264,14 @@ def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, start=None)
 
 def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     t0 = time.perf_counter()
-    values, graph, rejected, iterations, stops = _solve_gated(prob, cfg, progress)
+    pinned = {name: mask.copy() for name, mask in prob.pinned.items()}
+    values, graph, rejected, iterations, stops = _solve_gated(prob, cfg, progress, pinned)
     solves = len(iterations)
     marg = _marginals(prob, graph, values)
-    pinned = _unobserved(prob, marg, cfg.calibration.observability)
-    if pinned:                                 # what the flight cannot see stays at its prior
+    more = _unobserved(prob, marg, cfg.calibration.observability, pinned)
+    if more:                                   # what the flight cannot see stays at its prior
+        for name, mask in more.items():
+            pinned[name] = pinned.get(name, np.zeros_like(mask)) | mask
         values = gtsam.Values(values)
         for name, mask in pinned.items():
             prob.constants[name].reset(values, mask)
@@ -297,7 +301,7 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
             "lm_stop": stops, "rejected": len(rejected), "rejected_rows": sorted(int(r) for r in rejected),
             "solve_s": t_solve, "covariance_s": time.perf_counter() - t1, "final_error": final_error}
     info.update(_landmark_stats(prob, _d2_all(prob, values), rejected, prob.info["robust_k"]))
-    info["calibration"] = _calibration(prob, values, marg.marginalCovariance)
+    info["calibration"] = _calibration(prob, values, marg.marginalCovariance, pinned)
     info["calibration_pinned"] = {name: [bool(b) for b in mask] for name, mask in pinned.items()}
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
 
@@ -312,25 +316,29 @@ def _marginals(prob: Problem, graph, values) -> gtsam.Marginals:
                               "is some frame or the landmark alignment unconstrained?") from None
 
 
-def _unobserved(prob: Problem, marg, ratio: float) -> dict:
-    """name -> bool mask of the calibration components whose posterior sigma is above
-    ``ratio`` of their prior sigma (the flight did not observe them)."""
+def _unobserved(prob: Problem, marg, ratio: float, pinned: dict) -> dict:
+    """name -> bool mask of the calibration components, not pinned yet, whose posterior sigma
+    is above ``ratio`` of their prior sigma (the flight did not observe them)."""
     out = {}
     for name, c in prob.constants.items():
         sig = np.sqrt(np.clip(np.diag(marg.marginalCovariance(c.key)), 0, None))
-        mask = sig > ratio * c.sigma
+        mask = (sig > ratio * c.sigma) & ~pinned.get(name, np.zeros(len(sig), bool))
         if mask.any():
             out[name] = mask
     return out
 
 
-def _calibration(prob: Problem, values, marginal) -> dict:
-    """summary.json ``calibration`` (spec section 5): each estimated constant and its sigma."""
+def _calibration(prob: Problem, values, marginal, pinned: dict | None = None) -> dict:
+    """summary.json ``calibration`` (spec section 5): each estimated constant and its sigma
+    (a component held at its prior reports the prior's sigma: the flight did not improve it)."""
     var = prob.variables
     out: dict = {}
+    prior_of = {c.key: (c.sigma, (pinned or {}).get(name)) for name, c in prob.constants.items()}
 
     def sig(key):
-        return np.sqrt(np.clip(np.diag(marginal(key)), 0, None))
+        s = np.sqrt(np.clip(np.diag(marginal(key)), 0, None))
+        prior, mask = prior_of.get(key, (None, None))
+        return s if mask is None else np.where(mask, prior, s)
 
     if var.offset:
         out["time_offset"] = float(values.atVector(OFFSET)[0])
