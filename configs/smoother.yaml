@@ -89,7 +89,7 @@ smoother:
     #   iterations, solution and covariances (a test checks).
     backend: python
     max_iterations: 100
-    relative_error_tol: 1.0e-5   # a relative decrease of the cost below this stops
+    relative_error_tol: 1.0e-4   # a relative decrease of the cost below this stops
     absolute_error_tol: 1.0e-6
     lambda_initial: 1.0e-5     # damping lambda I; x factor on a rejected step, / factor on an accepted one
     lambda_factor: 10.0

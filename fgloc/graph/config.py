@@ -231,7 +231,7 @@ class OptimizerConfig:
 
     backend: Literal["python", "gtsam"] = "python"
     max_iterations: int = 100
-    relative_error_tol: float = 1.0e-5
+    relative_error_tol: float = 1.0e-4
     absolute_error_tol: float = 1.0e-6
     lambda_initial: float = 1.0e-5
     lambda_factor: float = 10.0

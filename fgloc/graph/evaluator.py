@@ -179,8 +179,9 @@ class FactorSet:
                                 None if lm.omega_B is None else lm.omega_B[rows], p_lm, offsets, Mis,
                                 self.R_bc, self.t_bc, lm.z[rows], camera, jacobians)
 
-    def evaluate(self, values) -> dict:
-        """Every residual and Jacobian at ``values`` (all poses X(0..n-1) present)."""
+    def evaluate(self, values, jacobians: bool = True) -> dict:
+        """Every residual and Jacobian at ``values`` (all poses X(0..n-1) present); with
+        ``jacobians=False`` the landmark factors' residuals only (their Jacobians None)."""
         n = int(max(self.att.k.max(initial=-1), self.lm.k.max(initial=-1)) + 1)
         P = gtsam.utilities.extractPose3(values)
         if len(P) != n:
@@ -199,18 +200,20 @@ class FactorSet:
         if len(rows):
             out["lm"] = self._landmark(R_all[lm.k], p_all[lm.k], R_all[lm.a], p_all[lm.a], R_all[lm.b], p_all[lm.b],
                                        rows, self._landmark_positions(values, rows), self._offsets(values, rows), Mis,
-                                       ro, self._camera(values))
+                                       ro, self._camera(values), jacobians)
         return out
 
     def landmark_residuals(self, values) -> np.ndarray:
         """Unwhitened landmark residuals (m, d) at ``values`` (prepared or not)."""
         if self.holds(values):
             return self._eval["lm"][0]
-        return self.evaluate(values)["lm"][0]
+        return self.evaluate(values, jacobians=False)["lm"][0]
 
-    def prepare(self, values) -> None:
-        """Evaluate everything at ``values``; the factors then answer from it for that object."""
-        self._eval = self.evaluate(values)
+    def prepare(self, values, jacobians: bool = True) -> None:
+        """Evaluate everything at ``values``; the factors then answer from it for that object
+        (``jacobians=False``: for an error evaluation; a landmark factor asked for its
+        Jacobians then computes itself)."""
+        self._eval = self.evaluate(values, jacobians)
         self._values = values
 
     def holds(self, values) -> bool:
@@ -315,7 +318,7 @@ class FactorSet:
         layout = self.landmark_keys(i)
 
         def error_func(this, values, H):
-            if self.holds(values):
+            if self.holds(values) and (H is None or self._eval["lm"][1] is not None):
                 e_all, J = self._eval["lm"]
                 e, r = e_all[i], i
             else:

@@ -49,13 +49,14 @@ def _d2_all(prob: Problem, values) -> np.ndarray:
 
 class _Prepared:
     """``with _Prepared(prob, values):`` - the factors answer from one vectorised evaluation
-    of exactly this ``values`` object (:mod:`fgloc.graph.evaluator`)."""
+    of exactly this ``values`` object (:mod:`fgloc.graph.evaluator`); ``jacobians=False`` for
+    an error evaluation."""
 
-    def __init__(self, prob: Problem, values):
-        self.fs, self.values = prob.factors, values
+    def __init__(self, prob: Problem, values, jacobians: bool = True):
+        self.fs, self.values, self.jacobians = prob.factors, values, jacobians
 
     def __enter__(self):
-        self.fs.prepare(self.values)
+        self.fs.prepare(self.values, self.jacobians)
         return self
 
     def __exit__(self, *exc):
@@ -115,7 +116,7 @@ def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progr
         return dampers[lam]
 
     def error(v):
-        with _Prepared(prob, v):
+        with _Prepared(prob, v, jacobians=False):
             return graph.error(v)
 
     err = error(values)
