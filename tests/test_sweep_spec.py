@@ -142,3 +142,12 @@ def test_layout_values_and_landmarks_files(tmp_path):
     assert layouts == {("thesis", None), ("sparse", None), ("file", str((tmp_path / "field.yaml").resolve()))}
     with pytest.raises(ConfigError, match="layout: 'missing.yaml' is neither"):
         expand(_cfg(grid={"layout": ["missing.yaml"]}, seeds=1), base_dir=tmp_path)
+
+
+def test_time_offset_knob_reaches_the_smoothers_calibration():
+    from fgloc.config import from_mapping
+    from fgloc.graph import SmootherConfig
+    plan = expand(_cfg(grid={"estimate_time_offset": [False, True]}))
+    got = {r.cell["estimate_time_offset"]: from_mapping(SmootherConfig, r.estimator_config, "smoother")
+           for r in plan.runs if r.estimator == "smoother-batch"}
+    assert {k: v.calibration.time_offset.estimate for k, v in got.items()} == {False: False, True: True}

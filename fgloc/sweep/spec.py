@@ -96,7 +96,7 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
     Parameter("o_la", "simulation", "o_la", "rad", "deg", 180 / math.pi, label="true O_LA"),
     Parameter("refinement", "smoother", "refinement.enabled", applies=SMOOTHERS, label="landmark refinement"),
     Parameter("measurement", "smoother", "measurement.model", applies=SMOOTHERS, label="measurement mode"),
-    Parameter("estimate_time_offset", "smoother", "time_offset.estimate", applies=("smoother-batch",),
+    Parameter("estimate_time_offset", "smoother", "calibration.time_offset.estimate", applies=("smoother-batch",),
               label="time offset estimated"),
     Parameter("lag", "smoother", "fixed_lag.lag", "s", "s", applies=("smoother-fixed-lag",), label="fixed lag"),
     Parameter("innovation_gate", "ukf", "innovation_gate", applies=("ukf",), label="UKF innovation gate"),
