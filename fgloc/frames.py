@@ -265,3 +265,13 @@ def so3_right_jacobian(w):
     b = np.where(small, 1.0 / 6.0 - th2 / 120.0, (safe - np.sin(safe)) / (np.where(small, 1.0, th2) * safe))
     W = skew(w)
     return np.eye(3) - a * W + b * (W @ W)
+
+
+def autopilot_A(att_ned):
+    """``A = R_ENU_NED R_NED_FRD R_FRD_FLU`` (..., 3, 3) of the autopilot attitude, so that its
+    R_L_B is ``Rz(o_la)^T A`` (spec section 1).  ``att_ned``: (roll, pitch, yaw) (..., 3) or
+    the matrices R_NED_FRD (..., 3, 3)."""
+    att = np.asarray(att_ned, dtype=float)
+    if att.shape[-2:] != (3, 3):
+        att = euler_zyx_to_matrix(att[..., 0], att[..., 1], att[..., 2])
+    return R_ENU_NED @ att @ R_FRD_FLU

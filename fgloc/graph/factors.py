@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
-from fgloc.frames import (R_ENU_NED, R_FRD_FLU, euler_zyx_to_matrix, skew, so3_exp, so3_log, so3_right_jacobian,
+from fgloc.frames import (R_FRD_FLU, autopilot_A, skew, so3_exp, so3_log, so3_right_jacobian,  # noqa: F401
                           so3_right_jacobian_inv)
 from fgloc.models import cartesian_to_rae, rae_jacobian, rae_residual
 
@@ -56,16 +56,6 @@ def Rz_T(o_la: float) -> np.ndarray:
     """``Rz(o_la)^T`` (3, 3): ENU -> L."""
     c, s = math.cos(o_la), math.sin(o_la)
     return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def autopilot_A(att_ned) -> np.ndarray:
-    """``A = R_ENU_NED R_NED_FRD R_FRD_FLU`` (..., 3, 3), so that the autopilot's R_L_B is
-    ``Rz(o_la)^T A`` (spec section 1).  ``att_ned``: (roll, pitch, yaw) (..., 3) or the
-    matrices R_NED_FRD (..., 3, 3)."""
-    att = np.asarray(att_ned, float)
-    if att.shape[-2:] != (3, 3):
-        att = euler_zyx_to_matrix(att[..., 0], att[..., 1], att[..., 2])
-    return R_ENU_NED @ att @ R_FRD_FLU
 
 
 def autopilot_R_L_B(att_ned, o_la) -> np.ndarray:

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fgloc.frames import R_ENU_NED, R_FRD_FLU, euler_zyx_to_matrix, rot_z, wrap_angle
+from fgloc.frames import R_ENU_NED, autopilot_A, rot_z, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -42,12 +42,6 @@ class InitialEstimate:
     o_la_source: str = "pairs"
     vision_detections: int = 0
     ippe_second_chosen: int = 0
-
-
-def autopilot_A(rpy_ned) -> np.ndarray:
-    """``A = R_ENU_NED R_NED_FRD R_FRD_FLU`` (n, 3, 3), so that ``R_L_B = Rz(o_la)^T A``."""
-    rpy = np.asarray(rpy_ned, float)
-    return R_ENU_NED @ euler_zyx_to_matrix(rpy[:, 0], rpy[:, 1], rpy[:, 2]) @ R_FRD_FLU
 
 
 def _pair_terms(lm, w, frame_idx, lm_id, t, window, max_pairs, rng):
