@@ -55,13 +55,18 @@ def check_regular(path: str | Path, limit: int, error=OSError) -> int:
         raise error(f"{path}: file not found") from None
     except OSError as exc:
         raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
+    _check_stat(path, st, limit, error)
+    return int(st.st_size)
+
+
+def _check_stat(path: Path, st, limit: int, error) -> None:
+    """Raise ``error`` for a special file or one over ``limit`` bytes, from its ``os.stat``."""
     bad = special_kind(st.st_mode)
     if bad:
         raise error(f"{path}: {bad}")
     if st.st_size > limit:
         raise error(f"{path}: {_size_text(st.st_size)}, more than the {_size_text(limit)} a file of this kind "
                     "may have")
-    return int(st.st_size)
 
 
 def read_limited(path: str | Path, limit: int, error=OSError) -> bytes:
@@ -88,12 +93,7 @@ def read_limited(path: str | Path, limit: int, error=OSError) -> bytes:
             st = os.fstat(fd)
         except OSError as exc:
             raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
-        bad = special_kind(st.st_mode)
-        if bad:
-            raise error(f"{path}: {bad}")
-        if st.st_size > limit:
-            raise error(f"{path}: {_size_text(st.st_size)}, more than the {_size_text(limit)} a file of this "
-                        "kind may have")
+        _check_stat(path, st, limit, error)
         chunks, total = [], 0
         while True:
             try:

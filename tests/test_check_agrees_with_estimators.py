@@ -17,13 +17,13 @@ import os
 import shutil
 
 import pytest
-import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fgloc.cli import main
 from fgloc.flight import read_telemetry
 from tests.foreign_flight import write_foreign_flight
+from tests.test_hardening_inputs import _set_yaml
 
 #: Examples per field (few: the suite stays fast; set FGLOC_FUZZ_EXAMPLES for a deeper search).
 EXAMPLES = int(os.environ.get("FGLOC_FUZZ_EXAMPLES", "3"))
@@ -72,15 +72,6 @@ def _number_text(x) -> str:
     if isinstance(x, float) and math.isinf(x):
         return "inf" if x > 0 else "-inf"
     return repr(x)
-
-
-def _set_yaml(path, keys, value):
-    data = yaml.safe_load(path.read_text())
-    node = data
-    for k in keys[:-1]:
-        node = node[k]
-    node[keys[-1]] = value
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
 
 
 def _set_csv(path, column, row, value):

@@ -29,7 +29,7 @@ def test_equals_linear_kalman_filter(vectorized):
     rng = np.random.default_rng(4)
     n = 7                                               # the thesis's dimension and sigma-point scaling
     F = np.eye(n) + 0.1 * rng.normal(size=(n, n))
-    H1, H2 = rng.normal(size=(3, n)), rng.normal(size=(3, n))
+    Ha, Hb = rng.normal(size=(3, n)), rng.normal(size=(3, n))
     Q = np.diag(rng.uniform(0.01, 0.1, n))
     R1, R2 = np.diag(rng.uniform(0.1, 0.5, 3)), np.diag(rng.uniform(0.1, 0.5, 3))
     x0 = rng.normal(size=n)
@@ -53,7 +53,7 @@ def test_equals_linear_kalman_filter(vectorized):
         assert np.allclose(ukf.x, kf.x, atol=1e-9) and np.allclose(ukf.P, kf.P, atol=1e-9)
         if k % 5 == 4:
             continue                                    # prediction only: no measurement this step
-        for H, R in ((H1, R1), (H2, R2)):               # two sequential updates per prediction
+        for H, R in ((Ha, R1), (Hb, R2)):               # two sequential updates per prediction
             z = H @ x_true + rng.multivariate_normal(np.zeros(3), R)
             assert ukf.update(z, R=R, H=H)
             kf.update(z, H, R)
