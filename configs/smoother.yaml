@@ -54,9 +54,12 @@ smoother:
     misalignment:            # camera misalignment M(0) (spec section 5): mounting error + attitude bias
       estimate: true
       prior_sigma: 0.035     # rad per axis (2 deg)
-    intrinsics:              # the lens K(0) (corners model, plumb_bob): camera.yaml's calibration refined;
-      estimate: false        # off: cx, cy trade with the misalignment and fx, fy with the altitude
-      prior_sigma: [3.0, 3.0, 3.0, 3.0, 0.01, 0.02, 0.001, 0.001]   # fx, fy, cx, cy px; k1, k2, p1, p2
+    intrinsics:              # the lens K(0) (corners model, plumb_bob): camera.yaml's calibration refined
+      estimate: true
+      # the calibration's own 1-sigma (fgloc calibrate prints it; OpenCV calibrateCamera's
+      # stdDeviationsIntrinsics): here a checkerboard calibration of a 5 MP camera, 20-30 views.
+      # Never pinned: what the flight cannot see keeps this uncertainty in the poses' covariances
+      prior_sigma: [0.5, 0.5, 1.0, 1.0, 0.001, 0.002, 0.0001, 0.0001]   # fx, fy, cx, cy px; k1, k2, p1, p2
     rolling_shutter:         # camera.yaml readout_time: each point at its row's time (spec section 1)
       model: true
       estimate_readout: false

@@ -21,7 +21,7 @@ PX = {"pixel_sigma": 0.1, "declared_pixel_sigma": 0.1}
 
 
 def _flight(*sources, seed=5, **world):
-    w = dataclasses.replace(REAL.only(*sources), **PX, **world)
+    w = dataclasses.replace(REAL.only(*sources), **{**PX, **world})
     return simulate(SIM, seed=seed, world=w)
 
 
@@ -82,6 +82,38 @@ def test_rolling_shutter_modelled_and_readout_estimated():
         CFG.calibration, rolling_shutter=dataclasses.replace(CFG.calibration.rolling_shutter, estimate_readout=True)))
     tr2 = smooth(short, est, progress=False)
     assert abs(tr2.info["calibration"]["readout_time"] - 0.05) < 0.05 * 0.05   # within 5 %
+
+
+def _nees(tr, truth):
+    k = np.searchsorted(truth.t, tr.t)
+    vis = tr.landmarks_in_view > 0
+    e = (tr.p_L - truth.p_L[k])[vis]
+    return float(np.mean(np.einsum("ni,nij,nj->n", e, np.linalg.inv(tr.position_cov[vis]), e)))
+
+
+def test_lens_refined_within_its_calibration_uncertainty():
+    """A lens that differs from camera.yaml by its calibration's own uncertainty: modelled, the
+    trajectory is near the exact lens's and its covariances honest; left out, the shared lens
+    error is a bias the covariances do not show."""
+    res = _flight("lens", seed=2, pixel_sigma=0.025)
+    exact = dataclasses.replace(res.flight, camera=dataclasses.replace(
+        res.flight.camera, K=res.truth.camera.K, dist=res.truth.camera.dist))
+    no_lens = dataclasses.replace(CFG, calibration=dataclasses.replace(
+        CFG.calibration, intrinsics=dataclasses.replace(CFG.calibration.intrinsics, estimate=False)))
+    tr = smooth(res.flight, CFG, progress=False)
+    fixed = smooth(res.flight, no_lens, progress=False)
+    known = smooth(exact, no_lens, progress=False)
+    assert "intrinsics" not in tr.info["calibration_pinned"]
+    assert _rmse(tr, res.truth) < 1.3 * _rmse(known, res.truth)
+    assert _rmse(tr, res.truth) < 0.6 * _rmse(fixed, res.truth)
+    assert _nees(tr, res.truth) < 3 * 3 and _nees(fixed, res.truth) > 3 * 3   # 3 dof: honest only when modelled
+    cal = tr.info["calibration"]
+    names = ("fx", "fy", "cx", "cy")
+    K_true = np.asarray(res.truth.camera.K, float)
+    true = np.array([K_true[0, 0], K_true[1, 1], K_true[0, 2], K_true[1, 2]])
+    est = np.array([cal["intrinsics"][n] for n in names])
+    sig = np.array([cal["intrinsics_sigma"][n] for n in names])
+    assert np.all(np.abs(est - true) < 4 * sig)
 
 
 def test_global_shutter_flight_is_the_same_with_readout_zero():

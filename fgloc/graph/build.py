@@ -18,7 +18,7 @@ rolling shutter (camera.yaml ``readout_time``).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import gtsam
 import numpy as np
@@ -60,11 +60,15 @@ PIN_SCALE = 1e-6
 @dataclass
 class CalibrationPrior:
     """The prior of one calibration constant: its key, mean (a vector; the misalignment's
-    rotation vector) and per-component sigma."""
+    rotation vector) and per-component sigma.  ``pinnable``: a loose guard prior, whose
+    components the flight does not observe are pinned at the mean (the observability check);
+    False for a prior that is the constant's known uncertainty (the lens calibration's), kept
+    so that it reaches the poses' covariances."""
 
     key: int
     mean: np.ndarray
     sigma: np.ndarray
+    pinnable: bool = True
 
     def factor(self, pinned=None):
         """The prior factor; components in ``pinned`` (bool mask) held at the mean."""
@@ -234,8 +238,13 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                     misalignment0=F.so3_exp_matrix(m0) if cal.enabled else np.eye(3))
     if held:
         refine = False                                   # the map as the earlier run refined it
+    plumb_bob = cam.distortion_model == "plumb_bob" and not np.any(np.asarray(cam.dist)[5:])
     var.intrinsics = (cal.enabled and cal.intrinsics.estimate and _measurement_model(meas_cfg, flight) == "corners"
-                      and cam.distortion_model == "plumb_bob" and not np.any(np.asarray(cam.dist)[5:]))
+                      and plumb_bob and not held)
+    if held and plumb_bob and (start or {}).get("intrinsics"):
+        # the lens as the earlier run refined it
+        K_held, dist_held = F.with_intrinsics(cam.K, cam.dist, [float(start["intrinsics"][k]) for k in F.INTRINSICS])
+        cam = replace(cam, K=K_held, dist=dist_held)
     shutter = cal.enabled and rs.model and (readout0 > 0 or var.readout)
     warnings = []
     if cal.enabled and cal.misalignment.estimate and not var.misalignment and not held:
@@ -289,7 +298,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     if var.intrinsics:
         k0 = F.intrinsics_vector(cam.K, cam.dist)
         values.insert(LENS, k0)
-        constants["intrinsics"] = CalibrationPrior(LENS, k0, np.asarray(cal.intrinsics.prior_sigma, float))
+        constants["intrinsics"] = CalibrationPrior(LENS, k0, np.asarray(cal.intrinsics.prior_sigma, float),
+                                                   pinnable=False)
     if var.readout:
         values.insert(READOUT, np.array([readout0]))
         constants["readout_time"] = CalibrationPrior(READOUT, np.array([readout0]), np.array([rs.readout_prior_sigma]))

@@ -139,14 +139,17 @@ class MisalignmentConfig:
 @dataclass(frozen=True)
 class IntrinsicsConfig:
     """The lens as a variable ``K(0)`` (corners model, plumb_bob lens): [fx, fy, cx, cy] px and
-    [k1, k2, p1, p2], priors of ``prior_sigma`` around camera.yaml's calibration.  Off by
-    default: on near-level flights over a flat layout cx, cy trade with the misalignment and
-    fx, fy with the altitude, and refining the distortion alone did not improve the
-    trajectory in the real-world benchmark."""
+    [k1, k2, p1, p2], priors of ``prior_sigma`` around camera.yaml's calibration.
 
-    estimate: bool = False
+    ``prior_sigma`` is the calibration's own uncertainty (``fgloc calibrate`` prints it), not a
+    loose guard: the flight refines what it sees of the lens and the rest keeps the prior's
+    uncertainty, which reaches the poses' covariances.  So the lens is never pinned by the
+    observability check (a lens error is shared by every frame: left out of the model it is a
+    bias the covariances cannot show)."""
+
+    estimate: bool = True
     prior_sigma: tuple[float, float, float, float, float, float, float, float] = (
-        3.0, 3.0, 3.0, 3.0, 0.01, 0.02, 0.001, 0.001)
+        0.5, 0.5, 1.0, 1.0, 0.001, 0.002, 0.0001, 0.0001)
 
 
 @dataclass(frozen=True)

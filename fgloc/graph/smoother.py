@@ -322,6 +322,8 @@ def _unobserved(prob: Problem, marg, ratio: float, pinned: dict) -> dict:
     is above ``ratio`` of their prior sigma (the flight did not observe them)."""
     out = {}
     for name, c in prob.constants.items():
+        if not c.pinnable:
+            continue
         sig = np.sqrt(np.clip(np.diag(marg.marginalCovariance(c.key)), 0, None))
         mask = (sig > ratio * c.sigma) & ~pinned.get(name, np.zeros(len(sig), bool))
         if mask.any():
