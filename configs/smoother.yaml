@@ -83,6 +83,8 @@ smoother:
     first_pose_sigma: 10.0   # m / rad, weak prior on the first pose
     gate_prediction_sigma: 0.05  # m, position uncertainty of a new frame's initial pose for the gate
     gate_prediction_rotation_sigma: 0.01  # rad, its rotation uncertainty (the autopilot attitude's few mrad)
+    calibration: prior       # an earlier (batch) run's constants: prior (variables, that run's posterior as their
+                             # prior: their uncertainty reaches the poses) | fixed (held at its values)
 
   optimizer:                 # batch Levenberg-Marquardt (GTSAM's algorithm and parameters either way)
     # python: GTSAM's LM loop driven from Python over GTSAM's own linearisation of the graph,
@@ -106,3 +108,5 @@ smoother:
     max_pairs: 20000         # at most this many pairs (a fixed-seed random subset)
     vision_max_detections: 200  # PnP solves for the vision-yaw O_LA when no pair sees it
     fallback_neighbours: 5   # count; a frame with no detection within window uses the nearest one and this many each side
+    reidentify: true         # a detection whose landmark, seen from its frame's position, lies within cluster_radius of
+                             # exactly one other landmark takes that id (a misread id circle; counted, warned)

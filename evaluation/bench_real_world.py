@@ -7,8 +7,10 @@ grid), ``--seeds`` seeds each.  For every source (and "all", and "ideal") the sa
 flown, so a figure divided by the ideal world's is a ratio on the same flights.  Per estimator
 and source it prints the 3-D position RMSE and mean |error| per L axis over the frames with
 landmarks in view (mm), the ratio to the ideal world, the position NEES, the share of frames
-whose truth lies inside 3 sigma per axis, and the smoother's calibration against the truth in
-truth.yaml (time offset, misalignment, landmark offsets); then the time per flight as a share
+whose truth lies inside 3 sigma per axis (ratio*: the ratio with the map's common placement
+error taken out, which no flight can observe: the landmarks define L), and the smoother's calibration against the truth in
+truth.yaml (time offset, misalignment - in all, its tilt and about the optical axis, with that
+axis's error over its reported sigma - landmark offsets); then the time per flight as a share
 of the flight's duration and the targets.
 
     python evaluation/bench_real_world.py [--seeds 10] [--pixel-sigma PX] [--workers 2]
@@ -58,15 +60,28 @@ def _world(source: str, pixel_sigma):
     return dataclasses.replace(w, pixel_sigma=pixel_sigma, declared_pixel_sigma=pixel_sigma)
 
 
-def _score(tr, truth):
+def _map_shift(flight, truth):
+    """The map's common placement error (3,): true minus declared corner 0, averaged over the
+    detections.  No flight can observe it (the landmarks define L); an estimate that follows
+    the declared map is off by it."""
+    true = {lm.id: np.asarray(lm.position, float) for lm in truth.landmarks.landmarks}
+    ids = np.asarray(flight.detections.landmark_id)
+    d = [true[lm.id] - np.asarray(lm.position, float) for lm in flight.landmarks.landmarks if lm.id in true]
+    w = [np.sum(ids == lm.id) for lm in flight.landmarks.landmarks if lm.id in true]
+    return np.average(np.array(d), axis=0, weights=np.array(w, float)) if sum(w) else np.zeros(3)
+
+
+def _score(tr, truth, map_shift=None):
     k = np.searchsorted(truth.t, tr.t)
     err = tr.p_L - truth.p_L[k]
     vis = tr.landmarks_in_view > 0
     e, cov = err[vis], tr.position_cov[vis]
+    e_gauge = e if map_shift is None else e - map_shift
     sig = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0, None))
     ok = np.all(np.isfinite(cov.reshape(len(cov), -1)), axis=1) & np.all(sig > 0, axis=1)
     nees = np.einsum("ni,nij,nj->n", e[ok], np.linalg.inv(cov[ok]), e[ok]) if ok.any() else np.array([np.nan])
     return {"rmse": float(np.sqrt(np.mean(np.sum(e**2, 1)))), "mae": np.mean(np.abs(e), 0),
+            "rmse_gauge": float(np.sqrt(np.mean(np.sum(e_gauge**2, 1)))),
             "nees": float(np.mean(nees)), "cover": np.mean(np.abs(e[ok]) <= 3 * sig[ok], 0)}
 
 
@@ -78,6 +93,14 @@ def _calibration_errors(info, truth_cal):
     if "camera_misalignment" in cal:
         d = so3_log(so3_exp(np.asarray(cal["camera_misalignment"])).T @ so3_exp(np.asarray(truth_cal["camera_misalignment"])))
         out["misalign_deg"] = float(np.degrees(np.linalg.norm(d)))
+        # camera x, y: the tilt; camera z (the optical axis, near the vertical): the axis that
+        # trades with O_LA; its error in units of the reported sigma
+        out["tilt_deg"] = float(np.degrees(np.linalg.norm(d[:2])))
+        out["vertical_deg"] = float(np.degrees(abs(d[2])))
+        sig = cal.get("camera_misalignment_sigma")
+        if sig:
+            out["vertical_z"] = float(abs(d[2]) / max(float(sig[2]), 1e-12))
+            out["vertical_sigma_deg"] = float(np.degrees(sig[2]))
     offs = cal.get("landmark_offsets")
     if offs and truth_cal.get("landmark_offsets"):
         tru = {str(k): np.asarray(v, float) for k, v in truth_cal["landmark_offsets"].items()}
@@ -105,7 +128,7 @@ def run_one(job):
         except FglocError as exc:
             out[name] = {"failed": str(exc)[:120]}
             continue
-        s = _score(tr, res.truth)
+        s = _score(tr, res.truth, _map_shift(res.flight, res.truth))
         s["time_share"] = (time.perf_counter() - t0) / duration
         if name != "ukf":
             s.update(_calibration_errors(tr.info, res.truth.calibration))
@@ -151,7 +174,7 @@ def main(argv=None) -> int:
             for s in range(args.first_seed, args.first_seed + args.seeds):
                 r = results[(f, "ideal", s)].get(est, {})
                 ideal[(est, f, s)] = r.get("rmse", np.nan)
-    header = (f"{'world':<18}{'estimator':<28}{'RMSE mm':>9}{'x/y/z mean|e| mm':>20}{'ratio':>7}"
+    header = (f"{'world':<18}{'estimator':<28}{'RMSE mm':>9}{'x/y/z mean|e| mm':>20}{'ratio':>7}{'ratio*':>7}"
               f"{'NEES':>8}{'3sig cover x/y/z':>19}{'fail':>5}")
     targets = {}
     for f in FLIGHTS:
@@ -166,21 +189,27 @@ def main(argv=None) -> int:
                     continue
                 ratio = np.median([r["rmse"] / ideal[(est, f, s)] for r, s in
                                    zip(rows, range(args.first_seed, args.first_seed + args.seeds)) if "rmse" in r])
+                ratio_g = np.median([r["rmse_gauge"] / ideal[(est, f, s)] for r, s in
+                                     zip(rows, range(args.first_seed, args.first_seed + args.seeds)) if "rmse" in r])
                 mae = np.median([r["mae"] for r in good], axis=0) * 1e3
                 cov = np.min([r["cover"] for r in good], axis=0) * 100
                 print(f"{src:<18}{est:<28}{1e3 * _median(good, 'rmse'):>9.2f}{'/'.join(f'{v:.1f}' for v in mae):>20}"
-                      f"{ratio:>7.2f}{_median(good, 'nees'):>8.2f}{'/'.join(f'{v:.0f}' for v in cov):>19}"
+                      f"{ratio:>7.2f}{ratio_g:>7.2f}{_median(good, 'nees'):>8.2f}{'/'.join(f'{v:.0f}' for v in cov):>19}"
                       f"{len(rows) - len(good):>5}")
                 if est == "smoother (default)":
-                    targets[(f, src)] = (ratio, mae, _median(good, "nees"), cov, good)
+                    targets[(f, src)] = (ratio, mae, _median(good, "nees"), cov, good, ratio_g)
         print(f"\ncalibration against truth ({f}, default smoother; median [max] over seeds)")
         for src in sources:
             good = targets[(f, src)][4] if (f, src) in targets else []
             parts = []
-            for key, unit in (("offset_ms", "ms"), ("misalign_deg", "deg"), ("landmark_mm", "mm")):
+            for key, unit in (("offset_ms", "ms"), ("misalign_deg", "deg"), ("tilt_deg", "deg"),
+                              ("vertical_deg", "deg"), ("vertical_sigma_deg", "deg"), ("vertical_z", "sigma"),
+                              ("landmark_mm", "mm")):
                 v = [r[key] for r in good if key in r]
                 if v:
-                    parts.append(f"{key.split('_')[0]} {np.median(v):.3f} [{np.max(v):.3f}] {unit}")
+                    label = {"vertical_sigma_deg": "its sigma", "vertical_z": "|error|/sigma"}.get(
+                        key, key.split('_')[0])
+                    parts.append(f"{label} {np.median(v):.3f} [{np.max(v):.3f}] {unit}")
             print(f"  {src:<18}" + ("; ".join(parts) if parts else "-"))
     print("\ntime per flight, share of the flight's duration (median [max]):")
     for est in ESTIMATORS:
@@ -191,8 +220,8 @@ def main(argv=None) -> int:
     for f in FLIGHTS:
         if (f, "all") not in targets:
             continue
-        ratio, mae, nees, cov, _ = targets[(f, "all")]
-        print(f"  {f:<16} RMSE ratio to ideal {ratio:.2f} (<= 1.3)  mean|e| {'/'.join(f'{v:.1f}' for v in mae)} mm "
+        ratio, mae, nees, cov, _, ratio_g = targets[(f, "all")]
+        print(f"  {f:<16} RMSE ratio to ideal {ratio:.2f} (<= 1.3; {ratio_g:.2f} without the map's common shift)  mean|e| {'/'.join(f'{v:.1f}' for v in mae)} mm "
               f"(<= 5)  NEES {nees:.2f}  3-sigma coverage min {'/'.join(f'{v:.0f}' for v in cov)} % (>= 97)")
         if (f, "ideal") in targets:
             print(f"  {'':<16} ideal world with calibration on vs off: see the 'ideal' rows (<= 1.05 x)")

@@ -147,3 +147,15 @@ def test_a_constant_the_flight_cannot_see_stays_at_its_prior_and_is_named():
     if "camera_misalignment" in pinned:
         m = np.asarray(tr.info["calibration"]["camera_misalignment"])
         assert np.all(np.abs(m[np.asarray(pinned["camera_misalignment"])]) < 1e-6)   # at the prior: zero
+
+
+def test_fixed_lag_carries_the_batch_lens_with_its_uncertainty():
+    """The fixed-lag smoother takes the lens a batch run refined as a variable whose prior is that
+    run's posterior: its covariances stay honest; held fixed, they leave the lens's error out."""
+    res = _flight("lens", seed=2, pixel_sigma=0.025)
+    carried = smooth(res.flight, CFG, mode="fixed-lag", progress=False)
+    fixed_cfg = dataclasses.replace(CFG, fixed_lag=dataclasses.replace(CFG.fixed_lag, calibration="fixed"))
+    fixed = smooth(res.flight, fixed_cfg, mode="fixed-lag", progress=False)
+    assert "intrinsics" in carried.info["calibration"] and "intrinsics" not in fixed.info["calibration"]
+    assert _nees(carried, res.truth) < 3 * 3 < _nees(fixed, res.truth)
+    assert _rmse(carried, res.truth) < 1.3 * _rmse(fixed, res.truth)

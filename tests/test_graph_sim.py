@@ -57,22 +57,45 @@ def test_accuracy_modes_and_honest_covariance(thesis_flight):
     assert rm["propagated"] < 0.6 * _rmse(u, res.truth)
 
 
-def test_wrong_landmark_ids_are_rejected(thesis_flight):
-    res = thesis_flight
-    det = res.flight.detections
-    rng = np.random.default_rng(4)
+def _misread(flight, share, seed):
+    det = flight.detections
+    rng = np.random.default_rng(seed)
     ids = det.landmark_id.copy()
-    bad = rng.choice(len(ids), int(round(0.1 * len(ids))), replace=False)
+    bad = rng.choice(len(ids), int(round(share * len(ids))), replace=False)
     for i in bad:
         ids[i] = (ids[i] + rng.integers(1, 15)) % 15
-    corrupted = dataclasses.replace(res.flight, detections=dataclasses.replace(det, landmark_id=ids))
+    return dataclasses.replace(flight, detections=dataclasses.replace(det, landmark_id=ids)), bad
+
+
+def test_wrong_landmark_ids_are_rejected(thesis_flight):
+    res = thesis_flight
+    corrupted, bad = _misread(res.flight, 0.1, 4)
     clean = smooth(res.flight, CFG, progress=False)
-    tr = smooth(corrupted, CFG, progress=False)
+    plain = _with(initialisation={"reidentify": False})
+    tr = smooth(corrupted, plain, progress=False)
     assert _rmse(tr, res.truth) <= 1.5 * _rmse(clean, res.truth)
     assert set(bad) <= set(tr.info["rejected_rows"])           # every wrong id was caught
     assert tr.info["rejected"] <= len(bad) + 5
-    fl = smooth(corrupted, CFG, mode="fixed-lag", progress=False)
+    assert tr.info["reidentified_detections"] == 0
+    fl = smooth(corrupted, plain, mode="fixed-lag", progress=False)
     assert _rmse(fl, res.truth) <= 1.5 * _rmse(clean, res.truth)
+
+
+@pytest.mark.parametrize("share", [0.1, 0.5])
+def test_misread_ids_are_reidentified(thesis_flight, share):
+    """A misread id keeps the geometry of the landmark really seen: the detection takes the id of
+    the landmark at the position it puts its landmark, and the flight is solved as if clean."""
+    res = thesis_flight
+    corrupted, bad = _misread(res.flight, share, 4)
+    clean = smooth(res.flight, CFG, progress=False)
+    tr = smooth(corrupted, CFG, progress=False)
+    fixed = set(tr.info["reidentified_rows"])
+    assert len(fixed & set(bad)) >= 0.9 * len(bad)
+    assert len(fixed - set(bad)) == 0                          # no correct id was changed
+    assert _rmse(tr, res.truth) <= 1.2 * _rmse(clean, res.truth)
+    assert any("re-identified" in w for w in tr.info["warnings"])
+    fl = smooth(corrupted, CFG, mode="fixed-lag", progress=False)
+    assert _rmse(fl, res.truth) <= 1.5 * _rmse(tr, res.truth)
 
 
 def test_time_offset_of_60_ms_is_recovered():

@@ -90,7 +90,8 @@ def test_fixed_lag_holds_the_calibration_of_a_batch_run():
     batch = smooth(flight, CFG, progress=False)
     tr = smooth(flight, CFG, mode="fixed-lag", progress=False)
     assert tr.info["calibration_held_from"] == "batch"          # the window cannot calibrate: batch did
-    assert tr.info["calibration"]["time_offset"] == batch.info["calibration"]["time_offset"]
+    # carried at the batch's value (here pinned there: constant motion cannot time it)
+    assert tr.info["calibration"]["time_offset"] == pytest.approx(batch.info["calibration"]["time_offset"], abs=1e-9)
     assert "camera_misalignment" not in tr.info["calibration"]   # held, not estimated again
     assert tr.o_la == pytest.approx(batch.o_la, abs=1e-6) and tr.o_la_sigma == pytest.approx(batch.o_la_sigma)
     np.testing.assert_allclose(tr.p_L, truth["p_L"], atol=1e-4)

@@ -31,7 +31,7 @@ from fgloc.graph import factors as F
 from fgloc.graph import noise as N
 from fgloc.graph.config import SmootherConfig
 from fgloc.graph.evaluator import AttitudeRows, FactorSet, LandmarkRows, Variables, VelocityRows
-from fgloc.graph.initialise import InitialEstimate, initialise
+from fgloc.graph.initialise import InitialEstimate, initialise, reidentify
 from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, L, X, Y
 from fgloc.measurements import frame_times, group_by_frame
 from fgloc.models import MeasurementNoise, rae_jacobian
@@ -85,6 +85,11 @@ class CalibrationPrior:
             values.update(self.key, gtsam.Rot3.Expmap(np.where(pinned, self.mean, cur)))
         else:
             values.update(self.key, np.where(pinned, self.mean, values.atVector(self.key)))
+
+
+#: At most this many rounds of id correction and initialisation (each corrects the ids with the
+#: start the previous ones gave).
+REIDENTIFY_ROUNDS = 4
 
 
 @dataclass
@@ -226,21 +231,27 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     # variable is linearised into the marginals of every frame leaving the window at its
     # estimate of that moment, so one that starts far from its value (the misalignment from
     # zero) drags the trajectory.  Started from an earlier (batch) run's calibration, the
-    # fixed-lag smoother holds those constants at its values; without one it estimates the
-    # time offset (and latency) alive, as O_LA, and leaves the misalignment out (warned).
+    # fixed-lag smoother carries each constant at that run's value: as a variable whose prior
+    # is that run's posterior (``fixed_lag.calibration: prior``, so its uncertainty reaches the
+    # poses' covariances; not the misalignment and O_LA, see _carried_sigmas) or held fixed
+    # (``fixed``).  Without one it estimates the time offset (and latency) alive, as O_LA, and
+    # leaves the misalignment out (warned).
     held = mode != "batch" and bool(start)
+    carried = _carried_sigmas(start) if held and config.fixed_lag.calibration == "prior" else {}
     m0 = np.asarray((start or {}).get("camera_misalignment", np.zeros(3)), float)
-    var = Variables(offset=cal.enabled and cal.time_offset.estimate and not held,
-                    latency=cal.enabled and cal.velocity_latency.estimate and not held,
-                    misalignment=cal.enabled and cal.misalignment.estimate and mode == "batch",
-                    readout=cal.enabled and rs.model and rs.estimate_readout and not held,
+    var = Variables(offset=cal.enabled and cal.time_offset.estimate and (not held or "time_offset" in carried),
+                    latency=cal.enabled and cal.velocity_latency.estimate and (not held or "velocity_latency" in carried),
+                    misalignment=(cal.enabled and cal.misalignment.estimate
+                                  and (mode == "batch" or "camera_misalignment" in carried)),
+                    readout=(cal.enabled and rs.model and rs.estimate_readout
+                             and (not held or "readout_time" in carried)),
                     offset0=offset0, latency0=latency0, readout0=readout0 if (cal.enabled and rs.model) else 0.0,
                     misalignment0=F.so3_exp_matrix(m0) if cal.enabled else np.eye(3))
     if held:
         refine = False                                   # the map as the earlier run refined it
     plumb_bob = cam.distortion_model == "plumb_bob" and not np.any(np.asarray(cam.dist)[5:])
     var.intrinsics = (cal.enabled and cal.intrinsics.estimate and _measurement_model(meas_cfg, flight) == "corners"
-                      and plumb_bob and not held)
+                      and plumb_bob and (not held or "intrinsics" in carried))
     if held and plumb_bob and (start or {}).get("intrinsics"):
         # the lens as the earlier run refined it
         K_held, dist_held = F.with_intrinsics(cam.K, cam.dist, [float(start["intrinsics"][k]) for k in F.INTRINSICS])
@@ -261,8 +272,16 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     if flight.detections.corners_px is not None:
         det_px = np.concatenate([m.corners_px for m in per_frame if m is not None])
         vision = (det_px, C.landmark_yaws(det_id, lm_by_id), lmap.corners_own(), cam)
-    init = initialise(t, rpy, d_ned, (det_frame, det_id, det_v),
-                      {i: lm.position for i, lm in lm_by_id.items()}, config.initialisation, vision)
+    lm_pos = {i: lm.position for i, lm in lm_by_id.items()}
+    init = initialise(t, rpy, d_ned, (det_frame, det_id, det_v), lm_pos, config.initialisation, vision)
+    read_id = det_id
+    for _ in range(REIDENTIFY_ROUNDS if config.initialisation.reidentify else 0):
+        new_id = reidentify(init, det_frame, det_id, det_v, lm_pos, config.initialisation.cluster_radius)
+        if np.array_equal(new_id, det_id):
+            break
+        det_id = new_id                                      # misread ids: start again with the corrected ones
+        init = initialise(t, rpy, d_ned, (det_frame, det_id, det_v), lm_pos, config.initialisation, vision)
+    relabelled = det_id != read_id
 
     values = gtsam.Values()
     for k in range(n):
@@ -279,30 +298,37 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     priors = [F.scalar_prior_factor(OLA, o_la0, ola_sigma)]
     constants: dict[str, CalibrationPrior] = {}
     pinned: dict[str, np.ndarray] = {}
+
+    def prior(name, key, mean, sigma, pinnable=True):
+        """The constant's prior: the configured one, or the earlier run's posterior it carries."""
+        if name in carried:
+            sigma, pinnable = carried[name], False
+            mask = np.asarray((start.get("calibration_pinned") or {}).get(name, np.zeros(len(sigma), bool)), bool)
+            if mask.any():
+                pinned[name] = mask
+        constants[name] = CalibrationPrior(key, np.asarray(mean, float), np.asarray(sigma, float), pinnable)
+
     if var.offset:
         values.insert(OFFSET, np.array([offset0]))
-        constants["time_offset"] = CalibrationPrior(OFFSET, np.array([offset0]),
-                                                    np.array([cal.time_offset.prior_sigma]))
+        prior("time_offset", OFFSET, [offset0], [cal.time_offset.prior_sigma])
         if coarse is not None and coarse.attitude_cue is None:
             # the camera saw too little rotation to time it against the autopilot: the graph's own
             # curvature in T then comes from the telemetry's noise, not from the flight
             pinned["time_offset"] = np.array([True])
     if var.latency:
         values.insert(LATENCY, np.array([latency0]))
-        constants["velocity_latency"] = CalibrationPrior(LATENCY, np.array([latency0]),
-                                                         np.array([cal.velocity_latency.prior_sigma]))
+        prior("velocity_latency", LATENCY, [latency0], [cal.velocity_latency.prior_sigma])
     if var.misalignment:
         m0 = np.asarray((start or {}).get("camera_misalignment", np.zeros(3)), float)
         values.insert(MISALIGNMENT, gtsam.Rot3.Expmap(m0))
-        constants["camera_misalignment"] = CalibrationPrior(MISALIGNMENT, m0, np.full(3, cal.misalignment.prior_sigma))
+        prior("camera_misalignment", MISALIGNMENT, m0, np.full(3, cal.misalignment.prior_sigma))
     if var.intrinsics:
         k0 = F.intrinsics_vector(cam.K, cam.dist)
         values.insert(LENS, k0)
-        constants["intrinsics"] = CalibrationPrior(LENS, k0, np.asarray(cal.intrinsics.prior_sigma, float),
-                                                   pinnable=False)
+        prior("intrinsics", LENS, k0, cal.intrinsics.prior_sigma, pinnable=False)
     if var.readout:
         values.insert(READOUT, np.array([readout0]))
-        constants["readout_time"] = CalibrationPrior(READOUT, np.array([readout0]), np.array([rs.readout_prior_sigma]))
+        prior("readout_time", READOUT, [readout0], [rs.readout_prior_sigma])
     seen_ids = sorted({int(i) for i in det_id})
     if refine:
         for i in seen_ids:
@@ -422,6 +448,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         "detections": int(n_seen.sum()),
         "landmarks_seen": seen_ids,
         "unknown_id_detections": int(len(unknown_rows)),
+        "reidentified_detections": int(relabelled.sum()),
+        "reidentified_rows": sorted(int(r) for r in det_rows[relabelled]),
         "unknown_ids": unknown_ids,
         "repeated_id_detections": int(repeated),
         "telemetry_gaps_bridged": int(n_gap),
@@ -455,6 +483,24 @@ def _rpy(R_ned_frd):
     from fgloc.frames import matrix_to_euler_zyx
     roll, pitch, yaw = matrix_to_euler_zyx(R_ned_frd)
     return roll, pitch, yaw
+
+
+def _carried_sigmas(start: dict) -> dict[str, np.ndarray]:
+    """name -> (k,) sigma of each constant an earlier run's calibration (summary.json) gives
+    with a sigma; floored at a tiny positive value (a zero sigma is a constant held fixed).
+
+    The misalignment is not carried: about the vertical it trades with O_LA, which only the
+    velocity's direction separates, and within one window the pair wanders with the window's
+    noise, far from the batch's estimate; both stay held at the earlier run's values."""
+    out = {}
+    for name in ("time_offset", "velocity_latency", "readout_time"):
+        s = start.get(f"{name}_sigma")
+        if s is not None:
+            out[name] = np.maximum(np.atleast_1d(np.asarray(s, float)), 1e-12)
+    s = start.get("intrinsics_sigma")
+    if s and start.get("intrinsics"):
+        out["intrinsics"] = np.maximum(np.array([float(s[k]) for k in F.INTRINSICS]), 1e-12)
+    return out
 
 
 def _start_offsets(start: dict, det_id) -> np.ndarray:

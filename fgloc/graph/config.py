@@ -209,6 +209,9 @@ class FixedLagConfig:
     gate_prediction_sigma, gate_prediction_rotation_sigma : metres, radians: uncertainty of
         the predicted pose used to gate a new frame's detections before insertion (the
         telemetry attitude's own error is a few mrad).
+    calibration : how the constants of an earlier (batch) run enter: ``prior`` - variables
+        whose priors are that run's posteriors, so their uncertainty reaches the poses'
+        covariances; ``fixed`` - held at its values.
     """
 
     lag: float = 2.0
@@ -217,6 +220,7 @@ class FixedLagConfig:
     first_pose_sigma: float = 10.0
     gate_prediction_sigma: float = 0.05
     gate_prediction_rotation_sigma: float = 0.01
+    calibration: Literal["prior", "fixed"] = "prior"
 
 
 @dataclass(frozen=True)
@@ -252,6 +256,9 @@ class InitialisationConfig:
         in the O_LA search; max_pairs : at most this many pairs (a fixed-seed random subset).
     vision_max_detections : at most this many detections (evenly spread) solve PnP for the
         vision-yaw O_LA when no pair can see it.
+    reidentify : a detection whose landmark, seen from its frame's initial position, lies
+        within ``cluster_radius`` of exactly one other landmark takes that id (a misread id
+        circle; :func:`fgloc.graph.initialise.reidentify`).
     fallback_neighbours : a frame with no detection within ``window`` takes its consensus from
         the detections nearest in time: this many on each side of the nearest one (count).
     """
@@ -263,6 +270,7 @@ class InitialisationConfig:
     max_pairs: int = 20000
     vision_max_detections: int = 200
     fallback_neighbours: int = 5
+    reidentify: bool = True
 
 
 @dataclass(frozen=True)

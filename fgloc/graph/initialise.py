@@ -9,10 +9,13 @@
    every hypothesis is ``p_lm - Rz(-O_LA) w`` with ``w`` fixed, so the pair disagreement is a
    closed-form function of O_LA evaluated on a grid, then refined.  (This is the attitude vs
    vision-yaw comparison, done on all pairs at once: one landmark alone cannot fix O_LA.)
-3. Positions: per frame, the per-detection hypotheses that agree with a robust (median)
-   dead-reckoned consensus of the neighbouring frames are averaged; frames without an agreeing
+3. Positions: per frame, the per-detection hypotheses that agree with a robust (densest
+   cluster, :func:`_mode`) dead-reckoned consensus of the neighbouring frames are averaged; frames without an agreeing
    detection take the consensus (the velocity).  Wrong landmark ids thus never pull the start.
-4. When no two distinct landmarks are ever seen close in time (one landmark per frame, e.g.
+4. Misread ids (:func:`reidentify`): a detection that disagrees with its frame's position but
+   whose landmark, seen from that position, lies at another landmark of the map (and at no
+   second one) takes that landmark's id; the initialisation then runs again with those ids.
+5. When no two distinct landmarks are ever seen close in time (one landmark per frame, e.g.
    flying low), O_LA comes from the vision yaw instead: :func:`vision_o_la` solves PnP on the
    corner pixels (both IPPE solutions of the planar two-fold ambiguity), keeps the one whose
    gravity direction agrees with the autopilot's, and compares its yaw with the attitude's.
@@ -147,6 +150,28 @@ def vision_o_la(A_det, corners_px, yaw_det, corners_own, camera, max_detections:
     return float(wrap_angle(centre + np.median(wrap_angle(a - centre)))), len(a), second
 
 
+#: At most this many of a window's votes are tried as its consensus (evenly spaced in time).
+MODE_CANDIDATES = 32
+
+
+def _mode(votes, radius: float) -> np.ndarray:
+    """The most supported vote (3,): of the median and up to :data:`MODE_CANDIDATES` of the
+    ``votes`` (k, 3), the one with the most votes within ``radius``, averaged with them.
+
+    Votes of right ids cluster within centimetres; misread ones scatter over the map's other
+    landmarks, so the densest cluster is the right one even when half the votes are wrong,
+    where a median is dragged towards the side the other landmarks lie on."""
+    med = np.median(votes, axis=0)
+    if len(votes) < 3:
+        return med
+    pick = votes[np.unique(np.linspace(0, len(votes) - 1, min(len(votes), MODE_CANDIDATES)).astype(int))]
+    cand = np.vstack([med[None], pick])
+    near = np.linalg.norm(cand[:, None, :] - votes[None, :, :], axis=2) < radius      # (c, k)
+    support = near.sum(axis=1)
+    best = int(np.argmax(support))                       # ties: the median first
+    return votes[near[best]].mean(axis=0) if support[best] else med
+
+
 def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config, vision=None) -> InitialEstimate:
     """Initial O_LA, attitudes and positions.
 
@@ -196,7 +221,7 @@ def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config, vision=None)
             j0 = j - 1 if j > 0 and abs(t_sorted[j - 1] - t[k]) < abs(t_sorted[j] - t[k]) else j
             nb = config.fallback_neighbours
             a, b = max(0, j0 - nb), min(len(t_sorted), j0 + nb + 1)
-        consensus = D[k] + np.median(off_sorted[a:b], axis=0)
+        consensus = D[k] + _mode(off_sorted[a:b], config.cluster_radius)
         mine = np.flatnonzero(frame_idx == k)
         close = mine[np.linalg.norm(hyp[mine] - consensus, axis=1) < config.cluster_radius]
         if len(close):
@@ -208,3 +233,31 @@ def initialise(t, rpy_ned, d_ned, detections, landmark_pos, config, vision=None)
     return InitialEstimate(o_la=o_la, R_L_B=R_L_B, p_L=p, from_vision=from_vision, agreeing=agreeing,
                            ola_observable=observable and len(np.unique(lm_id)) >= 2, o_la_source=o_source,
                            vision_detections=n_vision, ippe_second_chosen=n_second)
+
+
+def reidentify(init: InitialEstimate, frame_idx, lm_id, v_B, landmark_pos, radius: float) -> np.ndarray:
+    """The detections' ids with misread ones corrected (m,).
+
+    A detection that does not agree with its frame's initial position (``init.agreeing``) puts
+    its landmark at ``q = p_L + R_L_B v_B`` in L (its geometry is that of the landmark really
+    seen; only the id circle was misread).  When exactly one landmark of the map lies within
+    ``radius`` of ``q`` and it is another than the detection's own, the detection takes that id.
+
+    frame_idx (m,), lm_id (m,), v_B (m, 3) as for :func:`initialise`; landmark_pos : dict id
+    -> (3,) corner 0 in L.
+    """
+    lm_id = np.asarray(lm_id).copy()
+    suspect = np.flatnonzero(~np.asarray(init.agreeing, bool))
+    if not len(suspect) or len(landmark_pos) < 2:
+        return lm_id
+    ids = np.array(sorted(landmark_pos), int)
+    P = np.array([landmark_pos[int(i)] for i in ids], float)
+    k = np.asarray(frame_idx)[suspect]
+    q = init.p_L[k] + np.einsum("mij,mj->mi", init.R_L_B[k], np.asarray(v_B, float)[suspect])
+    d = np.linalg.norm(q[:, None, :] - P[None, :, :], axis=2)            # (s, landmarks)
+    near = d < radius
+    unique = near.sum(axis=1) == 1
+    best = ids[np.argmin(d, axis=1)]
+    take = unique & (best != lm_id[suspect])
+    lm_id[suspect[take]] = best[take]
+    return lm_id

@@ -398,6 +398,11 @@ def _quality_warnings(prob: Problem, info: dict) -> list[str]:
                       "(calibration is off)")
         out.append(f"{info['rejected']} of {info['detections']} detections ({100 * share:.0f} %) were rejected by "
                    f"the chi-square gate: likely {cause}")
+    n_reid = info.get("reidentified_detections", 0)
+    if n_reid / n_det > REJECTED_SHARE_WARNING:
+        out.append(f"{n_reid} of {info['detections']} detections ({100 * n_reid / n_det:.0f} %) were re-identified: "
+                   "each put its landmark at another landmark of the map and took that one's id (misread id "
+                   "circles? check the print, the lighting and the detector's id threshold)")
     nis = info.get("nis_per_dof", float("nan"))
     lo, hi = NIS_PER_DOF_BAND
     if np.isfinite(nis) and not lo <= nis <= hi:
@@ -476,8 +481,8 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
         if k == 0:
             for f in prob.priors:
                 factors.add(f)
-            for c in prob.constants.values():
-                factors.add(c.factor())
+            for name, c in prob.constants.items():
+                factors.add(c.factor(prob.pinned.get(name)))
             for key in globals_:
                 values.insert(_initial(prob.initial, key))
             sig = fl.first_pose_sigma
@@ -535,7 +540,7 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     ratio = cfg.calibration.observability                  # reported; the fixed-lag smoother cannot re-solve
     info["calibration_pinned"] = {}
     unseen = {name: np.sqrt(np.clip(np.diag(marginal(c.key)), 0, None)) > ratio * c.sigma
-              for name, c in prob.constants.items()}
+              for name, c in prob.constants.items() if c.pinnable}
     info["calibration_unobserved"] = {name: [bool(b) for b in m] for name, m in unseen.items() if m.any()}
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
 
@@ -635,7 +640,8 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
         # the window cannot calibrate a flight (see build_problem): the batch smoother does, first
         batch = smooth(flight, cfg, "batch", progress=progress)
         calibration = dict(batch.info["calibration"], landmark_alignment_angle=batch.o_la,
-                           landmark_alignment_sigma=batch.o_la_sigma)
+                           landmark_alignment_sigma=batch.o_la_sigma,
+                           calibration_pinned=batch.info["calibration_pinned"])
         calibrated_by = "batch"
     # The graph holds tens of thousands of small Python objects (factor closures); the cyclic
     # garbage collector re-traversing them costs a large share of the run.  Reference counting
