@@ -212,7 +212,7 @@ def test_prepared_evaluation_equals_per_factor_evaluation(measurement):
     as the factors do on their own, and answers only for the very Values it was prepared with."""
     from fgloc.graph.smoother import _Prepared, _graph
     prob, values = _calibrated_problem(measurement)
-    graph = _graph(prob, set())
+    graph, vector_error = _graph(prob, set())
     plain = graph.linearize(values)
     with _Prepared(prob, values):
         fast = graph.linearize(values)
@@ -220,9 +220,17 @@ def test_prepared_evaluation_equals_per_factor_evaluation(measurement):
         other = gtsam.Values(values)                       # a copy: the factors evaluate themselves
         other.update(X(0), other.atPose3(X(0)).retract(np.full(6, 0.01)))
         assert graph.error(other) != pytest.approx(err_fast, rel=1e-9)
-        assert graph.error(other) == pytest.approx(_graph(prob, set()).error(other), rel=1e-12)
+        assert graph.error(other) == pytest.approx(_graph(prob, set())[0].error(other), rel=1e-12)
     A1, b1 = plain.jacobian()
     A2, b2 = fast.jacobian()
     np.testing.assert_allclose(A2, A1, rtol=1e-10, atol=1e-10)
     np.testing.assert_allclose(b2, b1, rtol=1e-10, atol=1e-10)
     assert err_fast == pytest.approx(graph.error(values), rel=1e-12)
+    # the error summed from the vectorised residuals is GTSAM's, robust kernels included, also
+    # with detections left out
+    assert vector_error(values) == pytest.approx(graph.error(values), rel=1e-10)
+    assert vector_error(other) == pytest.approx(graph.error(other), rel=1e-10)
+    rejected = {lf.row for lfs in prob.landmarks[:3] for lf in lfs}
+    part, part_error = _graph(prob, rejected)
+    assert part.size() < graph.size()
+    assert part_error(other) == pytest.approx(part.error(other), rel=1e-10)

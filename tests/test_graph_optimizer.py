@@ -44,10 +44,10 @@ def _rot_err(Ra, Rb):
 
 def _compare_lm(flight, shift_L, truth_p_L, tol):
     prob = build_problem(flight, CFG)
-    graph = _graph(prob, set())
+    graph, error = _graph(prob, set())
     start = _shifted_start(prob, shift_L)
     stats: dict = {}
-    ours, iterations = levenberg_marquardt(prob, graph, start, CFG, stats=stats)
+    ours, iterations = levenberg_marquardt(prob, graph, start, CFG, stats=stats, error=error)
     assert not prob.factors.holds(start)                # vectorised inside, released after
     opt = gtsam.LevenbergMarquardtOptimizer(graph, start, lm_params(CFG.optimizer))
     ref = opt.optimize()

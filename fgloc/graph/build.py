@@ -101,7 +101,10 @@ class Problem:
     per frame, list of :class:`LandmarkFactor`; factors : the :class:`FactorSet` they come
     from; variables : which calibration variables exist; prior_sigma : name -> prior sigma of
     each calibration constant (for the observability check); gate_chi2 : rejection threshold
-    per dof; warnings : one-line strings; info : counts for the summary.
+    per dof; warnings : one-line strings; info : counts for the summary.  attitude_sqrt_info
+    (n, 3, 3), velocity_sqrt_info (n - 1, 3, 3), landmark_sqrt_info (m, d, d) in the order of
+    :class:`LandmarkRows`, robust (kernel, k): the factors' whitening and kernel, so the
+    graph's error can be summed from one vectorised evaluation (``smoother.graph_error``).
     """
 
     t: np.ndarray
@@ -118,6 +121,10 @@ class Problem:
     pinned: dict[str, np.ndarray] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+    attitude_sqrt_info: np.ndarray | None = None
+    velocity_sqrt_info: np.ndarray | None = None
+    landmark_sqrt_info: np.ndarray | None = None
+    robust: tuple[str, float] = ("none", 0.0)
 
     @property
     def landmark_keys(self) -> dict[int, int]:
@@ -393,11 +400,15 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     motion: list[list] = [[] for _ in range(n)]
     white = mot.velocity_noise == "samples"
     _, w_w = N.interpolation_weights(t_tel, t + offset0)
+    att_W = np.empty((n, 3, 3))
+    vel_W = np.empty((max(n - 1, 0), 3, 3))
     for k in range(n):
         att_cov = N.attitude_prior_covariance(rpy[k], mot.attitude_sigma)
         if white:                                   # slerp of two noisy samples averages them
             att_cov = att_cov * float(np.sum(w_w[k] ** 2))
-        motion[k].append(fs.attitude_factor(k, N.gaussian_model(att_cov)))
+        att_noise = N.gaussian_model(att_cov)
+        att_W[k] = att_noise.R()
+        motion[k].append(fs.attitude_factor(k, att_noise))
     n_gap = 0
     gaps = telemetry_gaps(tel, mot.max_gap)
     for k in range(1, n):
@@ -418,6 +429,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                     "set motion.gap_policy: inflate to bridge it with a growing covariance")
             sig = np.sqrt(sig**2 + (mot.gap_velocity_sigma * g) ** 2)
             n_gap += 1
+        vel_W[k - 1] = np.diag(1.0 / np.asarray(sig, float))
         motion[k].append(fs.velocity_factor(k - 1, gtsam.noiseModel.Diagonal.Sigmas(sig)))
 
     # ---- landmark factors
@@ -476,7 +488,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                                       "velocity_cue": coarse.velocity_cue, "frames": coarse.frames}
     return Problem(t=t, frame=frames, initial=values, priors=priors, motion=motion, landmarks=landmarks,
                    factors=fs, variables=var, init=init, gate_chi2=gate_chi2, constants=constants, pinned=pinned,
-                   warnings=warnings, info=info)
+                   warnings=warnings, info=info, attitude_sqrt_info=att_W, velocity_sqrt_info=vel_W,
+                   landmark_sqrt_info=sqrt_info_all, robust=(rb.kernel, float(k_eff)))
 
 
 def _rpy(R_ned_frd):

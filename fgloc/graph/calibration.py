@@ -39,7 +39,7 @@ class CoarseOffset:
 
 
 def vision_poses(frame_idx, corners_px, landmark_yaw, landmark_p, corners_own, camera, A_guess,
-                 max_frames: int = 1500):
+                 max_frames: int = 600):
     """Telemetry-free body poses from PnP: one detection per frame (the first), at most
     ``max_frames`` frames evenly spread.
 
@@ -47,8 +47,7 @@ def vision_poses(frame_idx, corners_px, landmark_yaw, landmark_p, corners_own, c
     corners_own (c, 3); A_guess (m, 3, 3) the autopilot A near each frame (only to pick the
     IPPE candidate whose gravity agrees).  Returns (frames (j,), R_L_B (j, 3, 3), p_L (j, 3)).
     """
-    from fgloc.graph.initialise import vision_attitude
-    from fgloc.vision.pnp import solve_pnp
+    from fgloc.graph.initialise import vision_pose
 
     first = np.flatnonzero(np.r_[True, np.diff(frame_idx) != 0])
     if len(first) > max_frames:
@@ -56,14 +55,11 @@ def vision_poses(frame_idx, corners_px, landmark_yaw, landmark_p, corners_own, c
     R_bc, t_bc = np.asarray(camera.R_body_camera, float), np.asarray(camera.t_body_camera, float)
     frames, Rs, ps = [], [], []
     for i in first:
-        r = vision_attitude(corners_px[i], corners_own, float(landmark_yaw[i]), A_guess[i], camera)
+        r = vision_pose(corners_px[i], corners_own, float(landmark_yaw[i]), A_guess[i], camera)
         if r is None:
             continue
-        R = r[0]
-        res = solve_pnp(corners_px[i], corners_own, camera.K, camera.dist, model=camera.distortion_model)
-        if res is None:
-            continue
-        v_B = R_bc @ res.t_C + t_bc
+        R, t_C, _ = r
+        v_B = R_bc @ t_C + t_bc
         frames.append(int(frame_idx[i]))
         Rs.append(R)
         ps.append(landmark_p[i] - R @ v_B)

@@ -316,6 +316,7 @@ class FactorSet:
 
     def landmark_factor(self, i: int, noise):
         layout = self.landmark_keys(i)
+        slots = [names for _, names in layout]
 
         def error_func(this, values, H):
             if self.holds(values) and (H is None or self._eval["lm"][1] is not None):
@@ -325,8 +326,11 @@ class FactorSet:
                 e_all, J = self.landmark_row(values, i)
                 e, r = e_all[0], 0
             if H is not None:
-                for j, (_, names) in enumerate(layout):
-                    H[j] = sum(getattr(J, name)[r] for name in names)
+                for j, names in enumerate(slots):
+                    block = getattr(J, names[0])[r]
+                    for name in names[1:]:                  # one pose in two slots (a flight's ends)
+                        block = block + getattr(J, name)[r]
+                    H[j] = block
             return e
 
         return gtsam.CustomFactor(noise, [key for key, _ in layout], error_func)

@@ -112,6 +112,13 @@ def vision_attitude(corners_px, corners_own, yaw_lm: float, A, camera) -> tuple[
     body-frame up direction ``R_L_B^T e_z`` is closest to the autopilot's ``A^T e_z``
     (independent of O_LA, a rotation about up) is chosen.  None when PnP fails.
     """
+    r = vision_pose(corners_px, corners_own, yaw_lm, A, camera)
+    return None if r is None else (r[0], r[2])
+
+
+def vision_pose(corners_px, corners_own, yaw_lm: float, A, camera):
+    """(R_L_B (3, 3), t_C (3,) corner 0 in C, IPPE candidate) of the gravity-consistent PnP
+    candidate (see :func:`vision_attitude`), or None when PnP fails."""
     from fgloc.vision.pnp import solve_pnp_candidates
     cands = solve_pnp_candidates(corners_px, corners_own, camera.K, camera.dist,
                                  getattr(camera, "distortion_model", "plumb_bob"))
@@ -125,7 +132,7 @@ def vision_attitude(corners_px, corners_own, yaw_lm: float, A, camera) -> tuple[
         cos = float(R[2] @ up_tel)
         if cos > best_c:
             best, best_i, best_c = R, i, cos
-    return best, best_i
+    return best, np.asarray(cands[best_i].t_C, float), best_i
 
 
 def vision_o_la(A_det, corners_px, yaw_det, corners_own, camera, max_detections: int = 200):

@@ -39,12 +39,45 @@ def _d2_all(prob: Problem, values) -> np.ndarray:
     """Squared Mahalanobis distance (m,) of every landmark factor's residual at ``values``,
     in the order of :class:`~fgloc.graph.evaluator.LandmarkRows`."""
     e = prob.factors.landmark_residuals(values)
-    S = np.array([lf.sqrt_info for lfs in prob.landmarks for lf in lfs])
-    idx = np.array([lf.index for lfs in prob.landmarks for lf in lfs], int)
-    w = np.einsum("mij,mj->mi", S, e[idx])
-    d2 = np.empty(len(e))
-    d2[idx] = np.sum(w * w, axis=1)
-    return d2
+    w = np.einsum("mij,mj->mi", prob.landmark_sqrt_info, e)
+    return np.sum(w * w, axis=1)
+
+
+def _robust_loss(d2: np.ndarray, kernel: str, k: float) -> np.ndarray:
+    """GTSAM's ``mEstimator`` loss of whitened residuals of squared norm ``d2`` (the robust
+    factor's error): Cauchy ``k^2 / 2 log(1 + d^2 / k^2)``, Huber ``d^2 / 2`` up to ``k`` and
+    ``k |d| - k^2 / 2`` beyond, none ``d^2 / 2``."""
+    if kernel == "cauchy":
+        return 0.5 * k * k * np.log1p(d2 / (k * k))
+    if kernel == "huber":
+        d = np.sqrt(d2)
+        return np.where(d <= k, 0.5 * d2, k * d - 0.5 * k * k)
+    return 0.5 * d2
+
+
+def graph_error(prob: Problem, others, landmark_rows: np.ndarray):
+    """``values -> graph.error(values)`` of the graph made of ``others`` (the factors outside
+    the FactorSet: priors, calibration priors) plus every motion factor and the landmark
+    factors of ``landmark_rows`` (indices into LandmarkRows), summed from one vectorised
+    evaluation of the residuals instead of one Python call per factor (a test checks it
+    against GTSAM's own)."""
+    kernel, k = prob.robust
+    S_lm = prob.landmark_sqrt_info[landmark_rows]
+
+    def error(values) -> float:
+        ev = prob.factors.evaluate(values, jacobians=False)
+        total = sum(f.error(values) for f in others)
+        w = np.einsum("nij,nj->ni", prob.attitude_sqrt_info, ev["att"][0])
+        total += 0.5 * float(np.sum(w * w))
+        if len(prob.velocity_sqrt_info):
+            w = np.einsum("nij,nj->ni", prob.velocity_sqrt_info, ev["vel"][0])
+            total += 0.5 * float(np.sum(w * w))
+        if len(landmark_rows):
+            w = np.einsum("mij,mj->mi", S_lm, ev["lm"][0][landmark_rows])
+            total += float(np.sum(_robust_loss(np.sum(w * w, axis=1), kernel, k)))
+        return float(total)
+
+    return error
 
 
 class _Prepared:
@@ -84,14 +117,16 @@ def lm_params(opt: OptimizerConfig) -> gtsam.LevenbergMarquardtParams:
 
 
 def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False,
-                        stats: dict | None = None):
+                        stats: dict | None = None, error=None):
     """GTSAM's Levenberg-Marquardt (``LevenbergMarquardtOptimizer``, default damping
     ``lambda I``, fixed lambda factor), step for step, driven from Python.
 
-    Each linearisation and error evaluation goes through the vectorised residuals
-    (:mod:`fgloc.graph.vectorised`) - GTSAM's optimiser calls Python factors one by one from
-    its worker threads, where they contend for the interpreter lock (``optimizer.backend:
-    gtsam`` runs it; a test checks both give the same solution).  Per outer iteration: linearise;
+    Each linearisation goes through one vectorised evaluation of the residuals and Jacobians
+    (:mod:`fgloc.graph.evaluator`), and each error evaluation through ``error`` (default
+    ``graph.error`` over a vectorised evaluation; :func:`graph_error` sums it without calling
+    the factors) - GTSAM's optimiser calls the Python factors one by one from C++, several
+    times slower per call (``optimizer.backend: gtsam`` runs it; a test checks both give the
+    same solution).  Per outer iteration: linearise;
     solve the system damped by ``lambda I`` (one prior per variable); accept the step when the
     cost decrease exceeds :data:`MIN_MODEL_FIDELITY` of the linear model's (lambda /= factor,
     floored at the lower bound), else lambda *= factor until the upper bound (give up) or
@@ -115,9 +150,10 @@ def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progr
                                                  gtsam.noiseModel.Unit.Create(d)) for k, d in dims.items()]
         return dampers[lam]
 
-    def error(v):
-        with _Prepared(prob, v, jacobians=False):
-            return graph.error(v)
+    if error is None:
+        def error(v):
+            with _Prepared(prob, v, jacobians=False):
+                return graph.error(v)
 
     err = error(values)
     it = trials = 0
@@ -179,13 +215,14 @@ def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progr
     return values, it
 
 
-def optimise(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False, stats: dict | None = None):
+def optimise(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False, stats: dict | None = None,
+             error=None):
     """Batch solve with the configured ``optimizer.backend``: ``python``
     (:func:`levenberg_marquardt`, vectorised residuals) or ``gtsam``
     (``gtsam.LevenbergMarquardtOptimizer``, every factor evaluating itself).  Returns
     (values, iterations); ``stats`` gets ``stop``, why the iterations ended."""
     if cfg.optimizer.backend == "python":
-        return levenberg_marquardt(prob, graph, values, cfg, progress, stats)
+        return levenberg_marquardt(prob, graph, values, cfg, progress, stats, error)
     opt = gtsam.LevenbergMarquardtOptimizer(graph, values, lm_params(cfg.optimizer))
     try:
         result = opt.optimize()
@@ -215,38 +252,38 @@ def _landmark_stats(prob: Problem, d2: np.ndarray, rejected: set, k: float) -> d
     return {"down_weighted": int(np.sum(d2[idx] > k * k)), "nis_per_dof": float(np.mean(d2[idx] / dof))}
 
 
-def _graph(prob: Problem, rejected: set, pinned: dict | None = None) -> gtsam.NonlinearFactorGraph:
-    """The graph without the ``rejected`` detection rows; calibration constants' components in
-    ``pinned`` (name -> bool mask) held at their prior means."""
+def _graph(prob: Problem, rejected: set, pinned: dict | None = None):
+    """(graph, its error function) without the ``rejected`` detection rows; calibration
+    constants' components in ``pinned`` (name -> bool mask) held at their prior means."""
     g = gtsam.NonlinearFactorGraph()
-    for f in prob.priors:
+    others = list(prob.priors) + [c.factor((pinned or {}).get(name)) for name, c in prob.constants.items()]
+    for f in others:
         g.add(f)
-    for name, c in prob.constants.items():
-        g.add(c.factor((pinned or {}).get(name)))
     for fs in prob.motion:
         for f in fs:
             g.add(f)
+    rows = []
     for lfs in prob.landmarks:
         for lf in lfs:
             if lf.row not in rejected:
                 g.add(lf.factor)
-    return g
+                rows.append(lf.index)
+    return g, graph_error(prob, others, np.asarray(rows, int))
 
 
 def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, pinned: dict):
     """Levenberg-Marquardt from the problem's initial values, then the chi-square gate and
-    re-solves, the ``pinned`` components held.  Returns (values, graph, rejected rows,
-    iterations, stops)."""
+    re-solves, the ``pinned`` components held.  Returns (values, (graph, its error function),
+    rejected rows, iterations, stops)."""
     start = prob.initial
     rejected: set = set()
-    graph = _graph(prob, rejected, pinned)
-    with _Prepared(prob, start):
-        cost0 = graph.error(start)
+    graph, error = _graph(prob, rejected, pinned)
+    cost0 = error(start)
     if not np.isfinite(cost0):
         raise EstimationError(f"smoother: the cost at the initial values is {cost0} - non-finite numbers in "
                               "the detections or telemetry?")
     stats: dict = {}
-    values, iters = optimise(prob, graph, start, cfg, progress, stats)
+    values, iters = optimise(prob, graph, start, cfg, progress, stats, error)
     iterations, stops = [iters], [stats.get("stop")]
     rows = {lf.index: lf for lfs in prob.landmarks for lf in lfs}
     for _ in range(cfg.robust.gate_iterations):
@@ -255,18 +292,18 @@ def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, pinned: dic
         if not new:
             break
         rejected |= new
-        graph = _graph(prob, rejected, pinned)
+        graph, error = _graph(prob, rejected, pinned)
         stats = {}
-        values, iters = optimise(prob, graph, values, cfg, progress, stats)
+        values, iters = optimise(prob, graph, values, cfg, progress, stats, error)
         iterations.append(iters)
         stops.append(stats.get("stop"))
-    return values, graph, rejected, iterations, stops
+    return values, (graph, error), rejected, iterations, stops
 
 
 def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     t0 = time.perf_counter()
     pinned = {name: mask.copy() for name, mask in prob.pinned.items()}
-    values, graph, rejected, iterations, stops = _solve_gated(prob, cfg, progress, pinned)
+    values, (graph, error), rejected, iterations, stops = _solve_gated(prob, cfg, progress, pinned)
     solves = len(iterations)
     marg = _marginals(prob, graph, values)
     more = _unobserved(prob, marg, cfg.calibration.observability, pinned)
@@ -276,17 +313,16 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
         values = gtsam.Values(values)
         for name, mask in pinned.items():
             prob.constants[name].reset(values, mask)
-        graph = _graph(prob, rejected, pinned)
+        graph, error = _graph(prob, rejected, pinned)
         stats = {}
-        values, iters = optimise(prob, graph, values, cfg, progress, stats)
+        values, iters = optimise(prob, graph, values, cfg, progress, stats, error)
         solves += 1
         iterations.append(iters)
         stops.append(stats.get("stop"))
         marg = _marginals(prob, graph, values)
     t_solve = time.perf_counter() - t0
     t1 = time.perf_counter()
-    with _Prepared(prob, values):
-        final_error = float(graph.error(values))
+    final_error = error(values)
     n = len(prob.t)
     pos_cov = np.empty((n, 3, 3))
     att_sig = np.empty((n, 3))
