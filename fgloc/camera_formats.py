@@ -32,7 +32,7 @@ import yaml
 from fgloc.atomic import write_text
 from fgloc.camera import check_lens
 from fgloc.errors import FlightFormatError
-from fgloc.flight import Camera
+from fgloc.flightdata import Camera
 from fgloc.frames import R_BODY_CAMERA_THESIS, R_FRD_FLU
 
 FORMATS = ("ros", "opencv", "kalibr")

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fgloc.flight import repeated_id_rows
+from fgloc.flightdata import repeated_id_rows
 from fgloc.frames import camera_to_body
 from fgloc.models import cartesian_to_rae
 

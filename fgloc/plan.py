@@ -18,7 +18,7 @@ import numpy as np
 
 from fgloc.config import config_path, load_section
 from fgloc.errors import FglocError
-from fgloc.flight import Camera, Landmark, LandmarkMap
+from fgloc.flightdata import Camera, Landmark, LandmarkMap
 from fgloc.sim.layouts import staggered_positions
 
 

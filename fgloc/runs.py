@@ -23,7 +23,9 @@ from fgloc.atomic import atomic_folder, write_text
 from fgloc.errors import FglocError
 from fgloc.evaluation.table import THESIS_TABLE_6_2, accuracy, format_table
 from fgloc.fileio import MAX_LOG_BYTES, check_regular
-from fgloc.flight import flight_inputs, json_safe, read_summary, repeated_id_rows, write_estimator_outputs
+from fgloc.flight.folder import flight_inputs
+from fgloc.flight.outputs import json_safe, read_summary, write_estimator_outputs
+from fgloc.flightdata import repeated_id_rows
 
 #: Files an estimator writes into its output folder (spec section 4) and the figures beside
 #: them; a folder holding anything else is not replaced by a run (it is not an output folder).

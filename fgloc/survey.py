@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from fgloc.errors import FlightFormatError
-from fgloc.flight import Landmark, LandmarkMap
+from fgloc.flightdata import Landmark, LandmarkMap
 from fgloc.frames import rot_z, wrap_angle
 from fgloc.geodesy import lla_to_enu
 from fgloc.sim.layouts import grid_positions, staggered_positions

@@ -13,6 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fgloc import flight as fl
+from fgloc.cli.check import describe_flight
 from fgloc.errors import FlightFormatError
 from fgloc.trajectory import Trajectory
 from tests.foreign_flight import write_foreign_flight
@@ -156,7 +157,7 @@ def test_read_flight_with_one_mutated_file(case):
             f = fl.read_flight(root)
         except FlightFormatError:
             return
-        assert fl.describe_flight(f)
+        assert describe_flight(f)
 
 
 @pytest.mark.parametrize("data", [b"", b"\n\n", b"# only a comment\n", b"\xef\xbb\xbf", b"\xff\xfe\x00",

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from fgloc.cli import add_json_flag, emit_json, result_printer
+from fgloc.flightdata import repeated_id_rows
 
 
 def register(subparsers) -> None:
@@ -19,8 +20,59 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def describe_flight(flight) -> list[str]:
+    """Human-readable lines saying what a flight folder holds (for ``fgloc check``)."""
+    out = [f"flight {flight.meta.name or flight.root.name}: {flight.root}"]
+    c = flight.camera
+    out.append(f"  camera       {c.image_size[0]}x{c.image_size[1]} px, fx {c.K[0, 0]:.1f} fy {c.K[1, 1]:.1f}, "
+               f"{len(c.dist)} {c.distortion_model} distortion coefficients"
+               + ("" if c.pixel_sigma is None else f", pixel sigma {c.pixel_sigma:g} px")
+               + (f", rolling shutter {c.readout_time * 1000:g} ms" if c.readout_time else ""))
+    lm = flight.landmarks
+    ids = sorted(lm.by_id())
+    out.append(f"  landmarks    {len(ids)} (ids {ids[0]}..{ids[-1]}), {lm.squares[0]}x{lm.squares[1]} squares of "
+               f"{lm.square_size * 1000:g} mm, {len(lm.corners_own())} inner corners")
+    tel = flight.telemetry
+    span = tel.t[-1] - tel.t[0]
+    extra = [n for n, v in (("heading", tel.heading), ("lat/lon/alt", tel.lla), ("body rates", tel.rates_frd))
+             if v is not None]
+    out.append(f"  telemetry    {len(tel.t)} rows over {span:.2f} s ({(len(tel.t) - 1) / span:.2f} Hz) from "
+               f"{Path(tel.source).name}" + (f", with {', '.join(extra)}" if extra else ""))
+    if flight.frames is not None:
+        fr = flight.frames
+        if len(fr.t):
+            out.append(f"  frames       {len(fr.t)} over [{fr.t[0]:.2f}, {fr.t[-1]:.2f}] s")
+            outside = int(np.sum((fr.t + flight.meta.time_offset < tel.t[0]) |
+                                 (fr.t + flight.meta.time_offset > tel.t[-1])))
+            if outside:
+                out.append(f"  warning      {outside} frames lie outside the telemetry span")
+        else:
+            out.append("  frames       0")
+    if flight.detections is not None:
+        d = flight.detections
+        known = np.isin(d.landmark_id, ids)
+        out.append(f"  detections   {len(d.frame)} rows in {len(np.unique(d.frame))} frames, "
+                   f"{len(np.unique(d.landmark_id))} distinct landmarks"
+                   + (", with corner pixels" if d.corners_px is not None else ", no corner pixels"))
+        if not np.all(known):
+            out.append(f"  warning      {int(np.sum(~known))} detections name ids not in landmarks.yaml: "
+                       f"{sorted(set(d.landmark_id[~known].tolist()))[:10]}")
+        repeated = len(repeated_id_rows(d))
+        if repeated:
+            out.append(f"  note         {repeated} detections repeat an id within their frame (allowed, spec v2: "
+                       "possibly misread ids, counted by the estimators as repeated_id_detections)")
+    if flight.groundtruth is not None:
+        g = flight.groundtruth
+        out.append(f"  groundtruth  {len(g.t)} rows" + (", with orientation" if g.q_L_B is not None else ""))
+    if flight.meta.time_offset:
+        out.append(f"  time offset  {flight.meta.time_offset:g} s")
+    if flight.frames is None and flight.detections is None:
+        out.append("  warning      neither frames.csv nor detections.csv: nothing to localise from")
+    return out
+
+
 def flight_summary(flight) -> dict:
-    """What ``fgloc check --json`` prints: the counts :func:`fgloc.flight.describe_flight` says."""
+    """What ``fgloc check --json`` prints: the counts :func:`describe_flight` says."""
     c, lm, tel = flight.camera, flight.landmarks, flight.telemetry
     ids = sorted(lm.by_id())
     out: dict = {
@@ -48,7 +100,7 @@ def flight_summary(flight) -> dict:
 
 
 def run(args) -> int:
-    from fgloc.flight import check_estimable, describe_flight, read_flight
+    from fgloc.flight import check_estimable, read_flight
 
     flight = read_flight(args.flight)
     check_estimable(flight)

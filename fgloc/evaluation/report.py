@@ -55,7 +55,7 @@ from fgloc.evaluation import metrics
 from fgloc.evaluation.residuals import LandmarkResiduals, landmark_residuals
 from fgloc.evaluation.settings import EvaluationConfig
 from fgloc.evaluation.table import THESIS_TABLE_6_2, THESIS_TABLE_7_1
-from fgloc.flight import json_safe
+from fgloc.flight.outputs import json_safe
 from fgloc.frames import quat_to_matrix, wrap_angle
 
 MEASUREMENT_MODELS = ("thesis", "propagated", "corners")

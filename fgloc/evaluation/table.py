@@ -3,7 +3,7 @@ landmarks in view) and yaw/pitch/roll error (degrees), beside the thesis's own f
 
 Thin on purpose: association and errors come from :mod:`fgloc.evaluation.metrics`
 (:func:`~fgloc.evaluation.metrics.evaluate_associated`, the figures the report shows too).
-Only numpy (and the project's JSON converter, :func:`fgloc.flight.json_safe`) here.
+Only numpy (and the project's JSON converter, :func:`fgloc.flight.outputs.json_safe`) here.
 """
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import math
 from typing import Any, Mapping
 
 from fgloc.evaluation.metrics import associate, evaluate_associated, share_inside_3sigma
-from fgloc.flight import json_safe
+from fgloc.flight.outputs import json_safe
 from fgloc.frames import quat_to_matrix
 
 #: Thesis Table 6.2 (simulation mean position and orientation errors).

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fgloc.flight import Landmark, LandmarkMap
+from fgloc.flightdata import Landmark, LandmarkMap
 from fgloc.frames import rot_z
 
 def sheet_outline_own(square_size: float = 0.07) -> np.ndarray:

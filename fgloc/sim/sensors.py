@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fgloc import camera as camera_model
-from fgloc.flight import Camera, LandmarkMap, Telemetry
+from fgloc.flightdata import Camera, LandmarkMap, Telemetry
 from fgloc.frames import autopilot_from_R_L_B, body_to_camera, l_to_ned, wrap_angle
 from fgloc.sim.layouts import sheet_outline_L, sheet_outlines_L
 from fgloc.vision.pnp import pinhole_project, solve_pnp

@@ -23,7 +23,7 @@ import yaml
 from tqdm import tqdm
 
 from fgloc.atomic import write_text
-from fgloc.flight import Camera, Detections, Flight, FlightMeta, Frames, GroundTruth, LandmarkMap
+from fgloc.flightdata import Camera, Detections, Flight, FlightMeta, Frames, GroundTruth, LandmarkMap
 from fgloc.errors import ConfigError
 from fgloc.frames import flu_to_frd, matrix_to_quat
 from fgloc.sim.config import SimConfig

@@ -50,7 +50,7 @@ import numpy as np
 
 from fgloc.errors import TelemetryError
 from fgloc.fileio import MAX_LOG_BYTES, check_regular
-from fgloc.flight import Telemetry
+from fgloc.flightdata import Telemetry
 from fgloc.telemetry import timeline as tl
 from fgloc.telemetry.report import CameraTriggers, ImportReport, TelemetryImport
 from fgloc.telemetry.sources import (DATAFLASH, DATAFLASH_UNITS, TLOG, UNIX_USEC_THRESHOLD, TelemetryConfig,

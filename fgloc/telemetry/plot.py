@@ -2,6 +2,7 @@
 the gaps shaded and camera triggers marked.  The only telemetry module importing matplotlib."""
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -12,7 +13,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from fgloc.evaluation.plots import save_figure  # noqa: E402
+from fgloc.atomic import write_bytes  # noqa: E402
 
 
 def telemetry_figure(result) -> Figure:
@@ -48,5 +49,8 @@ def telemetry_figure(result) -> Figure:
 
 def save_telemetry_figure(result, path) -> Path:
     """Write :func:`telemetry_figure` as a PNG atomically; returns the path."""
-    save_figure(telemetry_figure(result), path)
-    return Path(path)
+    fig = telemetry_figure(result)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return write_bytes(path, buf.getvalue())

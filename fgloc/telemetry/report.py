@@ -5,7 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fgloc.flight import Telemetry
+from fgloc.flightdata import Telemetry
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,8 @@ import numpy as np
 from fgloc import camera as camera_model
 from fgloc.atomic import atomic_path
 from fgloc.errors import VisionError
-from fgloc.flight import Camera, write_camera
+from fgloc.flight.files import write_camera
+from fgloc.flightdata import Camera
 from fgloc.frames import R_BODY_CAMERA_THESIS
 
 log = logging.getLogger(__name__)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from fgloc.atomic import atomic_path
-from fgloc.flight import LandmarkMap
+from fgloc.flightdata import LandmarkMap
 from fgloc.frames import rot_z
 from fgloc.vision import artwork
 

@@ -47,7 +47,7 @@ import numpy as np
 from fgloc import camera as camera_model
 from fgloc.config import config_path, load_section
 from fgloc.errors import ConfigError, VisionError
-from fgloc.flight import Camera, LandmarkMap
+from fgloc.flightdata import Camera, LandmarkMap
 from fgloc.frames import rot_z
 from fgloc.vision import artwork
 
