@@ -1,16 +1,83 @@
 """The one result type every estimator returns (UKF, batch and fixed-lag smoother).
 
 Evaluation, reports and writers (spec section 4) take a :class:`Trajectory` and never care
-which estimator produced it.  Only numpy here.
+which estimator produced it; what the estimator says about its run beside the poses is one
+:class:`RunInfo`.  Only numpy here.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
 from fgloc.frames import matrix_to_euler_zyx, matrix_to_quat
+
+
+@dataclass(frozen=True, eq=False)           # equality as a mapping (collections.abc.Mapping)
+class RunInfo(Mapping):
+    """What an estimator reports about its run, beside the poses: the figures both estimators
+    share, typed, and each one's own in ``extras``.  summary.json (spec sections 4 and 5)
+    holds them under these names (:meth:`as_summary`).
+
+    Every field is None when not reported (a trajectory read back from another tool's
+    summary.json); the estimators fill all of them (``calibration`` only when they estimate
+    constants of the flight).  Read like the summary.json object it becomes:
+    ``info["warnings"]``, ``info.get("updates_gated")`` find fields and extras alike.
+
+    Attributes
+    ----------
+    unknown_id_detections : int, detections.csv rows naming an id not in landmarks.yaml (skipped)
+    unknown_ids : list of int, those ids, ascending
+    repeated_id_detections : int, rows whose id appears more than once in their frame (spec v2)
+    init_o_la : float, radians, the landmark alignment angle the estimator started from
+    warnings : list of str, one line each (also printed by the CLI)
+    calibration : dict, the constants estimated (spec section 5), or None
+    extras : dict, the estimator's own figures (counts, settings, timings), JSON-able
+    """
+
+    unknown_id_detections: int | None = None
+    unknown_ids: list[int] | None = None
+    repeated_id_detections: int | None = None
+    init_o_la: float | None = None
+    warnings: list[str] | None = None
+    calibration: dict[str, Any] | None = None
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> "RunInfo":
+        """The shared keys of ``values`` (e.g. a summary.json object) as fields, the rest as
+        ``extras``."""
+        if isinstance(values, RunInfo):
+            return values
+        names = RUN_INFO_KEYS
+        shared = {k: values[k] for k in names if k in values}
+        return cls(**shared, extras={k: v for k, v in values.items() if k not in names})
+
+    def as_summary(self) -> dict[str, Any]:
+        """The summary.json keys: the fields reported, then the extras."""
+        out = {k: getattr(self, k) for k in RUN_INFO_KEYS if getattr(self, k) is not None}
+        out.update((k, v) for k, v in self.extras.items() if k not in out)
+        return out
+
+    def __getitem__(self, key: str) -> Any:
+        if key in RUN_INFO_KEYS:
+            value = getattr(self, key)
+            if value is None:
+                raise KeyError(key)
+            return value
+        return self.extras[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.as_summary())
+
+    def __len__(self) -> int:
+        return len(self.as_summary())
+
+
+#: The summary.json names of the :class:`RunInfo` fields both estimators fill.
+RUN_INFO_KEYS = tuple(f.name for f in fields(RunInfo) if f.name != "extras")
 
 
 @dataclass(frozen=True)
@@ -28,7 +95,8 @@ class Trajectory:
     o_la, o_la_sigma : float, the landmark alignment angle and its 1-sigma, radians
     landmarks_in_view : ndarray of shape (n,), int, landmarks measured at each frame
     estimator : str, e.g. ``"ukf"``, ``"smoother-batch"``
-    info : dict, estimator-specific figures for summary.json (counts, timings, ...)
+    info : RunInfo, what the estimator reports about the run (summary.json); a mapping
+        given here is read into one (:meth:`RunInfo.from_mapping`)
     """
 
     t: np.ndarray
@@ -40,9 +108,11 @@ class Trajectory:
     o_la_sigma: float
     landmarks_in_view: np.ndarray
     estimator: str
-    info: dict[str, Any] = field(default_factory=dict)
+    info: RunInfo = field(default_factory=RunInfo)
 
     def __post_init__(self):
+        if not isinstance(self.info, RunInfo):
+            object.__setattr__(self, "info", RunInfo.from_mapping(self.info or {}))
         n = len(self.t)
         for name, shape in (("p_L", (n, 3)), ("R_L_B", (n, 3, 3)), ("position_cov", (n, 3, 3)),
                             ("attitude_sigma", (n, 3)), ("landmarks_in_view", (n,))):

@@ -118,8 +118,8 @@ def test_time_offset_is_honoured():
 def test_unknown_ids_are_skipped_and_counted():
     flight, truth = make_flight(duration=6.0, extra_ids=(99,))
     traj = run_ukf(flight, CFG, progress=False)
-    assert traj.info["unknown_landmark_ids"] == [99]
-    assert traj.info["unknown_landmark_rows"] == len(truth["t"])
+    assert traj.info.unknown_ids == [99]
+    assert traj.info.unknown_id_detections == len(truth["t"])
     assert np.abs(traj.p_L - truth["p_L"]).max() < 1e-3
 
 

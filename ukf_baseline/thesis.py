@@ -63,11 +63,12 @@ from tqdm import tqdm
 from fgloc.align import integrate_velocity, telemetry_at
 from fgloc.errors import EstimationError
 from fgloc.frames import R_L_B_from_autopilot, wrap_angle
+from fgloc.flightdata import repeated_id_rows
 from fgloc.measurements import frame_times, group_by_frame
 from fgloc.models import (IX_OLA, RAE_ANGLES, STATE_ANGLES, STATE_DIM, attitude_from_autopilot,
                           attitude_matrix, cartesian_to_rae, landmark_in_body, measurement_model,
                           measurement_noise, motion_model, process_noise, rae_to_cartesian, state_residual)
-from fgloc.trajectory import Trajectory
+from fgloc.trajectory import RunInfo, Trajectory
 from ukf_baseline.config import UkfConfig
 from ukf_baseline.sigma_points import ScaledSigmaPoints
 from ukf_baseline.ukf import UnscentedKalmanFilter
@@ -397,23 +398,23 @@ def run_ukf_detailed(flight, config: UkfConfig, *, progress: bool = True) -> Ukf
 
     att_var = np.diagonal(P, axis1=1, axis2=2)[:, [5, 4, 3]]           # roll, pitch, yaw
     n_updates = sum(1 for i in innovations if i["applied"])
-    info = {
-        "start_frame": int(frames[start]), "start_time": float(t[start]),
-        "frames_before_start": int(start),
-        "initial_o_la": float(x0[IX_OLA]),
-        "initial_sigma_xyz": [float(v) for v in np.sqrt(np.diag(P0)[0:3])],
-        "initial_sigma_o_la": float(np.sqrt(P0[IX_OLA, IX_OLA])),
-        "updates": int(n_updates), "updates_gated": int(n_gated),
-        "unknown_landmark_rows": int(len(unknown_rows)), "unknown_landmark_ids": unknown_ids,
-        "velocity": config.velocity, "time_offset": offset,
-        "alpha": config.alpha, "beta": config.beta, "kappa": config.kappa,
-        "innovation_gate": config.innovation_gate,
-        "thesis_defects": [k for k, v in dc.asdict(defects).items() if v],
-    }
     nis = nis_check(innovations, config)
-    info["nis_mean"] = nis["mean"]
-    info["nis_windows_outside"] = nis["windows_outside"]
-    info["warnings"] = nis["warnings"]
+    info = RunInfo(
+        unknown_id_detections=int(len(unknown_rows)), unknown_ids=unknown_ids,
+        repeated_id_detections=int(len(repeated_id_rows(flight.detections))),
+        init_o_la=float(x0[IX_OLA]), warnings=nis["warnings"],
+        extras={
+            "start_frame": int(frames[start]), "start_time": float(t[start]),
+            "frames_before_start": int(start),
+            "init_sigma_xyz": [float(v) for v in np.sqrt(np.diag(P0)[0:3])],
+            "init_sigma_o_la": float(np.sqrt(P0[IX_OLA, IX_OLA])),
+            "updates": int(n_updates), "updates_gated": int(n_gated),
+            "velocity": config.velocity, "time_offset": offset,
+            "alpha": config.alpha, "beta": config.beta, "kappa": config.kappa,
+            "innovation_gate": config.innovation_gate,
+            "thesis_defects": [k for k, v in dc.asdict(defects).items() if v],
+            "nis_mean": nis["mean"], "nis_windows_outside": nis["windows_outside"],
+        })
     traj = Trajectory(
         t=np.asarray(t, float), p_L=X[:, 0:3].copy(), R_L_B=attitude_matrix(X),
         position_cov=P[:, 0:3, 0:3].copy(), attitude_sigma=np.sqrt(np.clip(att_var, 0.0, None)),

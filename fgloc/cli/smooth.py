@@ -94,8 +94,8 @@ def run(args) -> int:
              "none": " (one landmark at a time and no corner pixels: O_LA is barely observable)"}[i["init_o_la_source"]])
     say(f"{name}: {i['robust_kernel']} kernel: {i['down_weighted']} detections down-weighted, "
           f"{i['rejected']} rejected by the chi-square gate ({i['gate_chi2']:.1f})")
-    if i["unknown_id_detections"]:
-        status(f"{name}: skipped {i['unknown_id_detections']} detections of ids {i['unknown_ids']} "
+    if i.unknown_id_detections:
+        status(f"{name}: skipped {i.unknown_id_detections} detections of ids {i.unknown_ids} "
               "absent from landmarks.yaml")
     if i["frames_outside_telemetry"]:
         status(f"{name}: left out {i['frames_outside_telemetry']} frames outside the telemetry span")

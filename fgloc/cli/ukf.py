@@ -69,10 +69,10 @@ def run(args) -> int:
     if info["thesis_defects"] or config.velocity == "frame":
         named = info["thesis_defects"] + (["velocity: frame"] if config.velocity == "frame" else [])
         say(f"ukf: thesis defects switched on: {', '.join(named)}")
-    if info["unknown_landmark_rows"]:
-        status(f"ukf: skipped {info['unknown_landmark_rows']} detections of ids {info['unknown_landmark_ids']} "
+    if info.unknown_id_detections:
+        status(f"ukf: skipped {info.unknown_id_detections} detections of ids {info.unknown_ids} "
                f"absent from landmarks.yaml")
-    for line in info["warnings"]:
+    for line in info.warnings:
         status(f"fgloc: warning: {line}")
     if done.accuracy is not None:
         say(format_table({"ukf": done.accuracy}))

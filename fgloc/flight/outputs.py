@@ -14,7 +14,7 @@ from fgloc.fileio import MAX_JSON_BYTES
 from fgloc.flight.csvio import _check_unit, _csv_text, _floats_cells, _ints_cells, _read_csv
 from fgloc.flight.textio import _NUMBER, _err, _read_text, _show, _split_lines
 from fgloc.frames import euler_zyx_to_matrix
-from fgloc.trajectory import Trajectory
+from fgloc.trajectory import RunInfo, Trajectory
 
 #: trajectory.csv (spec section 4): the required head, then the columns fgloc adds.
 TRAJECTORY_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "sigma_x", "sigma_y", "sigma_z")
@@ -51,7 +51,8 @@ def write_estimator_outputs(trajectory: Trajectory, out_dir, summary: dict | Non
 
     ``trajectory.tum`` (``t x y z qx qy qz qw``), ``trajectory.csv`` (the spec's columns, then
     ``sigma_roll,sigma_pitch,sigma_yaw,landmarks_in_view``; NaN sigmas as ``nan``) and
-    ``summary.json``: the required keys from ``trajectory``, then ``trajectory.info``, then
+    ``summary.json``: the required keys from ``trajectory``, then ``trajectory.info``
+    (:meth:`~fgloc.trajectory.RunInfo.as_summary`), then
     ``summary`` (later ones win); non-finite numbers become ``null``.  Returns ``out_dir``.
     """
     out = Path(out_dir)
@@ -71,7 +72,7 @@ def write_estimator_outputs(trajectory: Trajectory, out_dir, summary: dict | Non
     s = {"estimator": tr.estimator, "landmark_alignment_angle": tr.o_la,
          "landmark_alignment_sigma": tr.o_la_sigma, "frames": len(tr),
          "frames_with_landmarks": int(np.sum(tr.with_landmarks))}
-    s.update(tr.info or {})
+    s.update(tr.info.as_summary())
     s.update(summary or {})
     write_text(out / "summary.json", json.dumps(json_safe(s), indent=2, allow_nan=False) + "\n")
     return out
@@ -129,7 +130,7 @@ def read_trajectory_csv(path) -> Trajectory:
     return Trajectory(t=t, p_L=p, R_L_B=euler_zyx_to_matrix(roll, pitch, yaw).reshape(len(t), 3, 3),
                       position_cov=cov, attitude_sigma=att, o_la=_num("landmark_alignment_angle"),
                       o_la_sigma=_num("landmark_alignment_sigma"), landmarks_in_view=liv,
-                      estimator=estimator, info=rest)
+                      estimator=estimator, info=RunInfo.from_mapping(rest))
 
 
 def read_tum(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

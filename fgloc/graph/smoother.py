@@ -32,7 +32,7 @@ from fgloc.graph.build import LandmarkFactor, Problem, build_problem
 from fgloc.graph.config import OptimizerConfig, SmootherConfig, load_smoother_config
 from fgloc.graph import factors as F
 from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, X
-from fgloc.trajectory import Trajectory
+from fgloc.trajectory import RunInfo, Trajectory
 
 
 def _d2_all(prob: Problem, values) -> np.ndarray:
@@ -664,4 +664,5 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     lv = np.array([len(lfs) for lfs in prob.landmarks], int)
     return Trajectory(t=prob.t.copy(), p_L=p, R_L_B=R, position_cov=pos_cov, attitude_sigma=att_sig,
                       o_la=o_la, o_la_sigma=o_sig, landmarks_in_view=lv,
-                      estimator="smoother-batch" if mode == "batch" else "smoother-fixed-lag", info=info)
+                      estimator="smoother-batch" if mode == "batch" else "smoother-fixed-lag",
+                      info=RunInfo.from_mapping(info))     # the shared keys typed, the smoother's own in extras
