@@ -25,13 +25,16 @@ def _flight(flight_or_path):
 
 def detect(flight_or_path, progress: bool = False, force: bool = False, workers: int | None = 1):
     """Detect the landmarks in the flight's images/ (writes detections.csv, cached) and
-    return the flight read again with its detections."""
+    return the flight with its detections (a path is read once, images left to the detector)."""
+    from dataclasses import replace
+
     from fgloc.flight import Flight
+    from fgloc.flight import read_flight as _read
     from fgloc.vision.pipeline import detect_flight
 
-    root = flight_or_path.root if isinstance(flight_or_path, Flight) else Path(flight_or_path)
-    detect_flight(root, progress=progress, force=force, workers=workers)
-    return read_flight(root)
+    flight = flight_or_path if isinstance(flight_or_path, Flight) else _read(flight_or_path, detections=False)
+    report = detect_flight(flight, progress=progress, force=force, workers=workers)
+    return replace(flight, detections=report.detected)
 
 
 def smooth(flight_or_path, config=None, mode: str = "batch", lag: float | None = None, progress: bool = False):

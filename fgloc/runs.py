@@ -23,7 +23,7 @@ from fgloc.atomic import atomic_folder, write_text
 from fgloc.errors import FglocError
 from fgloc.evaluation.table import THESIS_TABLE_6_2, accuracy, format_table
 from fgloc.fileio import MAX_LOG_BYTES, check_regular
-from fgloc.flight.folder import flight_inputs
+from fgloc.flight.folder import flight_inputs, read_flight
 from fgloc.flight.outputs import json_safe, read_summary, write_estimator_outputs
 from fgloc.flightdata import repeated_id_rows
 
@@ -213,20 +213,20 @@ def run_on_flight(flight_dir: str | Path, estimate: Callable, out_dir: str | Pat
                   progress: bool = True, plots: bool = True, on_detect: Callable | None = None) -> FlightRun:
     """One estimator on one flight folder, as ``fgloc ukf`` and ``fgloc smooth`` run it.
 
-    Detection first when the flight has images but no current detections.csv
-    (:func:`fgloc.vision.pipeline.ensure_detections`; ``on_detect`` gets its report), then
-    ``estimate(flight) -> Trajectory``, the spec's outputs in ``out_dir`` (default
+    The folder is read once (:func:`fgloc.flight.read_flight`, images left to the detector);
+    detection runs when the flight has images but no current detections.csv and hands back
+    the flight with its detections (:func:`fgloc.vision.pipeline.flight_with_detections`;
+    ``on_detect`` gets its report), then ``estimate(flight) -> Trajectory``, the spec's outputs in ``out_dir`` (default
     ``FLIGHT/out/<estimator>/``) and, with ``plots``, the figures of :func:`write_plots` --
     all written into a temporary folder that then replaces ``out_dir`` (an interrupted run
     leaves the previous outputs whole).  ``out_dir`` must be new, empty or an earlier output
     folder (:class:`~fgloc.errors.FglocError` otherwise, before estimating).
     """
-    from fgloc.flight import read_flight
-    from fgloc.vision.pipeline import ensure_detections
+    from fgloc.vision.pipeline import flight_with_detections
 
-    ensure_detections(flight_dir, progress=progress, on_report=on_detect)
+    flight = read_flight(flight_dir, detections=False)
+    flight = flight_with_detections(flight, progress=progress, on_report=on_detect)
     fingerprint = input_fingerprint(flight_dir)          # the inputs as the estimator reads them
-    flight = read_flight(flight_dir)
     if out_dir is not None:
         _replaceable(Path(out_dir))                      # refuse before a long estimation
     traj = estimate(flight)
@@ -267,8 +267,6 @@ def run_demo(out_dir: str | Path = "fgloc-demo", seed: int = 0, config: str | Pa
     raises :class:`~fgloc.errors.FglocError` is reported in ``skipped``; the others still run.
     """
     from fgloc.config import config_path
-    from fgloc.errors import FglocError
-    from fgloc.flight import read_flight
     from fgloc.sim import load_sim_config, simulate, write_simulation
     from ukf_baseline import load_ukf_config
 

@@ -13,14 +13,16 @@ import pytest
 
 from fgloc.cli import main as cli_main
 from fgloc.errors import VisionError
-from fgloc.flight import Frames, read_detections, write_camera, write_frames, write_landmarks
+from fgloc.flight import (Frames, Telemetry, read_detections, read_flight, write_camera, write_frames,
+                          write_landmarks, write_telemetry)
 from fgloc.frames import R_L_B_from_autopilot
 from fgloc.sim import load_sim_config
 from fgloc.sim.layouts import make_layout
 from fgloc.sim.simulate import make_camera
 from fgloc.vision.detector import DetectorConfig
+from fgloc.vision import pipeline
 from fgloc.vision.pipeline import (CACHE_NAME, detect_flight, detections_are_current, ensure_detections,
-                                   read_image)
+                                   flight_with_detections, read_image)
 from fgloc.vision.render import RenderConfig, render_frame, scale_camera
 
 SCALE = 0.35
@@ -123,6 +125,29 @@ def test_detections_made_with_other_settings_stay_current_and_are_redone_with_th
     cache = json.loads((root / CACHE_NAME).read_text())
     assert cache["detector_config"]["subpix_window"] == 0.25
     assert sum(1 for e in cache["images"].values() if e) == 6
+
+
+def test_a_flight_read_once_gets_its_detections_from_the_detector(flight, monkeypatch):
+    """The folder is read once: detection takes the flight as read (camera, landmarks, frames
+    are not read again, only the images) and hands back its detections, as written."""
+    root, truth = flight
+    write_telemetry(Telemetry(t=np.array([9.0, 12.0]), v_ned=np.zeros((2, 3)), rpy=np.zeros((2, 3))),
+                    root / "telemetry.csv")
+    fl = read_flight(root, detections=False)
+    assert fl.detections is None
+
+    def read_again(*args, **kwargs):
+        raise AssertionError("a flight file read again")
+
+    for name in ("read_camera", "read_landmarks", "read_frames", "read_flight_meta"):
+        monkeypatch.setattr(pipeline, name, read_again)
+    detected = flight_with_detections(fl, progress=False, workers=1)
+    check_against_truth(detected.detections, truth)
+    written = read_detections(root / "detections.csv")
+    reused = flight_with_detections(fl, progress=False, workers=1)          # current now: read back
+    for det in (written, reused.detections):
+        for name in ("frame", "t", "landmark_id", "p_C", "corners_px"):
+            np.testing.assert_array_equal(getattr(det, name), getattr(detected.detections, name))
 
 
 def test_ensure_detections_keeps_detections_it_did_not_write(flight, tmp_path):

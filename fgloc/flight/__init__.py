@@ -20,7 +20,8 @@ Modules (the data itself, :class:`Flight` and its parts, is :mod:`fgloc.flightda
 
 API (all importable from ``fgloc.flight``)::
 
-    read_flight(root) -> Flight            write_flight(flight, root) -> Path
+    read_flight(root[, detections=False]) -> Flight   write_flight(flight, root) -> Path
+    read_detections_of(flight) -> Flight   (detections.csv for a flight read without it)
     read_camera(path) -> Camera            write_camera(camera, path)
     read_landmarks(path) -> LandmarkMap    write_landmarks(landmarks, path)
     read_telemetry(path) -> Telemetry      write_telemetry(telemetry, path)  (.tlog/.bin ->
@@ -61,8 +62,8 @@ from fgloc.flight.files import (CAMERA_KEYS, DEFAULT_FILES, DETECTIONS_COLUMNS, 
                                 read_flight_meta, read_frames, read_groundtruth, read_landmarks,
                                 read_telemetry, write_camera, write_detections, write_flight_meta,
                                 write_frames, write_groundtruth, write_landmarks, write_telemetry)
-from fgloc.flight.folder import (TELEMETRY_LOGS, check_estimable, flight_inputs, flight_paths, read_flight,
-                                 write_flight)
+from fgloc.flight.folder import (TELEMETRY_LOGS, check_estimable, flight_inputs, flight_paths, read_detections_of,
+                                 read_flight, write_flight)
 from fgloc.flight.outputs import (SUMMARY_KEYS, TRAJECTORY_COLUMNS, TRAJECTORY_EXTRA_COLUMNS,
                                   TUM_QUAT_NORM_TOL, json_safe, read_summary, read_trajectory_csv, read_tum,
                                   write_estimator_outputs)
@@ -76,7 +77,7 @@ __all__ = [
     "read_camera", "read_detections", "read_flight_meta", "read_frames", "read_groundtruth", "read_landmarks",
     "read_telemetry", "write_camera", "write_detections", "write_flight_meta", "write_frames",
     "write_groundtruth", "write_landmarks", "write_telemetry", "TELEMETRY_LOGS", "check_estimable",
-    "flight_inputs", "flight_paths", "read_flight", "write_flight", "SUMMARY_KEYS", "TRAJECTORY_COLUMNS",
+    "flight_inputs", "flight_paths", "read_detections_of", "read_flight", "write_flight", "SUMMARY_KEYS", "TRAJECTORY_COLUMNS",
     "TRAJECTORY_EXTRA_COLUMNS", "TUM_QUAT_NORM_TOL", "json_safe", "read_summary", "read_trajectory_csv",
     "read_tum", "write_estimator_outputs",
 ]

@@ -13,7 +13,7 @@ from fgloc.flight.files import (DEFAULT_FILES, FRAME_TIME_TOL, LOG_SUFFIXES, _re
                                 write_camera, write_detections, write_flight_meta, write_frames, write_groundtruth,
                                 write_landmarks, write_telemetry)
 from fgloc.flight.textio import _err, _show
-from fgloc.flightdata import Camera, Detections, Flight, FlightMeta, Frames
+from fgloc.flightdata import Camera, Detections, Flight, FlightMeta, Frames, LandmarkMap
 
 #: MAVLink logs accepted in place of telemetry.csv, in order of preference.
 TELEMETRY_LOGS = ("telemetry.tlog", "telemetry.bin")
@@ -46,7 +46,7 @@ def flight_inputs(root) -> dict[str, Path]:
     return found
 
 
-def read_flight(root) -> Flight:
+def read_flight(root, *, detections: bool = True) -> Flight:
     """Read and cross-check a whole flight folder (spec section 2).
 
     Beyond each file's own checks: telemetry from telemetry.csv, else telemetry.tlog /
@@ -55,6 +55,11 @@ def read_flight(root) -> Flight:
     missing or unreadable; the estimators then need only detections.csv); every
     detection's frame must be in frames.csv (when present) at the same time (to 1 ms);
     corner columns must match the board's inner-corner count.
+
+    ``detections=False`` leaves detections.csv to the detector (``Flight.detections`` None,
+    and an image missing from images/ is no error: the detector skips and counts it);
+    :func:`read_detections_of` then reads it, or the detector hands back new ones
+    (:func:`fgloc.vision.pipeline.flight_with_detections`).  Images are never read here.
     """
     root = Path(root)
     if not root.is_dir():
@@ -84,40 +89,56 @@ def read_flight(root) -> Flight:
         frames, frame_lines = _read_frames(paths["frames"])
     elif images.is_dir():
         raise _err(paths["frames"], f"file not found (required because {images} exists)")
-    if frames is not None and images.is_dir() and not paths["detections"].exists():
+    if detections and frames is not None and images.is_dir() and not paths["detections"].exists():
         for name, line in zip(frames.file, frame_lines):
             if not (images / name).is_file():
                 raise _err(paths["frames"], f"image {_show(name)} not found in {images}", line, "file")
 
-    detections = None
-    if paths["detections"].exists():
-        detections, det_lines = _read_detections(paths["detections"])
-        n_c = len(landmarks.corners_own())
-        if detections.corners_px is not None and detections.corners_px.shape[1] != n_c:
-            raise _err(paths["detections"], f"{detections.corners_px.shape[1]} corner column pairs, but the "
-                       f"{landmarks.squares[0]}x{landmarks.squares[1]} board of {paths['landmarks'].name} "
-                       f"has {n_c} inner corners (u0,v0..u{n_c - 1},v{n_c - 1})", 1)
-        if detections.corners_px is not None and len(detections.frame):
-            w, h = camera.image_size
-            c = detections.corners_px
-            outside = (c[..., 0] < -w) | (c[..., 0] > 2 * w) | (c[..., 1] < -h) | (c[..., 1] > 2 * h)
-            if np.any(outside):
-                i, k = (int(v[0]) for v in np.nonzero(outside))
-                raise _err(paths["detections"], f"corner {k} at ({float(c[i, k, 0])!r}, {float(c[i, k, 1])!r}) px "
-                           f"lies more than one image size outside the {w}x{h} image of {paths['camera'].name}",
-                           det_lines[i], f"u{k}")
-        if frames is not None:
-            t_of = dict(zip(frames.frame.tolist(), frames.t.tolist()))
-            for f, ti, line in zip(detections.frame.tolist(), detections.t.tolist(), det_lines):
-                if f not in t_of:
-                    raise _err(paths["detections"], f"frame {f} is not in {paths['frames'].name}", line, "frame")
-                if abs(ti - t_of[f]) > FRAME_TIME_TOL:
-                    raise _err(paths["detections"], f"t = {ti!r} but {paths['frames'].name} has frame {f} at "
-                               f"t = {t_of[f]!r}", line, "t")
-    _check_readout(camera, paths["camera"], frames, detections)
+    found = _read_checked_detections(paths, camera, landmarks, frames) if detections else None
+    _check_readout(camera, paths["camera"], frames, found)
     groundtruth = read_groundtruth(paths["groundtruth"]) if paths["groundtruth"].exists() else None
     return Flight(root=root, camera=camera, landmarks=landmarks, telemetry=telemetry, frames=frames,
-                  detections=detections, groundtruth=groundtruth, meta=meta)
+                  detections=found, groundtruth=groundtruth, meta=meta)
+
+
+def read_detections_of(flight: Flight) -> Flight:
+    """``flight`` with the detections of its detections.csv (None when there is none), read
+    and cross-checked as :func:`read_flight` does: for a flight read with ``detections=False``."""
+    paths = flight_paths(flight.root, flight.meta)
+    found = _read_checked_detections(paths, flight.camera, flight.landmarks, flight.frames)
+    _check_readout(flight.camera, paths["camera"], flight.frames, found)
+    return replace(flight, detections=found)
+
+
+def _read_checked_detections(paths: dict[str, Path], camera: Camera, landmarks: LandmarkMap,
+                             frames: Frames | None) -> Detections | None:
+    """detections.csv (None when absent), checked against the board, the image and frames.csv."""
+    if not paths["detections"].exists():
+        return None
+    detections, det_lines = _read_detections(paths["detections"])
+    n_c = len(landmarks.corners_own())
+    if detections.corners_px is not None and detections.corners_px.shape[1] != n_c:
+        raise _err(paths["detections"], f"{detections.corners_px.shape[1]} corner column pairs, but the "
+                   f"{landmarks.squares[0]}x{landmarks.squares[1]} board of {paths['landmarks'].name} "
+                   f"has {n_c} inner corners (u0,v0..u{n_c - 1},v{n_c - 1})", 1)
+    if detections.corners_px is not None and len(detections.frame):
+        w, h = camera.image_size
+        c = detections.corners_px
+        outside = (c[..., 0] < -w) | (c[..., 0] > 2 * w) | (c[..., 1] < -h) | (c[..., 1] > 2 * h)
+        if np.any(outside):
+            i, k = (int(v[0]) for v in np.nonzero(outside))
+            raise _err(paths["detections"], f"corner {k} at ({float(c[i, k, 0])!r}, {float(c[i, k, 1])!r}) px "
+                       f"lies more than one image size outside the {w}x{h} image of {paths['camera'].name}",
+                       det_lines[i], f"u{k}")
+    if frames is not None:
+        t_of = dict(zip(frames.frame.tolist(), frames.t.tolist()))
+        for f, ti, line in zip(detections.frame.tolist(), detections.t.tolist(), det_lines):
+            if f not in t_of:
+                raise _err(paths["detections"], f"frame {f} is not in {paths['frames'].name}", line, "frame")
+            if abs(ti - t_of[f]) > FRAME_TIME_TOL:
+                raise _err(paths["detections"], f"t = {ti!r} but {paths['frames'].name} has frame {f} at "
+                           f"t = {t_of[f]!r}", line, "t")
+    return detections
 
 
 def _check_readout(camera: Camera, path: Path, frames: Frames | None, detections: Detections | None) -> None:

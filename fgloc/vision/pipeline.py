@@ -35,9 +35,13 @@ from pathlib import Path
 
 import numpy as np
 
-from fgloc.config import config_path, load_section
-from fgloc.errors import FglocError, VisionError
+from fgloc.atomic import write_text
+from fgloc.config import config_path, from_mapping, load_section
+from fgloc.errors import ConfigError, FglocError, VisionError
 from fgloc.fileio import MAX_IMAGE_BYTES, MAX_YAML_BYTES, read_limited
+from fgloc.flight.files import read_camera, read_flight_meta, read_frames, read_landmarks, write_detections
+from fgloc.flight.folder import flight_paths, read_detections_of
+from fgloc.flightdata import Camera, Detections, Flight, Frames, LandmarkMap
 from fgloc.vision.detector import REJECT_REASONS, Detector, DetectorConfig
 
 log = logging.getLogger(__name__)
@@ -59,8 +63,6 @@ class PipelineConfig:
     chunksize: int = 2
 
     def __post_init__(self):
-        from fgloc.errors import ConfigError
-
         if self.workers < 0:
             raise ConfigError(f"pipeline.workers: expected 0 (one per core) or more, got {self.workers}")
         if self.chunksize < 1:
@@ -96,6 +98,7 @@ class DetectReport:
     workers: int
     frames_with_landmarks: int = 0
     warnings: tuple[str, ...] = field(default_factory=tuple)
+    detected: Detections | None = None    # the rows written to detections_csv, as data
 
     def summary_lines(self) -> list[str]:
         fresh = self.used - self.reused
@@ -268,21 +271,55 @@ def _load_cache(path: Path) -> dict:
 
 # --------------------------------------------------------------------------- the flight
 def _flight_paths(root: Path) -> dict:
-    from fgloc.flight import flight_paths, read_flight_meta
-
     meta_path = root / "flight.yaml"
     meta = read_flight_meta(meta_path) if meta_path.exists() else None
     return flight_paths(root, meta)
 
 
-def detect_flight(root, config: DetectorConfig | None = None, workers: int | None = None,
+@dataclass(frozen=True)
+class _Inputs:
+    """What detection reads of a flight: its paths, camera, landmarks and frames."""
+
+    paths: dict
+    camera: Camera
+    landmarks: LandmarkMap
+    frames: Frames
+
+
+def _inputs(flight) -> _Inputs:
+    """From a :class:`~fgloc.flightdata.Flight` as read (nothing read again), or from the path
+    of a flight folder (camera.yaml, landmarks.yaml, frames.csv read here: no telemetry needed)."""
+    if isinstance(flight, Flight):
+        paths = flight_paths(flight.root, flight.meta)
+        images = paths["images"]
+        if not images.is_dir():
+            raise VisionError(f"{images}: no images folder to detect landmarks in")
+        if flight.frames is None:
+            raise VisionError(f"{paths['frames']}: file not found (required because {images} exists)")
+        return _Inputs(paths, flight.camera, flight.landmarks, flight.frames)
+    root = Path(flight)
+    if not root.is_dir():
+        raise VisionError(f"{root}: not a flight folder (no such folder)")
+    paths = _flight_paths(root)
+    images = paths["images"]
+    if not images.is_dir():
+        raise VisionError(f"{images}: no images folder to detect landmarks in")
+    if not paths["frames"].exists():
+        raise VisionError(f"{paths['frames']}: file not found (required because {images} exists)")
+    return _Inputs(paths, read_camera(paths["camera"]), read_landmarks(paths["landmarks"]),
+                   read_frames(paths["frames"]))
+
+
+def detect_flight(flight, config: DetectorConfig | None = None, workers: int | None = None,
                   progress: bool = True, force: bool = False, out=None,
                   pipeline: PipelineConfig | None = None) -> DetectReport:
     """Detect the landmarks in every frame of a flight and write detections.csv.
 
     Parameters
     ----------
-    root : path of the flight folder (camera.yaml, landmarks.yaml, frames.csv, images/).
+    flight : a :class:`~fgloc.flightdata.Flight` (``fgloc.flight.read_flight``; its camera,
+        landmarks and frames are used as read), or the path of a flight folder (camera.yaml,
+        landmarks.yaml, frames.csv, images/; read here).
     config : DetectorConfig; default from configs/detector.yaml.
     workers : processes (None: the config's ``workers``; 0: one per CPU core; 1: in-process).
     progress : show a tqdm bar on stderr.
@@ -290,30 +327,21 @@ def detect_flight(root, config: DetectorConfig | None = None, workers: int | Non
     out : detections.csv path (default: the flight's detections.csv).
     pipeline : PipelineConfig; default from configs/detector.yaml.
 
+    Returns the :class:`DetectReport`; its ``detected`` holds the rows written, as data.
     Raises VisionError when there is no images/ folder or no frame is usable.
     """
     from tqdm import tqdm
 
-    from fgloc.flight import Detections, read_camera, read_frames, read_landmarks, write_detections
-    from fgloc.atomic import write_text
-
     t0 = time.perf_counter()
-    root = Path(root)
-    if not root.is_dir():
-        raise VisionError(f"{root}: not a flight folder (no such folder)")
+    if not isinstance(flight, Flight) and not Path(flight).is_dir():
+        raise VisionError(f"{flight}: not a flight folder (no such folder)")
     if config is None or pipeline is None:
         d_cfg, p_cfg = load_detector_config()
         config = config or d_cfg
         pipeline = pipeline or p_cfg
-    paths = _flight_paths(root)
+    inputs = _inputs(flight)
+    paths, camera, landmarks, frames = inputs.paths, inputs.camera, inputs.landmarks, inputs.frames
     images = paths["images"]
-    if not images.is_dir():
-        raise VisionError(f"{images}: no images folder to detect landmarks in")
-    if not paths["frames"].exists():
-        raise VisionError(f"{paths['frames']}: file not found (required because {images} exists)")
-    camera = read_camera(paths["camera"])
-    landmarks = read_landmarks(paths["landmarks"])
-    frames = read_frames(paths["frames"])
     Detector(camera, landmarks, config)                 # validates the design up front
     out = Path(out) if out is not None else paths["detections"]
     cache_path = out.parent / CACHE_NAME
@@ -412,9 +440,9 @@ def detect_flight(root, config: DetectorConfig | None = None, workers: int | Non
         raise VisionError(f"{images}: no usable image among the {n} frames of {paths['frames'].name} ({detail})")
 
     arr = np.asarray(rows, float).reshape(len(rows), -1) if rows else np.zeros((0, 28))
-    dets = Detections(frame=np.asarray(rows_f, int), t=np.asarray(rows_t, float),
-                      landmark_id=arr[:, 0].astype(int), p_C=arr[:, 1:4],
-                      corners_px=arr[:, 4:].reshape(len(arr), -1, 2))
+    dets = Detections(frame=np.asarray(rows_f, np.int64), t=np.asarray(rows_t, float),
+                      landmark_id=arr[:, 0].astype(np.int64), p_C=np.ascontiguousarray(arr[:, 1:4]),
+                      corners_px=np.ascontiguousarray(arr[:, 4:]).reshape(len(arr), -1, 2))
     write_detections(dets, out)
     if with_lm == 0:
         log.warning("no landmark found in any of the %d usable frames", used)
@@ -429,14 +457,12 @@ def detect_flight(root, config: DetectorConfig | None = None, workers: int | Non
                                        "detector_config": dataclasses.asdict(config),
                                        "detections_sha256": _sha256(out), "images": entries}))
     return DetectReport(out, n, used, reused, skipped, len(rows), rejected, unknown,
-                        time.perf_counter() - t0, n_workers if len(todo) else 0, with_lm, tuple(warnings))
+                        time.perf_counter() - t0, n_workers if len(todo) else 0, with_lm, tuple(warnings), dets)
 
 
 def _recorded_config(cache: dict) -> DetectorConfig:
     """The detector settings that wrote a cached detections.csv (``fgloc detect --config``
     may have used other settings than the bundled ones); the bundled ones if unrecorded."""
-    from fgloc.config import from_mapping
-
     recorded = cache.get("detector_config")
     if isinstance(recorded, dict):
         try:
@@ -446,16 +472,15 @@ def _recorded_config(cache: dict) -> DetectorConfig:
     return load_detector_config()[0]
 
 
-def detections_are_current(root) -> bool | None:
+def detections_are_current(flight) -> bool | None:
     """Whether a flight's detections.csv is the cached result of its current images.
 
-    None: detections.csv was not written by :func:`detect_flight` (no cache describes it);
-    True: every image and the setup are unchanged; False: something changed (stale).
+    ``flight``: a :class:`~fgloc.flightdata.Flight` (its frames as read) or the path of a
+    flight folder.  None: detections.csv was not written by :func:`detect_flight` (no cache
+    describes it); True: every image and the setup are unchanged; False: something changed
+    (stale).
     """
-    from fgloc.flight import read_frames
-
-    root = Path(root)
-    paths = _flight_paths(root)
+    paths = flight_paths(flight.root, flight.meta) if isinstance(flight, Flight) else _flight_paths(Path(flight))
     det = paths["detections"]
     cache = _load_cache(det.parent / CACHE_NAME)
     if not det.exists() or not cache or cache.get("detections_sha256") != _sha256(det):
@@ -463,8 +488,10 @@ def detections_are_current(root) -> bool | None:
     try:
         if cache.get("setup") != _setup_key(paths, _recorded_config(cache)):
             return False
-        frames = read_frames(paths["frames"])
+        frames = flight.frames if isinstance(flight, Flight) else read_frames(paths["frames"])
     except (OSError, FglocError):
+        return False
+    if frames is None:
         return False
     entries = cache["images"]
     for name in frames.file:
@@ -479,35 +506,61 @@ def detections_are_current(root) -> bool | None:
     return True
 
 
+def _detect_if_needed(flight, progress: bool, workers: int | None, on_report) -> DetectReport | None:
+    """Detection when the flight has images/ and detections.csv is absent or stale (module
+    notes); None when there is nothing to do."""
+    paths = flight_paths(flight.root, flight.meta) if isinstance(flight, Flight) else _flight_paths(Path(flight))
+    if not paths["images"].is_dir():
+        return None
+    det = paths["detections"]
+    if det.exists():
+        state = detections_are_current(flight)
+        if state is None:
+            log.info("%s: using the existing detections.csv (not written by fgloc detect)", det)
+            return None
+        if state:
+            return None
+        log.warning("%s: images or settings changed since detection; detecting again", det)
+    # detect again with the settings that made the existing detections, not the defaults
+    cache = _load_cache(det.parent / CACHE_NAME)
+    config = _recorded_config(cache) if cache else None
+    report = detect_flight(flight, config=config, progress=progress, workers=workers)
+    for line in report.summary_lines():
+        log.warning(line) if "skipped" in line else log.info(line)
+    if on_report is not None:
+        on_report(report)
+    return report
+
+
 def ensure_detections(root, progress: bool = True, workers: int | None = None,
                       on_report=None) -> Path | None:
-    """Make sure a flight with images/ has current detections; run detection if needed.
+    """Make sure a flight folder with images/ has current detections; run detection if needed.
 
     Returns None when the flight has no images/ folder (nothing to do), else the path of
     detections.csv: reused when it is current (or was provided by someone else, see the
     module notes), (re)written by :func:`detect_flight` when absent or stale.
     ``on_report``: called with the :class:`DetectReport` when detection ran (the CLIs print
-    its :meth:`DetectReport.one_line`).
+    its :meth:`DetectReport.one_line`).  :func:`flight_with_detections` does the same for a
+    flight already read.
     """
     root = Path(root)
     paths = _flight_paths(root)
     if not paths["images"].is_dir():
         return None
-    det = paths["detections"]
-    if det.exists():
-        state = detections_are_current(root)
-        if state is None:
-            log.info("%s: using the existing detections.csv (not written by fgloc detect)", det)
-            return det
-        if state:
-            return det
-        log.warning("%s: images or settings changed since detection; detecting again", det)
-    # detect again with the settings that made the existing detections, not the defaults
-    cache = _load_cache(det.parent / CACHE_NAME)
-    config = _recorded_config(cache) if cache else None
-    report = detect_flight(root, config=config, progress=progress, workers=workers)
-    for line in report.summary_lines():
-        log.warning(line) if "skipped" in line else log.info(line)
-    if on_report is not None:
-        on_report(report)
-    return report.detections_csv
+    report = _detect_if_needed(root, progress, workers, on_report)
+    return report.detections_csv if report is not None else paths["detections"]
+
+
+def flight_with_detections(flight: Flight, progress: bool = True, workers: int | None = None,
+                           on_report=None) -> Flight:
+    """``flight`` (read by ``fgloc.flight.read_flight(root, detections=False)``) with its
+    detections: those of detections.csv when it is current or was provided by someone else
+    (read and cross-checked, :func:`fgloc.flight.read_detections_of`), else the ones detected
+    now in its images (:func:`detect_flight`, which also writes detections.csv and the cache).
+    Camera, landmarks and frames are the flight's as read; only the images are read here.
+    ``on_report`` as for :func:`ensure_detections`.
+    """
+    report = _detect_if_needed(flight, progress, workers, on_report)
+    if report is None:
+        return read_detections_of(flight)
+    return dataclasses.replace(flight, detections=report.detected)
