@@ -497,10 +497,16 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
                 raise EstimationError(f"fixed-lag smoother: covariance of {gtsam.DefaultKeyFormatter(key)} "
                                       f"is singular ({str(exc).strip().splitlines()[0]})") from None
 
+    constants_at = [None] * n                # the calibration each frame was recorded with
+
     def record(k):
         pose = smoother.calculateEstimatePose3(X(k))
         R_L_B[k], p_L[k] = pose.rotation().matrix(), pose.translation()
         pos_cov[k], att_sig[k] = _pose_outputs(R_L_B[k], marginal(X(k)))
+        snap = gtsam.Values()
+        for key in globals_:
+            _initial(smoother, key, snap)
+        constants_at[k] = snap
         done[k] = True
 
     for k in tqdm(range(n), desc="fixed-lag", unit="frame", disable=not progress or None, leave=False):
@@ -563,15 +569,8 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
             "update_ms_p95": float(np.percentile(update_s, 95) * 1e3),
             "frame_ms_p95": float(np.percentile(frame_s, 95) * 1e3),
             "update_s": update_s.tolist(), "frame_s": frame_s.tolist(), "solve_s": float(update_s.sum())}
-    merged = gtsam.Values(est)
-    for k in range(n):                                    # outputs as recorded when marginalised
-        pose = gtsam.Pose3(gtsam.Rot3(R_L_B[k]), p_L[k])
-        if merged.exists(X(k)):
-            merged.update(X(k), pose)
-        else:
-            merged.insert(X(k), pose)
-    with _Prepared(prob, merged):
-        info.update(_landmark_stats(prob, _d2_all(prob, merged), rejected, prob.info["robust_k"]))
+    info.update(_landmark_stats(prob, _d2_recorded(prob, R_L_B, p_L, constants_at), rejected,
+                                prob.info["robust_k"]))
     info["calibration"] = _calibration(prob, est, marginal)
     ratio = cfg.calibration.observability                  # reported; the fixed-lag smoother cannot re-solve
     info["calibration_pinned"] = {}
@@ -579,6 +578,23 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
               for name, c in prob.constants.items() if c.pinnable}
     info["calibration_unobserved"] = {name: [bool(b) for b in m] for name, m in unseen.items() if m.any()}
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
+
+
+def _d2_recorded(prob: Problem, R_L_B, p_L, constants_at) -> np.ndarray:
+    """Squared Mahalanobis distance (m,) of every landmark factor's residual at the fixed-lag
+    outputs: each frame's detections at the poses as recorded and the calibration its frame
+    was recorded with (a constant carried as a variable moves while the window runs)."""
+    d2 = np.zeros(len(prob.landmark_sqrt_info))
+    lm = prob.factors.lm
+    for lfs in prob.landmarks:
+        for lf in lfs:
+            v = gtsam.Values(constants_at[lf.frame_pos])
+            for j in {int(lm.k[lf.index]), int(lm.a[lf.index]), int(lm.b[lf.index])}:
+                v.insert(X(j), gtsam.Pose3(gtsam.Rot3(R_L_B[j]), p_L[j]))
+            e, _ = prob.factors.landmark_row(v, lf.index)
+            w = lf.sqrt_info @ e[0]
+            d2[lf.index] = float(w @ w)
+    return d2
 
 
 def _add_landmarks(prob: Problem, k: int, smoother, new_values, factors, rejected: set, cfg, first: bool,
@@ -600,12 +616,18 @@ def _add_landmarks(prob: Problem, k: int, smoother, new_values, factors, rejecte
     return taken
 
 
-def _initial(values, key):
-    """A copy of one variable of ``values`` as a one-entry Values insertable elsewhere."""
-    out = gtsam.Values()
-    out.insert(key, values.atPose3(key) if gtsam.Symbol(key).chr() == ord("x") else
-               values.atRot3(key) if key == MISALIGNMENT else
-               values.atPoint3(key) if gtsam.Symbol(key).chr() == ord("l") else values.atVector(key))
+def _kind(key) -> str:
+    """The GTSAM type of one of the smoother's variables."""
+    c = gtsam.Symbol(key).chr()
+    return "Pose3" if c == ord("x") else "Rot3" if key == MISALIGNMENT else "Point3" if c == ord("l") else "Vector"
+
+
+def _initial(values, key, out=None):
+    """A copy of one variable of ``values`` (a ``gtsam.Values``, or a fixed-lag smoother's
+    current estimate) into ``out`` (default a new one-entry Values insertable elsewhere)."""
+    out = gtsam.Values() if out is None else out
+    getter = ("at" if isinstance(values, gtsam.Values) else "calculateEstimate") + _kind(key)
+    out.insert(key, getattr(values, getter)(key))
     return out
 
 
