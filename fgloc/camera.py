@@ -224,6 +224,68 @@ def project_jacobian(points_C, camera) -> np.ndarray:
     return K2 @ distortion_jacobian(xy, dist, model) @ d_xy
 
 
+def project_with_jacobians(points_C, camera, intrinsics: bool = False):
+    """:func:`project` and :func:`project_jacobian` in one pass, and optionally the pixels'
+    Jacobian with respect to the lens parameters :data:`INTRINSICS` (plumb_bob only; the
+    other coefficients held).
+
+    points_C (n, 3) -> (uv (n, 2), d uv / d points_C (n, 2, 3), d uv / d INTRINSICS (n, 2, 8)
+    or None)."""
+    dist, model = lens(camera)
+    K = np.asarray(camera.K, float)
+    P = np.asarray(points_C, float).reshape(-1, 3)
+    inv_z = 1.0 / P[:, 2]
+    xy = P[:, :2] * inv_z[:, None]
+    xy_d = distort_normalised(xy, dist, model)
+    uv = normalised_to_pixels(xy_d, K)
+    d_xy = np.zeros((len(P), 2, 3))                     # d (x, y) / d (X, Y, Z)
+    d_xy[:, 0, 0] = inv_z
+    d_xy[:, 1, 1] = inv_z
+    d_xy[:, :, 2] = -xy * inv_z[:, None]
+    J = K[:2, :2] @ distortion_jacobian(xy, dist, model) @ d_xy
+    if not intrinsics:
+        return uv, J, None
+    if model != "plumb_bob":
+        raise ValueError(f"the lens Jacobian is for plumb_bob lenses, not {model!r}")
+    x, y = xy[:, 0], xy[:, 1]
+    r2 = x * x + y * y
+    k4, k5, k6 = _plumb_bob_coefficients(dist)[5:8]
+    b = 1.0 + r2 * (k4 + r2 * (k5 + r2 * k6))          # the rational model's denominator
+    # d (x_d, y_d) / d (k1, k2, p1, p2)
+    dxd = np.stack([x * r2 / b, x * r2 * r2 / b, 2 * x * y, r2 + 2 * x * x], -1)
+    dyd = np.stack([y * r2 / b, y * r2 * r2 / b, r2 + 2 * y * y, 2 * x * y], -1)
+    H = np.zeros((len(P), 2, 8))
+    H[:, 0, 0], H[:, 0, 2] = xy_d[:, 0], 1.0
+    H[:, 1, 1], H[:, 1, 3] = xy_d[:, 1], 1.0
+    H[:, 0, 4:] = K[0, 0] * dxd + K[0, 1] * dyd
+    H[:, 1, 4:] = K[1, 1] * dyd
+    return uv, J, H
+
+
+#: The lens parameters a smoother can refine, in order (:func:`intrinsics_vector`).
+INTRINSICS = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")
+
+
+def intrinsics_vector(camera) -> np.ndarray:
+    """(8,) [fx, fy, cx, cy, k1, k2, p1, p2] of a plumb_bob camera."""
+    K, dist = np.asarray(camera.K, float), np.asarray(camera.dist, float)
+    d = np.zeros(4)
+    d[:min(4, len(dist))] = dist[:4]
+    return np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], *d])
+
+
+def with_intrinsics(camera, vec) -> "Lens":
+    """The camera's lens with :data:`INTRINSICS` replaced by ``vec`` (skew and the other
+    distortion coefficients kept)."""
+    K = np.array(camera.K, float)
+    K[0, 0], K[1, 1], K[0, 2], K[1, 2] = np.asarray(vec, float)[:4]
+    dist = np.array(camera.dist, float)
+    if len(dist) < 4:
+        dist = np.r_[dist, np.zeros(4 - len(dist))]
+    dist[:4] = np.asarray(vec, float)[4:8]
+    return Lens(K, dist, getattr(camera, "distortion_model", "plumb_bob"))
+
+
 def undistort_points(uv, camera) -> np.ndarray:
     """Distorted pixels ``(n, 2)`` -> undistorted normalised image coordinates ``(n, 2)``
     (the ray ``(x, y, 1)`` in C); NaN where the lens model cannot be inverted."""

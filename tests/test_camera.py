@@ -121,3 +121,24 @@ def test_agrees_with_gtsam_calibrations():
     P = _points(40, seed=9)
     ref = np.array([cal.uncalibrate(np.array([x / z, y / z])) for x, y, z in P])
     np.testing.assert_allclose(cam.project(P, plumb), ref, atol=1e-8)
+
+
+@pytest.mark.parametrize("dist", [[-0.03, 0.02, 0.001, -0.0005, 0.003],
+                                  [-0.03, 0.02, 0.001, -0.0005, 0.003, 0.01, -0.004, 0.002]])
+def test_lens_jacobian_against_central_differences(dist):
+    """d pixels / d [fx, fy, cx, cy, k1, k2, p1, p2] of project_with_jacobians, the other
+    coefficients (k3, the rational k4-k6) held; pixels and point Jacobian as project's."""
+    from fgloc.camera import Lens, intrinsics_vector, project, project_jacobian, project_with_jacobians, with_intrinsics
+    K = np.array([[2571.4, 0.4, 1296.0], [0.0, 2565.0, 972.0], [0.0, 0.0, 1.0]])
+    lens = Lens(K, dist)
+    rng = np.random.default_rng(3)
+    X = np.column_stack([rng.uniform(-1, 1, 15), rng.uniform(-0.8, 0.8, 15), rng.uniform(2, 4, 15)])
+    uv, J, H = project_with_jacobians(X, lens, intrinsics=True)
+    np.testing.assert_allclose(uv, project(X, lens), atol=1e-12)
+    np.testing.assert_allclose(J, project_jacobian(X, lens), atol=1e-12)
+    k0 = intrinsics_vector(lens)
+    for j in range(8):
+        h = 1e-4 if j < 4 else 1e-7
+        up = project(X, with_intrinsics(lens, k0 + h * np.eye(8)[j]))
+        um = project(X, with_intrinsics(lens, k0 - h * np.eye(8)[j]))
+        np.testing.assert_allclose(H[:, :, j], (up - um) / (2 * h), rtol=1e-6, atol=1e-5)

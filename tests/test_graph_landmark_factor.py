@@ -7,12 +7,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fgloc.camera import Lens, intrinsics_vector, project_with_jacobians, with_intrinsics
 from fgloc.frames import R_BODY_CAMERA_THESIS, rot_x, rot_z, so3_exp
 from fgloc.graph import factors as F
 from fgloc.models import cartesian_to_rae
 
 K = np.array([[2571.4, 0.0, 1296.0], [0.0, 2571.4, 972.0], [0.0, 0.0, 1.0]])
 DIST = np.array([-0.03, 0.02, 0.001, -0.0005, 0.003])
+LENS = Lens(K, DIST)
 
 
 def scene(rng, c):
@@ -33,7 +35,7 @@ def evaluate(kind, s, readout, z, jac=True):
                             s["R_b"][None], np.array([[0.2, 0.25]]), s["rho"][None], readout,
                             None if s["omega"] is None else s["omega"][None],
                             s["lm"][None], s["offs"][None], s["M"], R_BODY_CAMERA_THESIS, s["t_bc"],
-                            z, camera=(K, DIST), jacobians=jac)
+                            z, camera=LENS, jacobians=jac, lens_jacobian=True)
 
 
 def perturbed(s, name, d):
@@ -75,11 +77,11 @@ def test_landmark_factor_jacobians_match_central_differences(kind, c, rates):
         scale = max(1.0, np.abs(num).max())
         np.testing.assert_allclose(ana, num, atol=2e-5 * scale, err_msg=name)
     if kind == "corners":                     # the lens, [fx, fy, cx, cy, k1, k2, p1, p2]
-        k0 = F.intrinsics_vector(K, DIST)
+        k0 = intrinsics_vector(LENS)
         num = np.empty((e0.shape[1], 8))
         for j in range(8):
             h = 1e-4 if j < 4 else 1e-7
-            cams = [F.with_intrinsics(K, DIST, k0 + sgn * h * np.eye(8)[j]) for sgn in (1, -1)]
+            cams = [with_intrinsics(LENS, k0 + sgn * h * np.eye(8)[j]) for sgn in (1, -1)]
             ep, em = (F.landmark_error(kind, s["R_k"][None], s["p_k"][None], s["p_a"][None], s["R_a"][None],
                                        s["p_b"][None], s["R_b"][None], np.array([[0.2, 0.25]]), s["rho"][None],
                                        readout,
@@ -110,11 +112,11 @@ def test_projection_jacobian_matches_opencv():
     import cv2
     rng = np.random.default_rng(5)
     X = np.column_stack([rng.uniform(-1, 1, 20), rng.uniform(-0.8, 0.8, 20), rng.uniform(2, 4, 20)])
-    uv, J = F.project_plumb_bob(X, K, DIST)
+    uv, J, _ = project_with_jacobians(X, LENS)
     ref, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), K, DIST)
     np.testing.assert_allclose(uv, ref.reshape(-1, 2), atol=1e-9)
     for a in range(3):
         d = np.zeros(3)
         d[a] = 1e-6
-        num = (F.project_plumb_bob(X + d, K, DIST)[0] - F.project_plumb_bob(X - d, K, DIST)[0]) / 2e-6
+        num = (project_with_jacobians(X + d, LENS)[0] - project_with_jacobians(X - d, LENS)[0]) / 2e-6
         np.testing.assert_allclose(J[:, :, a], num, atol=1e-4)

@@ -24,6 +24,7 @@ import gtsam
 import numpy as np
 from tqdm import tqdm
 
+from fgloc import camera as camera_model
 from fgloc.align import TelemetryTrack, telemetry_gaps
 from fgloc.errors import EstimationError
 from fgloc.graph import calibration as C
@@ -256,13 +257,13 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                     misalignment0=F.so3_exp_matrix(m0) if cal.enabled else np.eye(3))
     if held:
         refine = False                                   # the map as the earlier run refined it
-    plumb_bob = cam.distortion_model == "plumb_bob" and not np.any(np.asarray(cam.dist)[5:])
+    plumb_bob = cam.distortion_model == "plumb_bob"
     var.intrinsics = (cal.enabled and cal.intrinsics.estimate and _measurement_model(meas_cfg, flight) == "corners"
                       and plumb_bob and (not held or "intrinsics" in carried))
     if held and plumb_bob and (start or {}).get("intrinsics"):
         # the lens as the earlier run refined it
-        K_held, dist_held = F.with_intrinsics(cam.K, cam.dist, [float(start["intrinsics"][k]) for k in F.INTRINSICS])
-        cam = replace(cam, K=K_held, dist=dist_held)
+        held_lens = camera_model.with_intrinsics(cam, [float(start["intrinsics"][k]) for k in camera_model.INTRINSICS])
+        cam = replace(cam, K=held_lens.K, dist=held_lens.dist)
     shutter = cal.enabled and rs.model and (readout0 > 0 or var.readout)
     warnings = []
     if cal.enabled and cal.misalignment.estimate and not var.misalignment and not held:
@@ -330,7 +331,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         values.insert(MISALIGNMENT, gtsam.Rot3.Expmap(m0))
         prior("camera_misalignment", MISALIGNMENT, m0, np.full(3, cal.misalignment.prior_sigma))
     if var.intrinsics:
-        k0 = F.intrinsics_vector(cam.K, cam.dist)
+        k0 = camera_model.intrinsics_vector(cam)
         values.insert(LENS, k0)
         prior("intrinsics", LENS, k0, cal.intrinsics.prior_sigma, pinnable=False)
     if var.readout:
@@ -364,13 +365,13 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         if det_px is None:
             raise EstimationError(f"{src}: measurement model 'corners' needs the corner columns "
                                   "u0,v0..u11,v11 in detections.csv")
-        camera_model = _corner_camera(cam, src)
+        corner_lens = _corner_camera(cam, src)
         rows_v = det_px[:, :, 1]
         z = det_px
         offsets = C.offsets_in_L(det_id, lm_by_id, corners_own,
                                  _start_yaws(start, det_id) if held else 0.0)
     else:
-        camera_model = None
+        corner_lens = None
         if det_px is not None:
             rows_v = (det_px[:, :, 1].mean(axis=1) if rs.rae_row == "centroid" else det_px[:, 0, 1])[:, None]
         else:
@@ -394,7 +395,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                            offsets_L=offsets, z=z, rolling_shutter=shutter,
                            yaw0=C.landmark_yaws(det_id, lm_by_id) + (_start_yaws(start, det_id) if held else 0.0),
                            points_own=corners_own)
-    fs = FactorSet(var, track, att_rows, vel_rows, lm_rows, cam.R_body_camera, cam.t_body_camera, camera_model)
+    fs = FactorSet(var, track, att_rows, vel_rows, lm_rows, cam.R_body_camera, cam.t_body_camera, corner_lens)
 
     # ---- motion factors
     motion: list[list] = [[] for _ in range(n)]
@@ -512,7 +513,7 @@ def _carried_sigmas(start: dict) -> dict[str, np.ndarray]:
             out[name] = np.maximum(np.atleast_1d(np.asarray(s, float)), 1e-12)
     s = start.get("intrinsics_sigma")
     if s and start.get("intrinsics"):
-        out["intrinsics"] = np.maximum(np.array([float(s[k]) for k in F.INTRINSICS]), 1e-12)
+        out["intrinsics"] = np.maximum(np.array([float(s[k]) for k in camera_model.INTRINSICS]), 1e-12)
     return out
 
 
@@ -549,26 +550,9 @@ def _repeated_ids(det_frame, det_id) -> int:
     return int(np.sum(counts[inv] > 1))
 
 
-class _LensProjection:
-    """What the corner factors project with for a lens other than plumb_bob: ``fgloc.camera``."""
-
-    def __init__(self, camera):
-        self.camera = camera
-
-    def project_with_jacobian(self, X_C):
-        from fgloc import camera as camera_model
-        return camera_model.project(X_C, self.camera), camera_model.project_jacobian(X_C, self.camera)
-
-
 def _corner_camera(cam, src):
-    """What the corner factors project with: (K, dist) of the plumb_bob model (analytic, with
-    the lens Jacobian), else the camera module's projection of the flight's lens."""
-    dist = np.asarray(cam.dist, float)
-    if cam.distortion_model != "plumb_bob":
-        return _LensProjection(cam)
-    if len(dist) > 5 and np.any(dist[5:] != 0):
-        return _LensProjection(cam)
-    return (np.asarray(cam.K, float), dist[:5])
+    """What the corner factors project with (:func:`fgloc.camera.project_with_jacobians`)."""
+    return camera_model.Lens(cam.K, cam.dist, cam.distortion_model)
 
 
 def _landmark_covariances(model, cam, meas_cfg, init, det_frame, det_id, det_v, z, lm_by_id, corners_own,

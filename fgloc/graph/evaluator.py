@@ -18,6 +18,7 @@ import gtsam
 import numpy as np
 
 from fgloc.frames import rot_z, so3_exp
+from fgloc import camera as camera_model
 from fgloc.graph import factors as F
 from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, X
 
@@ -113,6 +114,19 @@ class FactorSet:
         self._values = None
         self._eval = None
 
+    @property
+    def _slots(self) -> frozenset:
+        """The landmark Jacobians some factor uses (:func:`factors.landmark_error` ``slots``)."""
+        v = self.var
+        names = {"pose"}
+        if self.lm.rolling_shutter:
+            names |= {"pose_a", "pose_b"}
+        for name, on in (("misalignment", v.misalignment), ("landmark", bool(v.landmark_keys)),
+                         ("landmark_yaw", bool(v.yaw_keys)), ("readout", v.readout)):
+            if on:
+                names.add(name)
+        return frozenset(names)
+
     # ------------------------------------------------------------------ reading the variables
     def _scalars(self, values):
         v = self.var
@@ -125,7 +139,7 @@ class FactorSet:
 
     def _camera(self, values):
         if self.var.intrinsics:
-            return F.with_intrinsics(*self.camera, values.atVector(LENS))
+            return camera_model.with_intrinsics(self.camera, values.atVector(LENS))
         return self.camera
 
     def _offsets(self, values, rows):
@@ -177,7 +191,8 @@ class FactorSet:
         lm = self.lm
         return F.landmark_error(lm.kind, Rk, pk, pa, Ra, pb, Rb, lm.h_ab[rows], lm.row_fraction[rows], ro,
                                 None if lm.omega_B is None else lm.omega_B[rows], p_lm, offsets, Mis,
-                                self.R_bc, self.t_bc, lm.z[rows], camera, jacobians)
+                                self.R_bc, self.t_bc, lm.z[rows], camera, jacobians, self.var.intrinsics,
+                                self._slots)
 
     def evaluate(self, values, jacobians: bool = True) -> dict:
         """Every residual and Jacobian at ``values`` (all poses X(0..n-1) present); with

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
+from fgloc import camera as camera_model
+from fgloc.camera import INTRINSICS
 from fgloc.frames import (R_FRD_FLU, autopilot_A, skew, so3_exp, so3_log, so3_right_jacobian,  # noqa: F401
                           so3_right_jacobian_inv)
 from fgloc.models import cartesian_to_rae, rae_jacobian, rae_residual
@@ -130,69 +132,6 @@ def velocity_between_error(p_prev_L, R_prev, p_cur_L, R_cur, o_la, delta_ned, ra
     return e[0], Ha[0], Hb[0], Ho[0], None if Ht is None else Ht[0]
 
 
-# --------------------------------------------------------------------------- projection
-#: The lens parameters the corner factors can calibrate, in the order of the ``K(0)`` variable.
-INTRINSICS = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")
-
-
-def intrinsics_vector(K, dist) -> np.ndarray:
-    """(8,) [fx, fy, cx, cy, k1, k2, p1, p2] of a camera matrix and OpenCV distortion."""
-    d = np.zeros(4)
-    d[:min(4, len(dist))] = np.asarray(dist, float)[:4]
-    return np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], *d])
-
-
-def with_intrinsics(K, dist, vec):
-    """(K, dist) with :data:`INTRINSICS` replaced by ``vec`` (skew and k3 kept)."""
-    K = np.array(K, float)
-    K[0, 0], K[1, 1], K[0, 2], K[1, 2] = vec[:4]
-    d = np.zeros(5)
-    d[:min(5, len(dist))] = np.asarray(dist, float)[:5]
-    d[:4] = vec[4:8]
-    return K, d
-
-
-def project_plumb_bob(X_C, K, dist, intrinsics_jacobian: bool = False):
-    """OpenCV pinhole + (k1, k2, p1, p2, k3) distortion, with its Jacobian.
-
-    X_C (..., 3) points in C -> (uv (..., 2) pixels, d uv / d X_C (..., 2, 3)[, d uv / d
-    :data:`INTRINSICS` (..., 2, 8)])."""
-    X_C = np.asarray(X_C, float)
-    d = np.zeros(5)
-    d[: min(5, len(dist))] = np.asarray(dist, float)[:5]
-    k1, k2, p1, p2, k3 = d
-    X, Y, Z = X_C[..., 0], X_C[..., 1], X_C[..., 2]
-    iz = 1.0 / Z
-    x, y = X * iz, Y * iz
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    drad = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)                       # d radial / d r2
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
-    uv = np.stack([fx * xd + s * yd + cx, fy * yd + cy], axis=-1)
-    dxd_dx = radial + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x
-    dxd_dy = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y
-    dyd_dx = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y
-    dyd_dy = radial + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x
-    D = np.stack([np.stack([fx * dxd_dx + s * dyd_dx, fx * dxd_dy + s * dyd_dy], -1),
-                  np.stack([fy * dyd_dx, fy * dyd_dy], -1)], -2)          # d uv / d (x, y)
-    N = np.zeros(X_C.shape[:-1] + (2, 3))                              # d (x, y) / d X_C
-    N[..., 0, 0], N[..., 0, 2] = iz, -x * iz
-    N[..., 1, 1], N[..., 1, 2] = iz, -y * iz
-    if not intrinsics_jacobian:
-        return uv, D @ N
-    # d (xd, yd) / d (k1, k2, p1, p2), then through K
-    dxd = np.stack([x * r2, x * r2 * r2, 2 * x * y, r2 + 2 * x * x], -1)
-    dyd = np.stack([y * r2, y * r2 * r2, r2 + 2 * y * y, 2 * x * y], -1)
-    Hk = np.zeros(X_C.shape[:-1] + (2, 8))
-    Hk[..., 0, 0], Hk[..., 0, 2] = xd, 1.0
-    Hk[..., 1, 1], Hk[..., 1, 3] = yd, 1.0
-    Hk[..., 0, 4:] = fx * dxd + s * dyd
-    Hk[..., 1, 4:] = fy * dyd
-    return uv, D @ N, Hk
-
-
 # --------------------------------------------------------------------------- landmarks
 @dataclass(frozen=True)
 class LandmarkJacobians:
@@ -232,7 +171,8 @@ def shutter_weights(h_a, h_b, tau):
 
 
 def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, h_ab, row_fraction, readout: float, omega_B,
-                   p_landmark_L, offsets_L, M, R_bc, t_bc, z, camera=None, jacobians: bool = True):
+                   p_landmark_L, offsets_L, M, R_bc, t_bc, z, camera=None, jacobians: bool = True,
+                   lens_jacobian: bool = False, slots=None):
     """Residuals (m, d) of m landmark factors and their Jacobians (see module doc).
 
     kind : ``"rae"`` (d = 3: the RAE of corner 0, eq. 4.22-4.27, angles wrapped) or
@@ -247,8 +187,11 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, h_ab, row_fraction, 
         (m, 3) corner 0; offsets_L (m, c, 3) each point's offset from corner 0 in L (RAE:
         zeros, c = 1).  M (3, 3) misalignment; R_bc (3, 3), t_bc (3,) the nominal mounting.
         z : RAE (m, 3) or pixels (m, c, 2).
-    camera : for corners, (K, dist) of the plumb_bob model or any object with
-        ``project_with_jacobian(X_C) -> (uv, J)``.
+    camera : for corners, the lens (anything with ``K``, ``dist``, ``distortion_model``,
+        projected by :func:`fgloc.camera.project_with_jacobians`); ``lens_jacobian``: also
+        the Jacobian with respect to its :data:`~fgloc.camera.INTRINSICS` (plumb_bob).
+    slots : the :class:`LandmarkJacobians` wanted besides ``pose`` (default all); the others
+        are None.
     """
     R_k = np.asarray(R_k, float)
     m = len(R_k)
@@ -284,11 +227,8 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, h_ab, row_fraction, 
         G = (rae_jacobian(w_N) @ R_bc)[:, None]                        # (m, 1, 3, 3) de / dX_C
         Hk = None
     else:
-        Hk = None
-        if hasattr(camera, "project_with_jacobian"):
-            uv, G = camera.project_with_jacobian(X_C.reshape(-1, 3))
-        else:
-            uv, G, Hk = project_plumb_bob(X_C.reshape(-1, 3), *camera, intrinsics_jacobian=True)
+        uv, G, Hk = camera_model.project_with_jacobians(X_C.reshape(-1, 3), camera,
+                                                         intrinsics=jacobians and lens_jacobian)
         e = (uv.reshape(m, c, 2) - np.asarray(z, float).reshape(m, c, 2)).reshape(m, 2 * c)
         if not jacobians:
             return e, None
@@ -305,8 +245,9 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, h_ab, row_fraction, 
     # rotation: u = Exp(phi)^T R_k^T y, du/dphi = E^T [q]x Jr(-phi)
     H_rot = GuEt @ skew(q)
     Hphi = GuEt @ skew(q) @ so3_right_jacobian(-phi)                   # de / dphi
-    dydtau = -(d_a[..., None] * dpa[:, None] + d_b[..., None] * dpb[:, None])
-    du_dtau = np.einsum("mcij,mcj->mci", Et, np.einsum("mji,mcj->mci", R_k, dydtau))
+    if slots is None or "readout" in slots:
+        dydtau = -(d_a[..., None] * dpa[:, None] + d_b[..., None] * dpb[:, None])
+        du_dtau = np.einsum("mcij,mcj->mci", Et, np.einsum("mji,mcj->mci", R_k, dydtau))
     zeros3 = np.zeros_like(H_rot)
     Ha_rot = Hb_rot = zeros3
     if omega_B is None:
@@ -320,15 +261,19 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, h_ab, row_fraction, 
         dphi = d_a[..., None] * phi_a[:, None] + d_b[..., None] * phi_b[:, None]
     else:
         dphi = np.broadcast_to(w[:, None, :], phi.shape)
-    H_ro = (np.einsum("mcij,mcj->mci", Gu, du_dtau) + np.einsum("mcij,mcj->mci", Hphi, dphi)) * rho[..., None]
+    want = (lambda name: True) if slots is None else (lambda name: name in slots)
+    H_ro = None
+    if want("readout"):
+        H_ro = (np.einsum("mcij,mcj->mci", Gu, du_dtau) + np.einsum("mcij,mcj->mci", Hphi, dphi)) * rho[..., None]
     jac = LandmarkJacobians(
         pose=np.concatenate([H_rot, H_pos], -1).reshape(m, d, 6),
-        pose_a=np.concatenate([Ha_rot, Ha_pos], -1).reshape(m, d, 6),
-        pose_b=np.concatenate([Hb_rot, Hb_pos], -1).reshape(m, d, 6),
-        misalignment=(G @ skew(X_C)).reshape(m, d, 3),
-        landmark_yaw=np.einsum("mcij,mcj->mci", GuEtRt, np.cross(_EZ, offs)).reshape(m, d, 1),
-        landmark=GuEtRt.reshape(m, d, 3),
-        readout=H_ro.reshape(m, d, 1),
+        pose_a=np.concatenate([Ha_rot, Ha_pos], -1).reshape(m, d, 6) if want("pose_a") else None,
+        pose_b=np.concatenate([Hb_rot, Hb_pos], -1).reshape(m, d, 6) if want("pose_b") else None,
+        misalignment=(G @ skew(X_C)).reshape(m, d, 3) if want("misalignment") else None,
+        landmark_yaw=(np.einsum("mcij,mcj->mci", GuEtRt, np.cross(_EZ, offs)).reshape(m, d, 1)
+                      if want("landmark_yaw") else None),
+        landmark=GuEtRt.reshape(m, d, 3) if want("landmark") else None,
+        readout=None if H_ro is None else H_ro.reshape(m, d, 1),
         intrinsics=None if Hk is None else Hk.reshape(m, d, len(INTRINSICS)))
     return e, jac
 

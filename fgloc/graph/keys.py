@@ -8,7 +8,7 @@
 ``D(0)``: the GPS velocity latency apart from the attitude, a 1-vector (s);
 ``M(0)``: the camera misalignment, a ``gtsam.Rot3`` (spec section 5);
 ``S(0)``: the rolling shutter's readout time, a 1-vector (s);
-``K(0)``: the lens, [fx, fy, cx, cy, k1, k2, p1, p2] (``factors.INTRINSICS``), an 8-vector.
+``K(0)``: the lens, [fx, fy, cx, cy, k1, k2, p1, p2] (``fgloc.camera.INTRINSICS``), an 8-vector.
 """
 from __future__ import annotations
 

@@ -18,6 +18,7 @@ GTSAM's own linearisation and linear solver, and a test checks it against
 """
 from __future__ import annotations
 
+import dataclasses
 import gc
 import time
 from collections import deque
@@ -26,6 +27,7 @@ import gtsam
 import numpy as np
 from tqdm import tqdm
 
+from fgloc.camera import INTRINSICS
 from fgloc.errors import EstimationError
 from fgloc.graph import noise as N
 from fgloc.graph.build import LandmarkFactor, Problem, build_problem
@@ -252,6 +254,19 @@ def _landmark_stats(prob: Problem, d2: np.ndarray, rejected: set, k: float) -> d
     return {"down_weighted": int(np.sum(d2[idx] > k * k)), "nis_per_dof": float(np.mean(d2[idx] / dof))}
 
 
+def _first_answered(error, values, cost):
+    """``error`` that answers its first call for this very ``values`` with ``cost``."""
+    pending = [values]
+
+    def answer(v):
+        if pending and v is pending[0]:
+            pending.clear()
+            return cost
+        pending.clear()
+        return error(v)
+    return answer
+
+
 def _graph(prob: Problem, rejected: set, pinned: dict | None = None):
     """(graph, its error function) without the ``rejected`` detection rows; calibration
     constants' components in ``pinned`` (name -> bool mask) held at their prior means."""
@@ -279,12 +294,25 @@ def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, pinned: dic
     rejected: set = set()
     graph, error = _graph(prob, rejected, pinned)
     cost0 = error(start)
+    error = _first_answered(error, start, cost0)
     if not np.isfinite(cost0):
         raise EstimationError(f"smoother: the cost at the initial values is {cost0} - non-finite numbers in "
                               "the detections or telemetry?")
-    stats: dict = {}
-    values, iters = optimise(prob, graph, start, cfg, progress, stats, error)
-    iterations, stops = [iters], [stats.get("stop")]
+    # the solves before a gate need not converge as far as the last one: they only decide
+    # which detections the gate keeps, and the last solve goes on from where they stopped
+    gated = cfg.robust.gate_iterations > 0
+    loose = dataclasses.replace(cfg, optimizer=dataclasses.replace(
+        cfg.optimizer, relative_error_tol=GATE_SOLVE_TOL_FACTOR * cfg.optimizer.relative_error_tol)) if gated else cfg
+    iterations, stops = [], []
+
+    def solve(values, c):
+        stats: dict = {}
+        values, iters = optimise(prob, graph, values, c, progress, stats, error)
+        iterations.append(iters)
+        stops.append(stats.get("stop"))
+        return values
+
+    values = solve(start, loose)
     rows = {lf.index: lf for lfs in prob.landmarks for lf in lfs}
     for _ in range(cfg.robust.gate_iterations):
         d2 = _d2_all(prob, values)
@@ -293,10 +321,9 @@ def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, pinned: dic
             break
         rejected |= new
         graph, error = _graph(prob, rejected, pinned)
-        stats = {}
-        values, iters = optimise(prob, graph, values, cfg, progress, stats, error)
-        iterations.append(iters)
-        stops.append(stats.get("stop"))
+        values = solve(values, loose)
+    if gated:
+        values = solve(values, cfg)
     return values, (graph, error), rejected, iterations, stops
 
 
@@ -393,9 +420,9 @@ def _calibration(prob: Problem, values, marginal, pinned: dict | None = None) ->
         out["readout_time_sigma"] = float(sig(READOUT)[0])
     if var.intrinsics:
         k, k0 = values.atVector(LENS), prob.constants["intrinsics"].mean
-        out["intrinsics"] = dict(zip(F.INTRINSICS, (float(v) for v in k)))
-        out["intrinsics_change"] = dict(zip(F.INTRINSICS, (float(v) for v in k - k0)))
-        out["intrinsics_sigma"] = dict(zip(F.INTRINSICS, (float(v) for v in sig(LENS))))
+        out["intrinsics"] = dict(zip(INTRINSICS, (float(v) for v in k)))
+        out["intrinsics_change"] = dict(zip(INTRINSICS, (float(v) for v in k - k0)))
+        out["intrinsics_sigma"] = dict(zip(INTRINSICS, (float(v) for v in sig(LENS))))
     if var.landmark_keys:
         out["landmark_offsets"] = {str(i): [float(v) for v in values.atPoint3(key) - prob.initial.atPoint3(key)]
                                    for i, key in var.landmark_keys.items()}
@@ -409,7 +436,7 @@ def _calibration(prob: Problem, values, marginal, pinned: dict | None = None) ->
 
 
 _LABELS = {"camera_misalignment": (" about camera x", " about camera y", " about camera z"),
-           "intrinsics": tuple(f" {name}" for name in F.INTRINSICS)}
+           "intrinsics": tuple(f" {name}" for name in INTRINSICS)}
 
 
 def _calibration_warnings(info: dict) -> list[str]:
@@ -452,6 +479,8 @@ def _quality_warnings(prob: Problem, info: dict) -> list[str]:
     return out
 
 
+#: The solves before a chi-square gate stop at this multiple of ``relative_error_tol``.
+GATE_SOLVE_TOL_FACTOR = 10.0
 #: A larger share of gated detections is warned about (fraction).
 REJECTED_SHARE_WARNING = 0.05
 #: Mean NIS per degree of freedom outside this band is warned about.
