@@ -80,6 +80,13 @@ def R_L_NED(o_la):
     return R_L_ENU(o_la) @ R_ENU_NED
 
 
+def dR_L_NED_do_la(o_la):
+    """d R_L_NED / d o_la (..., 3, 3)."""
+    c, s = np.cos(o_la), np.sin(o_la)
+    z = np.zeros_like(c)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([-s, -c, z], -1), np.stack([z, z, z], -1)], -2)
+
+
 def ned_to_l(v_ned, o_la):
     """Vectors (..., 3) in NED -> L."""
     return np.einsum("...ij,...j->...i", R_L_NED(o_la), np.asarray(v_ned, dtype=float))

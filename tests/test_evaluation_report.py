@@ -15,7 +15,7 @@ import pytest
 
 from fgloc.cli import main
 from fgloc.evaluation.metrics import chi2_interval
-from fgloc.evaluation.report import build_report
+from fgloc.report import build_report
 from fgloc.evaluation.residuals import landmark_residuals
 from fgloc.flight import Landmark
 
@@ -183,7 +183,7 @@ def test_rejection_summary_mean_nis_is_the_normalised_innovation_squared():
     y = 2, S = 2, NIS = 2 (not its square)."""
     from types import SimpleNamespace
 
-    from fgloc.evaluation.report import EstimatorRun, rejection_summary
+    from fgloc.report import EstimatorRun, rejection_summary
     from ukf_baseline import ScaledSigmaPoints, UnscentedKalmanFilter
 
     ukf = UnscentedKalmanFilter(1, 1, lambda x: x, lambda x: x, ScaledSigmaPoints(1, 1.08, 2.0, 0.0))

@@ -11,7 +11,7 @@ from fgloc.align import integrate_velocity
 from fgloc.flight import Telemetry
 from fgloc.frames import R_BODY_CAMERA_THESIS, R_L_B_from_autopilot, euler_zyx_to_matrix, matrix_to_euler_zyx, rot_z
 from fgloc.graph import noise as N
-from fgloc.graph.factors import R_L_NED_fast, autopilot_A
+from fgloc.frames import autopilot_A, dR_L_NED_do_la
 from fgloc.graph.initialise import vision_attitude
 from fgloc.frames import R_L_NED
 from fgloc.stats import chi2_ppf
@@ -25,9 +25,10 @@ def test_chi2_quantile_matches_tables(p, dof, expected):
     assert chi2_ppf(p, dof) == pytest.approx(expected, rel=1e-6)
 
 
-def test_fast_rotation_matches_frames():
+def test_o_la_derivative_of_the_ned_to_l_rotation():
     for o in (-3.1, -0.4, 0.0, 1.2, np.pi):
-        np.testing.assert_allclose(R_L_NED_fast(o), R_L_NED(o), atol=1e-15)
+        num = (R_L_NED(o + 1e-7) - R_L_NED(o - 1e-7)) / 2e-7
+        np.testing.assert_allclose(dR_L_NED_do_la(o), num, atol=1e-8)
 
 
 def test_trapezoid_weights_reproduce_integrate_velocity():

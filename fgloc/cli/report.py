@@ -9,7 +9,7 @@ from fgloc.cli import status
 
 
 def register(subparsers) -> None:
-    from fgloc.evaluation.report import MEASUREMENT_MODELS, SMOOTHER_MODES
+    from fgloc.report import MEASUREMENT_MODELS, SMOOTHER_MODES
     p = subparsers.add_parser(
         "report", help="HTML report: UKF vs smoother, thesis figures, metrics.csv/json",
         description="Run (or reuse FLIGHT/out/<estimator>/) the thesis UKF and the smoother (each mode and "
@@ -35,7 +35,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from fgloc.errors import FglocError
-    from fgloc.evaluation.report import build_report
+    from fgloc.report import build_report
     from fgloc.evaluation.settings import load_evaluation_config
     if args.runs < 0:
         raise FglocError(f"--runs must be >= 0, got {args.runs}")

@@ -27,6 +27,7 @@ from tqdm import tqdm
 from fgloc import camera as camera_model
 from fgloc.align import TelemetryTrack, telemetry_gaps
 from fgloc.errors import EstimationError
+from fgloc.frames import autopilot_A, so3_exp
 from fgloc.graph import calibration as C
 from fgloc.graph import factors as F
 from fgloc.graph import noise as N
@@ -158,7 +159,7 @@ def _calibration_start(flight, config, per_det, track, t_all, frames_all, src, s
     R_ned_frd, _ = track.attitude(t_all[pos] + declared)
     vf, R_vis, p_vis = C.vision_poses(pos, det_px, C.landmark_yaws(det_id, lm_by_id),
                                       np.array([lm_by_id[int(i)].position for i in det_id], float),
-                                      flight.landmarks.corners_own(), flight.camera, F.autopilot_A(R_ned_frd))
+                                      flight.landmarks.corners_own(), flight.camera, autopilot_A(R_ned_frd))
     coarse = C.coarse_time_offset(track, t_all, vf, R_vis, p_vis, declared, cal.time_offset.search_range,
                                   cal.time_offset.search_step)
     return coarse.offset, coarse.latency if cal.velocity_latency.estimate else 0.0, coarse
@@ -221,7 +222,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
 
     # ---- telemetry at the frames
     R_ned_frd, w_frd = track.attitude(t + offset0)
-    A_all = F.autopilot_A(R_ned_frd)
+    A_all = autopilot_A(R_ned_frd)
     omega_B = F.frd_to_flu_rate(w_frd)
     rpy = np.stack(_rpy(R_ned_frd), -1)
     deltas, _ = track.displacement(t[:-1] + offset0 + latency0, t[1:] + offset0 + latency0)    # eq. 4.13
@@ -254,7 +255,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                     readout=(cal.enabled and rs.model and rs.estimate_readout
                              and (not held or "readout_time" in carried)),
                     offset0=offset0, latency0=latency0, readout0=readout0 if (cal.enabled and rs.model) else 0.0,
-                    misalignment0=F.so3_exp_matrix(m0) if cal.enabled else np.eye(3))
+                    misalignment0=so3_exp(m0) if cal.enabled else np.eye(3))
     if held:
         refine = False                                   # the map as the earlier run refined it
     plumb_bob = cam.distortion_model == "plumb_bob"

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fgloc.frames import rot_z
-from fgloc.graph.factors import autopilot_A
+from fgloc.frames import autopilot_A
 
 
 @dataclass(frozen=True)

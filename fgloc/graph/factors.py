@@ -29,29 +29,12 @@ import numpy as np
 
 from fgloc import camera as camera_model
 from fgloc.camera import INTRINSICS
-from fgloc.frames import (R_FRD_FLU, autopilot_A, skew, so3_exp, so3_log, so3_right_jacobian,  # noqa: F401
-                          so3_right_jacobian_inv)
+from fgloc.frames import (R_FRD_FLU, R_L_NED, autopilot_A, dR_L_NED_do_la, skew, so3_exp, so3_log,
+                          so3_right_jacobian, so3_right_jacobian_inv)
 from fgloc.models import cartesian_to_rae, rae_jacobian, rae_residual
 
 _EZ = np.array([0.0, 0.0, 1.0])
 _R_FLU_FRD = R_FRD_FLU.T
-
-
-def so3_exp_matrix(w) -> np.ndarray:
-    """``Exp(w)`` (3, 3) of one rotation vector (3,)."""
-    return so3_exp(np.asarray(w, float))
-
-
-def R_L_NED_fast(o_la: float) -> np.ndarray:
-    """``frames.R_L_NED`` for one scalar angle, written out: ``Rz(o_la)^T R_ENU_NED``."""
-    c, s = math.cos(o_la), math.sin(o_la)
-    return np.array([[s, c, 0.0], [c, -s, 0.0], [0.0, 0.0, -1.0]])
-
-
-def dR_L_NED_do(o_la: float) -> np.ndarray:
-    """d R_L_NED / d o_la (3, 3)."""
-    c, s = math.cos(o_la), math.sin(o_la)
-    return np.array([[c, -s, 0.0], [-s, -c, 0.0], [0.0, 0.0, 0.0]])
 
 
 def Rz_T(o_la: float) -> np.ndarray:
@@ -112,13 +95,13 @@ def velocity_error(p_a, R_a, p_b, R_b, o_la: float, delta_ned, rate_ned=None):
     the interval, ``v(b) - v(a)``, when the shift is a variable.  Returns ``(e, H_a (m, 3, 6),
     H_b (m, 3, 6), H_ola (m, 3, 1), H_shift (m, 3, 1) or None)``.
     """
-    Rln = R_L_NED_fast(o_la)
+    Rln = R_L_NED(o_la)
     d = np.asarray(delta_ned, float)
     e = np.asarray(p_b, float) - np.asarray(p_a, float) - d @ Rln.T     # eq. 4.13 (spec R_L_NED)
     m = len(e)
     H_a = np.concatenate([np.zeros((m, 3, 3)), -np.asarray(R_a, float)], axis=-1)
     H_b = np.concatenate([np.zeros((m, 3, 3)), np.asarray(R_b, float)], axis=-1)
-    H_ola = -(d @ dR_L_NED_do(o_la).T)[..., None]
+    H_ola = -(d @ dR_L_NED_do_la(o_la).T)[..., None]
     H_shift = None if rate_ned is None else -(np.asarray(rate_ned, float) @ Rln.T)[..., None]
     return e, H_a, H_b, H_ola, H_shift
 

@@ -32,7 +32,6 @@ from fgloc.errors import EstimationError
 from fgloc.graph import noise as N
 from fgloc.graph.build import LandmarkFactor, Problem, build_problem
 from fgloc.graph.config import OptimizerConfig, SmootherConfig, load_smoother_config
-from fgloc.graph import factors as F
 from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, X
 from fgloc.trajectory import RunInfo, Trajectory
 

@@ -1,7 +1,7 @@
 """``fgloc report``: the UKF and the smoother side by side, in the thesis's figures.
 
-:func:`build_report` runs (or reuses) the estimators on one flight folder and writes into
-the output folder:
+:func:`build_report` runs (or reuses, through :mod:`fgloc.runs`) the estimators on one flight
+folder and writes into the output folder:
 
 - ``report.html``: one self-contained file (every figure embedded as base64 PNG, inline CSS,
   no script, no link to another file), readable offline and wherever it is moved.  Its first
@@ -41,7 +41,6 @@ import html
 import io
 import json
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -57,143 +56,8 @@ from fgloc.evaluation.settings import EvaluationConfig
 from fgloc.evaluation.table import THESIS_TABLE_6_2, THESIS_TABLE_7_1
 from fgloc.flight.outputs import json_safe
 from fgloc.frames import quat_to_matrix, wrap_angle
-
-MEASUREMENT_MODELS = ("thesis", "propagated", "corners")
-SMOOTHER_MODES = ("batch", "fixed-lag")
-
-
-
-# --------------------------------------------------------------------------- estimators
-@dataclass
-class EstimatorRun:
-    """One estimator's result on the flight."""
-
-    name: str
-    trajectory: Any                      # fgloc.trajectory.Trajectory
-    source: str                          # "run" or the reused folder
-    seconds: float = float("nan")
-    ukf_run: Any = None                  # ukf_baseline.UkfRun when run here
-
-
-def estimator_names(models: Sequence[str] = MEASUREMENT_MODELS, smoother_modes: Sequence[str] = SMOOTHER_MODES,
-                    ukf: bool = True) -> list[str]:
-    """Output names of the estimators a report asks for."""
-    for m in models:
-        if m not in MEASUREMENT_MODELS:
-            raise FglocError(f"unknown measurement model {m!r} (expected one of {', '.join(MEASUREMENT_MODELS)})")
-    for m in smoother_modes:
-        if m not in SMOOTHER_MODES:
-            raise FglocError(f"unknown smoother mode {m!r} (expected one of {', '.join(SMOOTHER_MODES)})")
-    return (["ukf"] if ukf else []) + [f"smoother-{mode}-{model}" for mode in smoother_modes for model in models]
-
-
-def make_runner(name: str, ukf_config_path: str | Path | None = None,
-                smoother_config_path: str | Path | None = None) -> Callable:
-    """``runner(flight, progress) -> (Trajectory, ukf_run or None)`` for an estimator name.
-
-    Raises
-    ------
-    FglocError when the estimator's module is not available.
-    """
-    if name == "ukf":
-        try:
-            from ukf_baseline import load_ukf_config, run_ukf_detailed
-        except ImportError as exc:
-            raise FglocError(f"ukf: ukf_baseline is not available ({exc})") from None
-        cfg = load_ukf_config(ukf_config_path)
-
-        def run_ukf(flight, progress):
-            run = run_ukf_detailed(flight, cfg, progress=progress)
-            return run.trajectory, run
-        return run_ukf
-    if not name.startswith("smoother-"):
-        raise FglocError(f"unknown estimator {name!r}")
-    mode, _, model = name[len("smoother-"):].rpartition("-")
-    try:
-        from fgloc.graph import load_smoother_config, smooth
-    except ImportError as exc:
-        raise FglocError(f"{name}: fgloc.graph.smooth is not available ({exc})") from None
-    base = load_smoother_config(smoother_config_path)
-    cfg = dataclasses.replace(base, measurement=dataclasses.replace(base.measurement, model=model))
-
-    def run_smoother(flight, progress):
-        return smooth(flight, cfg, mode=mode, progress=progress), None
-    return run_smoother
-
-
-class StaleOutput(FglocError):
-    """An estimator output folder written from other inputs than the flight folder's now."""
-
-
-def _reuse(flight_dir: Path, name: str):
-    """The trajectory in ``FLIGHT/out/<name>/`` with its summary.json (when present) as
-    ``info`` (calibration, warnings, counts), or None.  Raises :class:`StaleOutput` when its
-    summary.json's input fingerprint is not the flight's as it is now."""
-    from fgloc.flight import read_summary, read_trajectory_csv
-    from fgloc.runs import output_is_current
-    path = flight_dir / "out" / name / "trajectory.csv"
-    if not path.is_file():
-        return None
-    if not output_is_current(flight_dir, path.parent):
-        raise StaleOutput(f"{path.parent}: written from other inputs than {flight_dir} holds now "
-                          "(summary.json input_fingerprint)")
-    tr = read_trajectory_csv(path)
-    summary_path = path.with_name("summary.json")
-    info = read_summary(summary_path) if summary_path.is_file() else {}
-    return dataclasses.replace(tr, estimator=name, info={**(tr.info or {}), **info})
-
-
-def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], estimators_dir: Path, rerun: bool = False,
-                       progress: bool = True, ukf_config: str | Path | None = None,
-                       smoother_config: str | Path | None = None,
-                       echo: Callable[[str], None] = lambda s: None) -> tuple[dict[str, EstimatorRun], dict[str, str]]:
-    """Run or reuse each estimator; outputs of runs go to ``estimators_dir/<name>/``.
-    Returns ({name: EstimatorRun}, {name: reason skipped})."""
-    from fgloc.runs import write_run
-    runs: dict[str, EstimatorRun] = {}
-    skipped: dict[str, str] = {}
-    for name in names:
-        if not rerun and flight_dir is not None:
-            try:
-                tr = _reuse(flight_dir, name)
-            except StaleOutput as exc:
-                echo(f"report: {exc}: running it again")
-                tr = None
-            except FglocError as exc:
-                skipped[name] = f"cannot reuse {flight_dir / 'out' / name}: {exc}"
-                continue
-            if tr is not None:
-                runs[name] = EstimatorRun(name, tr, str(flight_dir / "out" / name))
-                echo(f"report: reusing {flight_dir / 'out' / name}/")
-                continue
-        try:
-            runner = make_runner(name, ukf_config, smoother_config)
-            echo(f"report: running {name} ...")
-            t0 = time.perf_counter()
-            tr, detail = runner(flight, progress)
-            secs = time.perf_counter() - t0
-        except FglocError as exc:
-            skipped[name] = str(exc)
-            echo(f"report: {name} skipped: {exc}")
-            continue
-        except Exception as exc:  # noqa: BLE001 - one broken estimator must not sink the report
-            skipped[name] = f"failed with {type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"
-            echo(f"report: {name} FAILED ({skipped[name]})")
-            continue
-        if tr.estimator != name:
-            tr = dataclasses.replace(tr, estimator=name)
-        write_run(flight, tr, estimators_dir / name)
-        runs[name] = EstimatorRun(name, tr, "run", secs, detail)
-    if flight_dir is not None and (flight_dir / "out").is_dir() and not rerun:
-        for sub in sorted((flight_dir / "out").iterdir()):
-            if sub.name in runs or sub.name in skipped or not (sub / "trajectory.csv").is_file():
-                continue
-            try:
-                runs[sub.name] = EstimatorRun(sub.name, _reuse(flight_dir, sub.name), str(sub))
-            except FglocError as exc:
-                skipped[sub.name] = f"cannot reuse {sub}: {exc}"
-    return runs, skipped
-
+from fgloc.runs import (MEASUREMENT_MODELS, SMOOTHER_MODES, EstimatorRun, collect_estimators,
+                        estimator_names, make_runner)
 
 # --------------------------------------------------------------------------- analysis
 def _reference(flight):
