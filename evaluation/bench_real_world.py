@@ -63,7 +63,7 @@ def _world(source: str, pixel_sigma):
 def _map_shift(flight, truth):
     """The map's common placement error (3,): true minus declared corner 0, averaged over the
     detections.  No flight can observe it (the landmarks define L); an estimate that follows
-    the declared map is off by it."""
+    the declared map is off by minus it."""
     true = {lm.id: np.asarray(lm.position, float) for lm in truth.landmarks.landmarks}
     ids = np.asarray(flight.detections.landmark_id)
     d = [true[lm.id] - np.asarray(lm.position, float) for lm in flight.landmarks.landmarks if lm.id in true]
@@ -76,7 +76,7 @@ def _score(tr, truth, map_shift=None):
     err = tr.p_L - truth.p_L[k]
     vis = tr.landmarks_in_view > 0
     e, cov = err[vis], tr.position_cov[vis]
-    e_gauge = e if map_shift is None else e - map_shift
+    e_gauge = e if map_shift is None else e + map_shift
     sig = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0, None))
     ok = np.all(np.isfinite(cov.reshape(len(cov), -1)), axis=1) & np.all(sig > 0, axis=1)
     nees = np.einsum("ni,nij,nj->n", e[ok], np.linalg.inv(cov[ok]), e[ok]) if ok.any() else np.array([np.nan])

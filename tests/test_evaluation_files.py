@@ -63,11 +63,11 @@ def test_tum_and_euroc_readers(tmp_path):
 
 
 @pytest.mark.parametrize("text, match", [
-    ("1.0 1 2 3 0 0 0 1\n0.5 1 2 3 0 0 0 1\n", "line 2: time .* goes backwards"),
-    ("1.0 1 2 3 0 0 0 1\n2.0 1 2 nan 0 0 0 1\n", "line 2: NaN"),
-    ("1.0 1 2 3 0 0 0 1\n2.0 1 2 x 0 0 0 1\n", "line 2: expected numbers"),
-    ("1.0 1 2 3 0 0 0\n", "line 1: expected at least 8"),
-    ("1.0 1 2 3 0 0 0 0\n", "line 1: quaternion has zero norm"),
+    ("1.0 1 2 3 0 0 0 1\n0.5 1 2 3 0 0 0 1\n", "line 2: t = 0.5 is before 1.0 on line 1"),
+    ("1.0 1 2 3 0 0 0 1\n2.0 1 2 nan 0 0 0 1\n", "line 2: expected a finite number, got 'nan'"),
+    ("1.0 1 2 3 0 0 0 1\n2.0 1 2 x 0 0 0 1\n", "line 2: expected a finite number"),
+    ("1.0 1 2 3 0 0 0\n", "line 1: expected 8 numbers"),
+    ("1.0 1 2 3 0 0 0 0\n", "line 1: quaternion norm 0"),
     ("", "empty"),
 ])
 def test_bad_pose_files_name_the_line(tmp_path, text, match):

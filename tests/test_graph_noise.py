@@ -25,6 +25,12 @@ def test_chi2_quantile_matches_tables(p, dof, expected):
     assert chi2_ppf(p, dof) == pytest.approx(expected, rel=1e-6)
 
 
+@pytest.mark.parametrize("p,expected", [(0.001, 61.918), (0.999, 149.449)])
+def test_chi2_quantile_at_many_degrees_of_freedom(p, expected):
+    """The UKF's innovation windows (chi2 of 3 n): the table's 100 dof, to its 3 decimals."""
+    assert chi2_ppf(p, 100) == pytest.approx(expected, abs=6e-4)
+
+
 def test_o_la_derivative_of_the_ned_to_l_rotation():
     for o in (-3.1, -0.4, 0.0, 1.2, np.pi):
         num = (R_L_NED(o + 1e-7) - R_L_NED(o - 1e-7)) / 2e-7

@@ -15,7 +15,7 @@ from fgloc.sim import load_sim_config, simulate
 from ukf_baseline import UnscentedKalmanFilter, load_ukf_config, run_ukf, run_ukf_detailed
 from ukf_baseline.config import ThesisDefects
 from ukf_baseline.sigma_points import ScaledSigmaPoints
-from ukf_baseline.thesis import azimuth_eq_4_26, chi2_quantile, measurement_model_eq_4_26, nis_check
+from ukf_baseline.thesis import azimuth_eq_4_26, measurement_model_eq_4_26, nis_check
 from ukf_baseline.unscented import angle_aware_mean, angle_aware_residual
 
 
@@ -123,13 +123,6 @@ def test_thesis_as_implemented_reproduces_table_6_2_x_and_y(sims):
     ratio = xy / [THESIS_TABLE_6_2["x_cm"], THESIS_TABLE_6_2["y_cm"]]
     assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
     assert xy[1] > xy[0]                                               # Table 6.2's Y > X
-
-
-def test_chi2_quantile_matches_scipy():
-    stats = pytest.importorskip("scipy.stats")
-    for dof in (30, 60, 300):
-        for p in (0.001, 0.999):
-            assert chi2_quantile(p, dof) == pytest.approx(stats.chi2.ppf(p, dof), rel=0.01)
 
 
 def test_nis_check_flags_windows_far_from_chi2():

@@ -63,6 +63,7 @@ from tqdm import tqdm
 from fgloc.align import integrate_velocity, telemetry_at
 from fgloc.errors import EstimationError
 from fgloc.frames import R_L_B_from_autopilot, wrap_angle
+from fgloc.stats import chi2_ppf
 from fgloc.flightdata import repeated_id_rows
 from fgloc.measurements import frame_times, group_by_frame
 from fgloc.models import (IX_OLA, RAE_ANGLES, STATE_ANGLES, STATE_DIM, attitude_from_autopilot,
@@ -160,15 +161,6 @@ def initial_covariance(rae: np.ndarray, p_landmark_L: np.ndarray, rpy_ned: np.nd
     return 0.5 * (P0 + P0.T)
 
 
-def chi2_quantile(p: float, dof: float) -> float:
-    """Wilson-Hilferty approximation of the chi-square quantile (relative error < 1 % for
-    dof >= 30 at the 0.1 % / 99.9 % points used here, the windows of :func:`nis_check`;
-    rougher below); numpy only."""
-    z = {0.001: -3.090232, 0.999: 3.090232}[p]
-    c = 2.0 / (9.0 * dof)
-    return float(dof * max(1.0 - c + z * np.sqrt(c), 0.0) ** 3)
-
-
 def nis_check(innovations: list[dict[str, Any]], config: UkfConfig) -> dict[str, Any]:
     """Innovation consistency: the NIS (``y^T S^-1 y``, chi2(3) for a consistent filter) of the
     applied updates, averaged over consecutive windows of ``config.nis_window`` updates.
@@ -187,7 +179,7 @@ def nis_check(innovations: list[dict[str, Any]], config: UkfConfig) -> dict[str,
     starts = range(0, len(d2) - w + 1, w)
     means = np.array([d2[i:i + w].mean() for i in starts])
     dof = 3.0 * w
-    hi, lo = chi2_quantile(0.999, dof) / w, chi2_quantile(0.001, dof) / w
+    hi, lo = chi2_ppf(0.999, dof) / w, chi2_ppf(0.001, dof) / w
     f = config.nis_warn_factor
     outside = (means > f * hi) | (means < lo / f)
     out["windows"], out["windows_outside"] = int(len(means)), int(outside.sum())

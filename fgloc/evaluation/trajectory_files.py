@@ -24,6 +24,7 @@ import numpy as np
 
 from fgloc.errors import FlightFormatError
 from fgloc.fileio import MAX_CSV_BYTES, read_limited
+from fgloc.flight.outputs import read_tum
 from fgloc.frames import euler_zyx_to_matrix, quat_to_matrix
 
 FORMATS = ("tum", "euroc", "groundtruth", "trajectory")
@@ -139,13 +140,9 @@ def read_poses(path: str | Path, format: str | None = None) -> PoseSeries:
     lines = _read_lines(path)                                # read once: detection and parsing
     fmt = format or _detect(path, lines)
 
-    if fmt == "tum":
-        v, nos, _ = _rows(path, lines, 0, None, 8, "TUM (t x y z qx qy qz qw)")
-        if v.shape[1] != 8:
-            raise FlightFormatError(f"{path}: line {nos[0]}: a TUM file has 8 columns, got {v.shape[1]}")
-        t = v[:, 0]
-        _check_time(path, t, nos)
-        return PoseSeries(t, v[:, 1:4], _quat(path, v[:, 4:8], nos), None, path, fmt)
+    if fmt == "tum":                                        # the project's one TUM reader
+        t, p, q = read_tum(path)
+        return PoseSeries(t, p, quat_to_matrix(q), None, path, fmt)
 
     if fmt == "euroc":
         v, nos, _ = _rows(path, lines, 0, ",", 8, "EuRoC (timestamp_ns, p_xyz, q_wxyz)")
