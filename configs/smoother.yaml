@@ -65,7 +65,10 @@ smoother:
       estimate_readout: false
       readout_prior_sigma: 0.01  # s, around camera.yaml's readout_time when estimated
       rae_row: centroid      # centroid | corner0: the row whose time an RAE point takes
-      body_rate: poses       # poses | telemetry | auto: what turns the pose over a row's delay: the quadratic
+      interpolation: cubic   # cubic | quadratic: the pose over a row's delay follows the polynomial through frame k
+                             # and the estimated poses of k-1, k+1, k+2 (cubic) or k-1, k+1 (quadratic); a turning
+                             # flight at 5 frames/s needs the cubic
+      body_rate: poses       # poses | telemetry | auto: what turns the pose over a row's delay: the polynomial
                              # through the neighbour poses' rotations (more accurate than a logged gyro's
                              # p, q, r at a few mrad/s of noise), the telemetry's p, q, r, or auto (those
                              # when the telemetry has them)

@@ -34,6 +34,8 @@ from fgloc.camera import check_lens
 from fgloc.errors import FlightFormatError
 from fgloc.flightdata import Camera
 from fgloc.frames import R_BODY_CAMERA_THESIS, R_FRD_FLU
+from fgloc.strict_yaml import YamlSyntaxError
+from fgloc.strict_yaml import parse as parse_yaml
 
 FORMATS = ("ros", "opencv", "kalibr")
 _ROS_MODELS = {"plumb_bob": "plumb_bob", "rational_polynomial": "plumb_bob", "equidistant": "equidistant",
@@ -111,11 +113,10 @@ def _load_yaml(path: Path) -> dict:
     if text.lstrip().startswith("%YAML:1.0"):
         raise _err(path, "an OpenCV FileStorage file: read it with --format opencv")
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f":{mark.line + 1}" if mark is not None else ""
-        raise FlightFormatError(f"{path}{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        data, _ = parse_yaml(text)
+    except YamlSyntaxError as exc:
+        where = f": line {exc.line}" if exc.line else ""
+        raise FlightFormatError(f"{path}{where}: not valid YAML ({exc.problem})") from None
     if not isinstance(data, dict):
         raise _err(path, "expected a YAML mapping")
     return data

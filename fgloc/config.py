@@ -14,10 +14,10 @@ import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
-import yaml
-
 from fgloc.errors import ConfigError
 from fgloc.fileio import MAX_YAML_BYTES, read_limited
+from fgloc.strict_yaml import YamlSyntaxError
+from fgloc.strict_yaml import parse as parse_yaml
 
 T = TypeVar("T")
 
@@ -60,14 +60,45 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: cannot read (not UTF-8 text: invalid byte at offset {exc.start})") from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        data, lines = parse_yaml(text)
+    except YamlSyntaxError as exc:
+        where = f"{path}: line {exc.line}" if exc.line else str(path)
+        raise ConfigError(f"{where}: not valid YAML ({exc.problem})") from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
-    return data
+    return _with_lines(data, str(path), lines, ())
+
+
+class _Mapping(dict):
+    """A config file's mapping that knows the file and the line of each of its keys, so that
+    :func:`from_mapping` names them in its messages (it survives ``copy.deepcopy``)."""
+
+    path: str = ""
+    line_of: dict = {}
+
+
+def _with_lines(value, path: str, lines: dict, keys: tuple):
+    if isinstance(value, dict):
+        out = _Mapping((k, _with_lines(v, path, lines, keys + (k,))) for k, v in value.items())
+        out.path = path
+        out.line_of = {k: lines[keys + (k,)] for k in value if keys + (k,) in lines}
+        return out
+    if isinstance(value, list):
+        return [_with_lines(v, path, lines, keys + (i,)) for i, v in enumerate(value)]
+    return value
+
+
+def _at_line(exc: ConfigError, data, key) -> ConfigError:
+    """``exc`` with the line of ``key`` of ``data`` (a config file's mapping) after the file's
+    name, unless the message names a line already."""
+    msg = str(exc)
+    line = getattr(data, "line_of", {}).get(key)
+    path = getattr(data, "path", "")
+    if line is None or not path or not msg.startswith(path + ": ") or msg.startswith(f"{path}: line "):
+        return exc
+    return ConfigError(f"{path}: line {line}: {msg[len(path) + 2:]}")
 
 
 def _convert(value: Any, tp: Any, where: str) -> Any:
@@ -140,11 +171,15 @@ def from_mapping(cls: type[T], data: dict[str, Any], where: str = "config") -> T
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise ConfigError(f"{where}: unknown key '{unknown[0]}' (expected one of: {', '.join(fields)})")
+        raise _at_line(ConfigError(f"{where}: unknown key '{unknown[0]}' (expected one of: {', '.join(fields)})"),
+                       data, unknown[0])
     kwargs = {}
     for name, f in fields.items():
         if name in data:
-            kwargs[name] = _convert(data[name], hints[name], f"{where}.{name}")
+            try:
+                kwargs[name] = _convert(data[name], hints[name], f"{where}.{name}")
+            except ConfigError as exc:
+                raise _at_line(exc, data, name) from None
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(f"{where}: missing key '{name}'")
     return cls(**kwargs)

@@ -383,12 +383,11 @@ class ReportResult:
 def _truth(flight_dir: Path | None) -> dict[str, Any] | None:
     if flight_dir is None or not (flight_dir / "truth.yaml").is_file():
         return None
-    import yaml
-    try:
-        data = yaml.safe_load((flight_dir / "truth.yaml").read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError):
+    from fgloc.config import load_yaml
+    try:                                     # the simulator's truth (optional: a broken one is left out)
+        return dict(load_yaml(flight_dir / "truth.yaml"))
+    except FglocError:
         return None
-    return data if isinstance(data, dict) else None
 
 
 CSV_COLUMNS = ("estimator", "source", "runtime_s", "frames", "frames_with_landmarks", "ape_rmse_cm",

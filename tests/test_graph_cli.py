@@ -72,7 +72,7 @@ def test_shipped_config_equals_the_defaults(tmp_path):
     assert load_smoother_config() == SmootherConfig()
     bad = tmp_path / "s.yaml"
     bad.write_text("smoother:\n  robust:\n    kernal: huber\n")
-    with pytest.raises(ConfigError, match=r"s.yaml: smoother.robust: unknown key 'kernal'"):
+    with pytest.raises(ConfigError, match=r"s.yaml: line 3: smoother.robust: unknown key 'kernal'"):
         load_smoother_config(bad)
     bad.write_text("smoother:\n  fixed_lag:\n    lag: -2\n")
     with pytest.raises(ConfigError, match=r"s.yaml: fixed_lag.lag must be > 0"):

@@ -20,28 +20,37 @@ LENS = Lens(K, DIST)
 def scene(rng, c):
     R_k = rot_z(0.4) @ rot_x(0.05)
     p_k = np.array([0.3, 0.8, 3.0])
-    R_a, R_b = rot_z(0.39), rot_z(0.41)
-    p_a, p_b = p_k - [0.1, 0.02, 0.0], p_k + [0.1, 0.03, 0.01]
+    R_a, R_b, R_c = rot_z(0.39), rot_z(0.41), rot_z(0.425) @ rot_x(0.052)
+    p_a, p_b, p_c = p_k - [0.1, 0.02, 0.0], p_k + [0.1, 0.03, 0.01], p_k + [0.19, 0.07, 0.015]
     lm = np.array([0.2, 1.1, 0.0])
     offs = np.zeros((c, 3)) if c == 1 else np.column_stack([rng.uniform(0, 0.14, c), rng.uniform(0, 0.21, c),
                                                             np.zeros(c)])
-    return dict(R_k=R_k, p_k=p_k, p_a=p_a, R_a=R_a, p_b=p_b, R_b=R_b, lm=lm, offs=offs,
+    return dict(R_k=R_k, p_k=p_k, p_a=p_a, R_a=R_a, p_b=p_b, R_b=R_b, p_c=p_c, R_c=R_c, lm=lm, offs=offs,
                 rho=rng.uniform(0.2, 0.8, c), omega=np.array([0.05, -0.1, 0.2]),
                 M=so3_exp(np.array([0.01, -0.008, 0.006])), t_bc=np.array([0.01, 0.0, -0.02]))
 
 
-def evaluate(kind, s, readout, z, jac=True):
-    return F.landmark_error(kind, s["R_k"][None], s["p_k"][None], s["p_a"][None], s["R_a"][None], s["p_b"][None],
-                            s["R_b"][None], np.array([[0.2, 0.25]]), s["rho"][None], readout,
+#: the neighbour frames k-1, k+1, k+2, seconds from frame k (the cubic)
+H = np.array([[-0.2, 0.25, 0.45]])
+
+
+def neighbours(s):
+    return (np.stack([s["p_a"], s["p_b"], s["p_c"]])[None], np.stack([s["R_a"], s["R_b"], s["R_c"]])[None])
+
+
+def evaluate(kind, s, readout, z, jac=True, camera=LENS):
+    p_n, R_n = neighbours(s)
+    return F.landmark_error(kind, s["R_k"][None], s["p_k"][None], p_n, R_n, H, s["rho"][None], readout,
                             None if s["omega"] is None else s["omega"][None],
                             s["lm"][None], s["offs"][None], s["M"], R_BODY_CAMERA_THESIS, s["t_bc"],
-                            z, camera=LENS, jacobians=jac, lens_jacobian=True)
+                            z, camera=camera, jacobians=jac, lens_jacobian=True)
 
 
 def perturbed(s, name, d):
     s = dict(s)
-    if name in ("pose", "pose_a", "pose_b"):
-        Rk, pk = {"pose": ("R_k", "p_k"), "pose_a": ("R_a", "p_a"), "pose_b": ("R_b", "p_b")}[name]
+    if name in ("pose", "pose_a", "pose_b", "pose_c"):
+        Rk, pk = {"pose": ("R_k", "p_k"), "pose_a": ("R_a", "p_a"), "pose_b": ("R_b", "p_b"),
+                  "pose_c": ("R_c", "p_c")}[name]
         s[pk] = s[pk] + s[Rk] @ d[3:]
         s[Rk] = s[Rk] @ so3_exp(d[:3])
     elif name == "misalignment":
@@ -64,7 +73,7 @@ def test_landmark_factor_jacobians_match_central_differences(kind, c, rates):
     readout = 0.05
     z = np.zeros((1, 3)) if kind == "rae" else np.zeros((1, c, 2))
     e0, J = evaluate(kind, s, readout, z)
-    for name, dim in (("pose", 6), ("pose_a", 6), ("pose_b", 6), ("misalignment", 3), ("landmark", 3),
+    for name, dim in (("pose", 6), ("pose_a", 6), ("pose_b", 6), ("pose_c", 6), ("misalignment", 3), ("landmark", 3),
                       ("landmark_yaw", 1)):
         num = np.empty((e0.shape[1], dim))
         for j in range(dim):
@@ -82,12 +91,7 @@ def test_landmark_factor_jacobians_match_central_differences(kind, c, rates):
         for j in range(8):
             h = 1e-4 if j < 4 else 1e-7
             cams = [with_intrinsics(LENS, k0 + sgn * h * np.eye(8)[j]) for sgn in (1, -1)]
-            ep, em = (F.landmark_error(kind, s["R_k"][None], s["p_k"][None], s["p_a"][None], s["R_a"][None],
-                                       s["p_b"][None], s["R_b"][None], np.array([[0.2, 0.25]]), s["rho"][None],
-                                       readout,
-                                       None if s["omega"] is None else s["omega"][None], s["lm"][None],
-                                       s["offs"][None], s["M"], R_BODY_CAMERA_THESIS, s["t_bc"], z, camera=cam,
-                                       jacobians=False)[0] for cam in cams)
+            ep, em = (evaluate(kind, s, readout, z, False, camera=cam)[0] for cam in cams)
             num[:, j] = (ep - em)[0] / (2 * h)
         np.testing.assert_allclose(J.intrinsics[0], num, rtol=1e-6, atol=1e-6 * np.abs(num).max())
     num = (evaluate(kind, s, readout + 1e-7, z, False)[0] - evaluate(kind, s, readout - 1e-7, z, False)[0]) / 2e-7
@@ -105,7 +109,7 @@ def test_global_shutter_without_misalignment_is_the_plain_rae_factor():
     np.testing.assert_allclose(e[0], e1, atol=1e-12)
     np.testing.assert_allclose(J.pose[0], Hp, atol=1e-12)
     np.testing.assert_allclose(J.landmark[0], Hl, atol=1e-12)
-    assert not np.any(J.pose_a) and not np.any(J.pose_b)        # no shutter: the neighbours do not enter
+    assert not any(np.any(getattr(J, n)) for n in F.NEIGHBOUR_SLOTS)   # no shutter: the neighbours do not enter
 
 
 def test_projection_jacobian_matches_opencv():
@@ -120,3 +124,21 @@ def test_projection_jacobian_matches_opencv():
         d[a] = 1e-6
         num = (project_with_jacobians(X + d, LENS)[0] - project_with_jacobians(X - d, LENS)[0]) / 2e-6
         np.testing.assert_allclose(J[:, :, a], num, atol=1e-4)
+
+
+@pytest.mark.parametrize("h,degree", [([-0.2, 0.25, 0.45], 3), ([-0.2, 0.25, 0.0], 2), ([0.0, 0.25, 0.45], 2),
+                                      ([-0.2, 0.0, 0.0], 1), ([0.0, 0.0, 0.0], 0)])
+def test_shutter_weights_reproduce_polynomials_through_the_frames_present(h, degree):
+    """x(tau) - x_k = sum_j c_j (x_j - x_k) is exact for a polynomial of the degree the nodes
+    present carry (the Lagrange interpolant through frame k and them); d/dtau numerically."""
+    h = np.array([h])
+    tau = np.array([[0.0, 0.01, 0.03, 0.05]])
+    c, d = F.shutter_weights(h, tau)
+    coef = np.array([0.7, -1.3, 2.1, -0.4])[:degree + 1]
+    x = lambda t: np.polyval(coef[::-1], t)                  # noqa: E731
+    interp = (c * (x(h)[:, None, :] - x(0.0))).sum(-1)
+    np.testing.assert_allclose(interp, x(tau) - x(0.0), atol=1e-12)
+    cp, _ = F.shutter_weights(h, tau + 1e-7)
+    cm, _ = F.shutter_weights(h, tau - 1e-7)
+    np.testing.assert_allclose(d, (cp - cm) / 2e-7, atol=1e-6)
+    assert np.all(c[..., np.asarray(h[0]) == 0] == 0)        # an absent neighbour has no weight

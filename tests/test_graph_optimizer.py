@@ -108,7 +108,7 @@ def test_backend_is_read_from_the_config(tmp_path):
     assert load_smoother_config(cfg).optimizer.backend == "gtsam"
 
 
-@pytest.mark.parametrize("entry,message", [("backend: ceres", r"s.yaml: smoother.optimizer.backend"),
+@pytest.mark.parametrize("entry,message", [("backend: ceres", r"s.yaml: line 3: smoother.optimizer.backend"),
                                            ("lambda_factor: 1.0", r"s.yaml: optimizer.lambda_factor must be > 1")])
 def test_bad_optimizer_settings_are_config_errors(tmp_path, entry, message):
     cfg = tmp_path / "s.yaml"

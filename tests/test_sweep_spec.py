@@ -125,7 +125,7 @@ def test_bundled_configs_load(tmp_path):
         assert plan.runs and plan.config.headlines
     bad = tmp_path / "bad.yaml"
     bad.write_text("sweep:\n  name: x\n  grid: {altitude: [3.0]}\n  colour: red\n")
-    with pytest.raises(ConfigError, match=r"bad.yaml: sweep: unknown key 'colour'"):
+    with pytest.raises(ConfigError, match=r"bad.yaml: line 4: sweep: unknown key 'colour'"):
         load_sweep(bad)
     bad.write_text("name: x\n")
     with pytest.raises(ConfigError, match="top-level key 'sweep'"):

@@ -6,11 +6,12 @@ import math
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from fgloc.errors import FlightFormatError
 from fgloc.fileio import MAX_YAML_BYTES
 from fgloc.flight.textio import _MAX_INT, _NUMBER, _err, _read_text, _show
+from fgloc.strict_yaml import YamlSyntaxError
+from fgloc.strict_yaml import parse as parse_yaml
 
 
 def _key_text(keys) -> str:
@@ -26,39 +27,10 @@ class _Yaml:
     def __init__(self, path: Path):
         self.path = path
         text = _read_text(path, MAX_YAML_BYTES)
-        loader = None
-        try:                                    # one parse: the node tree (lines), then its data
-            loader = yaml.SafeLoader(text)      # (its reader already rejects bad characters)
-            node = loader.get_single_node()
-            self.data = None if node is None else loader.construct_document(node)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            line = mark.line + 1 if mark is not None else None
-            if line is None and isinstance(getattr(exc, "position", None), int):     # ReaderError
-                line = text[: exc.position].count("\n") + 1
-            problem = getattr(exc, "problem", None) or getattr(exc, "reason", None) or str(exc).splitlines()[0]
-            raise _err(path, f"not valid YAML ({problem})", line) from None
-        except Exception as exc:  # constructor errors (bad dates, huge ints), deep nesting
-            raise _err(path, f"not valid YAML ({type(exc).__name__}: {_show(str(exc), 80)})") from None
-        finally:
-            if loader is not None:
-                loader.dispose()
-        self.lines: dict[tuple, int] = {}
-        self._walk(node, (), set())
-
-    def _walk(self, node, keys, seen):
-        if node is None or id(node) in seen or len(keys) > 4:
-            return
-        seen.add(id(node))
-        if isinstance(node, yaml.MappingNode):
-            for k, v in node.value:
-                if isinstance(k, yaml.ScalarNode):
-                    self.lines[keys + (k.value,)] = k.start_mark.line + 1
-                    self._walk(v, keys + (k.value,), seen)
-        elif isinstance(node, yaml.SequenceNode):
-            for i, v in enumerate(node.value):
-                self.lines[keys + (i,)] = v.start_mark.line + 1
-                self._walk(v, keys + (i,), seen)
+        try:
+            self.data, self.lines = parse_yaml(text)
+        except YamlSyntaxError as exc:
+            raise _err(path, f"not valid YAML ({exc.problem})", exc.line) from None
 
     def error(self, keys, msg) -> FlightFormatError:
         keys = tuple(keys)

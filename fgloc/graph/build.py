@@ -89,6 +89,10 @@ class CalibrationPrior:
             values.update(self.key, np.where(pinned, self.mean, values.atVector(self.key)))
 
 
+#: The neighbour frames (steps from frame k) of each rolling-shutter interpolation: the quartic
+#: through k-2 .. k+2, the cubic through k-1 .. k+2 or the quadratic through k-1, k, k+1.
+SHUTTER_NEIGHBOURS = {"quartic": (-2, -1, 1, 2), "cubic": (-1, 1, 2), "quadratic": (-1, 1)}
+
 #: At most this many rounds of id correction and initialisation (each corrects the ids with the
 #: start the previous ones gave).
 REIDENTIFY_ROUNDS = 4
@@ -380,15 +384,15 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
             rows_v = (cam.K[1, 1] * p_C[:, 1] / p_C[:, 2] + cam.K[1, 2])[:, None]
         z = np.concatenate([m.rae for m in per_frame if m is not None])
         offsets = np.zeros((len(det_id), 1, 3))
-    if shutter:
-        a_idx = np.maximum(det_frame - 1, 0)             # (the fixed-lag smoother adds them a frame late)
-        b_idx = np.minimum(det_frame + 1, n - 1)
-        h_ab = np.column_stack([t[det_frame] - t[a_idx], t[b_idx] - t[det_frame]])   # 0: no such neighbour
-    else:
-        a_idx = b_idx = det_frame
-        h_ab = np.zeros((len(det_frame), 2))
-    lm_rows = LandmarkRows(kind="corners" if model == "corners" else "rae", k=det_frame, a=a_idx, b=b_idx,
-                           h_ab=h_ab, row_fraction=np.clip(rows_v, 0.0, H_img) / H_img,
+    steps = SHUTTER_NEIGHBOURS[rs.interpolation] if shutter else (0,)
+    # the neighbour frames the motion over a row's delay is interpolated through (the fixed-lag
+    # smoother adds a frame's detections once its last neighbour is in); one beyond the flight's
+    # ends is frame k itself with h = 0: absent
+    raw = det_frame[:, None] + np.asarray(steps)[None, :]
+    nb = np.where((raw >= 0) & (raw < n), raw, det_frame[:, None])
+    h_nb = t[nb] - t[det_frame][:, None]
+    lm_rows = LandmarkRows(kind="corners" if model == "corners" else "rae", k=det_frame, n=nb,
+                           h=h_nb, row_fraction=np.clip(rows_v, 0.0, H_img) / H_img,
                            omega_B=(omega_B[det_frame] if _rates_from_telemetry(rs.body_rate, tel) else None),
                            landmark_id=det_id,
                            p_landmark=np.array([lm_by_id[int(i)].position for i in det_id], float)

@@ -158,14 +158,17 @@ class RollingShutterConfig:
     ``readout_time``.  estimate_readout : make the readout a variable ``S(0)`` with a prior of
     ``readout_prior_sigma`` s around camera.yaml's value.  rae_row : the image row whose
     time an RAE point (corner 0 from PnP) takes: ``centroid`` (mean row of its corners) or
-    ``corner0``.  body_rate : what turns the pose over a row's delay: ``poses`` (the quadratic
-    through the neighbour frames' estimated rotations; more accurate than a logged gyro),
-    ``telemetry`` (its ``p, q, r``) or ``auto`` (the telemetry's when it has them)."""
+    ``corner0``.  interpolation : the polynomial the pose follows over a row's delay, through
+    frame k and its neighbours' estimated poses: ``quartic`` (k-2, k-1, k+1, k+2), ``cubic``
+    (k-1, k+1, k+2) or ``quadratic`` (k-1, k+1).  body_rate : what turns the pose over a row's delay: ``poses`` (that
+    polynomial in the rotations; more accurate than a logged gyro), ``telemetry`` (its ``p, q,
+    r``) or ``auto`` (the telemetry's when it has them)."""
 
     model: bool = True
     estimate_readout: bool = False
     readout_prior_sigma: float = 0.01
     rae_row: Literal["centroid", "corner0"] = "centroid"
+    interpolation: Literal["quartic", "cubic", "quadratic"] = "cubic"
     body_rate: Literal["auto", "telemetry", "poses"] = "poses"
 
 

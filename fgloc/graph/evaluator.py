@@ -71,17 +71,17 @@ class VelocityRows:
 
 @dataclass
 class LandmarkRows:
-    """Landmark factors (see :func:`fgloc.graph.factors.landmark_error`): frame k, neighbours
-    a, b (m,), h_ab (m, 2) seconds from the neighbours to frame k (0: none), row_fraction (m, c), omega_B (m, 3) the body rate from the telemetry
-    or None (from the neighbour poses), landmark_id (m,), p_landmark
+    """Landmark factors (see :func:`fgloc.graph.factors.landmark_error`): frame k (m,), the
+    neighbour frames ``n`` (m, J) and ``h`` (m, J) seconds from frame k to each (signed; 0:
+    none), row_fraction (m, c), omega_B (m, 3) the body rate from the telemetry or None (from
+    the neighbour poses), landmark_id (m,), p_landmark
     (m, 3) nominal corner 0, offsets_L (m, c, 3) at the nominal yaws ``yaw0`` (m,) of the
     points ``points_own`` (c, 3) in the landmark's own axes, z (m, 3) or (m, c, 2)."""
 
     kind: str
     k: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-    h_ab: np.ndarray
+    n: np.ndarray
+    h: np.ndarray
     row_fraction: np.ndarray
     omega_B: np.ndarray | None
     landmark_id: np.ndarray
@@ -120,7 +120,7 @@ class FactorSet:
         v = self.var
         names = {"pose"}
         if self.lm.rolling_shutter:
-            names |= {"pose_a", "pose_b"}
+            names |= set(F.NEIGHBOUR_SLOTS[:self.lm.n.shape[1]])
         for name, on in (("misalignment", v.misalignment), ("landmark", bool(v.landmark_keys)),
                          ("landmark_yaw", bool(v.yaw_keys)), ("readout", v.readout)):
             if on:
@@ -187,9 +187,9 @@ class FactorSet:
             return F.velocity_error(pa, Ra, pb, Rb, o, vr.delta0[rows] + d * rate, rate)
         return F.velocity_error(pa, Ra, pb, Rb, o, vr.delta0[rows])
 
-    def _landmark(self, Rk, pk, Ra, pa, Rb, pb, rows, p_lm, offsets, Mis, ro, camera, jacobians=True):
+    def _landmark(self, Rk, pk, Rn, pn, rows, p_lm, offsets, Mis, ro, camera, jacobians=True):
         lm = self.lm
-        return F.landmark_error(lm.kind, Rk, pk, pa, Ra, pb, Rb, lm.h_ab[rows], lm.row_fraction[rows], ro,
+        return F.landmark_error(lm.kind, Rk, pk, pn, Rn, lm.h[rows], lm.row_fraction[rows], ro,
                                 None if lm.omega_B is None else lm.omega_B[rows], p_lm, offsets, Mis,
                                 self.R_bc, self.t_bc, lm.z[rows], camera, jacobians, self.var.intrinsics,
                                 self._slots)
@@ -213,7 +213,7 @@ class FactorSet:
         lm = self.lm
         rows = np.arange(len(lm.k))
         if len(rows):
-            out["lm"] = self._landmark(R_all[lm.k], p_all[lm.k], R_all[lm.a], p_all[lm.a], R_all[lm.b], p_all[lm.b],
+            out["lm"] = self._landmark(R_all[lm.k], p_all[lm.k], R_all[lm.n], p_all[lm.n],
                                        rows, self._landmark_positions(values, rows), self._offsets(values, rows), Mis,
                                        ro, self._camera(values), jacobians)
         return out
@@ -258,13 +258,13 @@ class FactorSet:
         lm = self.lm
         Rk, pk = self._pose(values, lm.k[i])
         if lm.rolling_shutter:
-            Ra, pa = self._pose(values, lm.a[i])
-            Rb, pb = self._pose(values, lm.b[i])
+            poses = [self._pose(values, j) for j in lm.n[i]]
+            Rn, pn = np.stack([r for r, _ in poses], 1), np.stack([q for _, q in poses], 1)
         else:
-            Ra, pa, Rb, pb = Rk, pk, Rk, pk
+            Rn, pn = np.repeat(Rk[:, None], lm.n.shape[1], 1), np.repeat(pk[:, None], lm.n.shape[1], 1)
         _, _, _, Mis, ro = self._scalars(values)
         rows = np.array([i])
-        return self._landmark(Rk, pk, Ra, pa, Rb, pb, rows, self._landmark_positions(values, rows),
+        return self._landmark(Rk, pk, Rn, pn, rows, self._landmark_positions(values, rows),
                               self._offsets(values, rows), Mis, ro, self._camera(values))
 
     # ------------------------------------------------------------------ the CustomFactors
@@ -310,11 +310,10 @@ class FactorSet:
     def landmark_keys(self, i: int) -> list[tuple[int, tuple[str, ...]]]:
         """(key, Jacobian slots summed into it) of landmark factor i, keys unique."""
         lm = self.lm
-        k, a, b = int(lm.k[i]), int(lm.a[i]), int(lm.b[i])
-        slots: dict[int, list[str]] = {X(k): ["pose"]}
+        slots: dict[int, list[str]] = {X(int(lm.k[i])): ["pose"]}
         if lm.rolling_shutter:
-            for name, j in (("pose_a", a), ("pose_b", b)):
-                slots.setdefault(X(j), []).append(name)
+            for name, j in zip(F.NEIGHBOUR_SLOTS, lm.n[i]):
+                slots.setdefault(X(int(j)), []).append(name)
         if self.var.misalignment:
             slots[MISALIGNMENT] = ["misalignment"]
         key = self.var.landmark_keys.get(int(lm.landmark_id[i]))

@@ -15,9 +15,9 @@ order [rotation, translation] as in GTSAM.
   with the calibration of a real flight: the camera misalignment ``M`` (spec section 5,
   ``R_body_camera_effective = R_body_camera M``), the landmark as a variable, and the
   rolling shutter — each point at the pose of its image row's time ``t + tau``,
-  ``tau = readout_time * row / height`` (spec section 1), the pose moved over tau with the
-  velocity of the neighbouring frames' poses and the body rate:
-  ``p(tau) = p_k + tau (p_b - p_a) / (t_b - t_a)``, ``R(tau) = R_k Exp(tau omega_B)``.
+  ``tau = readout_time * row / height`` (spec section 1), the pose moved over tau along the
+  polynomial through the neighbouring frames' poses (:func:`shutter_weights`), or turned
+  with the telemetry's body rate ``R(tau) = R_k Exp(tau omega_B)``.
 """
 from __future__ import annotations
 
@@ -116,56 +116,73 @@ def velocity_between_error(p_prev_L, R_prev, p_cur_L, R_cur, o_la, delta_ned, ra
 
 
 # --------------------------------------------------------------------------- landmarks
+#: The Jacobian slots of the neighbour frames' poses, in the order of ``p_n``/``R_n``/``h``.
+NEIGHBOUR_SLOTS = ("pose_a", "pose_b", "pose_c", "pose_d")
+
+
 @dataclass(frozen=True)
 class LandmarkJacobians:
     """Jacobians of m landmark factors' residuals (m, d) w.r.t. each of their variables:
-    pose k, neighbour poses a and b (the rolling shutter's velocity; zero without it), the
+    pose k, the neighbour poses a, b, c, d (the rolling shutter's motion; zero without it), the
     misalignment (3), the landmark's corner 0 (3), its yaw about Z_L (1: the points' offsets
-    from corner 0 turn with it), the readout time (1) and, for corners
-    through the plumb_bob lens, its :data:`INTRINSICS` (8)."""
+    from corner 0 turn with it), the readout time (1) and, for corners through a plumb_bob
+    lens, its :data:`~fgloc.camera.INTRINSICS` (8).  A slot not asked for is None."""
 
     pose: np.ndarray
-    pose_a: np.ndarray
-    pose_b: np.ndarray
-    misalignment: np.ndarray
-    landmark: np.ndarray
-    readout: np.ndarray
+    pose_a: np.ndarray | None = None
+    pose_b: np.ndarray | None = None
+    pose_c: np.ndarray | None = None
+    pose_d: np.ndarray | None = None
+    misalignment: np.ndarray | None = None
+    landmark: np.ndarray | None = None
+    readout: np.ndarray | None = None
     landmark_yaw: np.ndarray | None = None
     intrinsics: np.ndarray | None = None
 
 
-def shutter_weights(h_a, h_b, tau):
-    """Weights (c_a, c_b) (m, c) and their tau-derivatives of the motion over a row's delay:
-    ``x(tau) - x_k = c_a (x_a - x_k) + c_b (x_b - x_k)`` for the neighbour frames at -h_a and
-    +h_b seconds (m,; 0: that neighbour is absent), tau (m, c) s.  Both present: the quadratic
-    through the three (Lagrange); one: the straight line to it; none: no motion."""
-    ha = np.asarray(h_a, float)[:, None]
-    hb = np.asarray(h_b, float)[:, None]
-    both = (ha > 0) & (hb > 0)
-    only_b = (ha <= 0) & (hb > 0)
-    only_a = (ha > 0) & (hb <= 0)
-    H = np.where(both, ha + hb, 1.0)
-    sa, sb = np.where(ha > 0, ha, 1.0), np.where(hb > 0, hb, 1.0)
-    c_a = np.where(both, tau * (tau - hb) / (sa * H), np.where(only_a, -tau / sa, 0.0))
-    c_b = np.where(both, tau * (tau + ha) / (sb * H), np.where(only_b, tau / sb, 0.0))
-    d_a = np.where(both, (2 * tau - hb) / (sa * H), np.where(only_a, -1.0 / sa, 0.0)) * np.ones_like(tau)
-    d_b = np.where(both, (2 * tau + ha) / (sb * H), np.where(only_b, 1.0 / sb, 0.0)) * np.ones_like(tau)
-    return c_a, c_b, d_a, d_b
+def shutter_weights(h, tau):
+    """Lagrange weights ``c`` (m, c, J) and their tau-derivatives of the motion over a row's
+    delay: ``x(tau) - x_k = sum_j c_j (x_j - x_k)`` for the J neighbour frames at ``h`` (m, J)
+    seconds from frame k (signed; 0: that neighbour is absent), tau (m, c) s.  The polynomial
+    through frame k and the neighbours present: with four the quartic, with three the cubic,
+    with two the quadratic, with one the straight line, with none no motion."""
+    h = np.asarray(h, float)
+    m, J = h.shape
+    tau = np.asarray(tau, float)[..., None]                       # (m, c, 1)
+    T = np.concatenate([np.zeros((m, 1)), h], axis=1)[:, None, :]  # (m, 1, J + 1): node 0 is frame k
+    have = np.concatenate([np.ones((m, 1), bool), h != 0], axis=1)[:, None, :]
+    c = np.zeros(tau.shape[:2] + (J,))
+    d = np.zeros_like(c)
+    for j in range(1, J + 1):
+        # an absent neighbour j sits on frame k's node: its terms are computed, then masked
+        Tj = np.where(have[..., j:j + 1], T[..., j:j + 1], np.inf)
+        den = np.where(have & (np.arange(J + 1) != j), Tj - T, 1.0)
+        f = np.where(have & (np.arange(J + 1) != j), (tau - T) / den, 1.0)        # (m, c, J + 1)
+        on = have[..., j]
+        c[..., j - 1] = np.where(on, np.prod(f, axis=-1), 0.0)
+        dj = np.zeros(tau.shape[:2])
+        for l in range(J + 1):                                       # product rule
+            if l == j:
+                continue
+            rest = np.prod(np.where(np.arange(J + 1) == l, 1.0, f), axis=-1)
+            dj = dj + np.where(have[..., l], rest / den[..., l], 0.0)
+        d[..., j - 1] = np.where(on, dj, 0.0)
+    return c, d
 
 
-def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, h_ab, row_fraction, readout: float, omega_B,
+def landmark_error(kind: str, R_k, p_k, p_n, R_n, h, row_fraction, readout: float, omega_B,
                    p_landmark_L, offsets_L, M, R_bc, t_bc, z, camera=None, jacobians: bool = True,
                    lens_jacobian: bool = False, slots=None):
     """Residuals (m, d) of m landmark factors and their Jacobians (see module doc).
 
     kind : ``"rae"`` (d = 3: the RAE of corner 0, eq. 4.22-4.27, angles wrapped) or
         ``"corners"`` (d = 2c: the c corner pixels).
-    R_k (m, 3, 3), p_k (m, 3) : pose of the detection's frame; p_a, R_a, p_b, R_b : the
-        neighbour frames' poses, ``h_ab`` (m, 2) seconds before and after it (0: absent).  The
-        pose at a row's delay tau follows the quadratic through the three poses
-        (:func:`shutter_weights`): ``p(tau) = p_k + c_a (p_a - p_k) + c_b (p_b - p_k)`` and
-        ``R(tau) = R_k Exp(c_a Log(R_k^T R_a) + c_b Log(R_k^T R_b))``, or, with ``omega_B``
-        (m, 3) the telemetry's FLU body rate, ``R(tau) = R_k Exp(tau omega_B)``.
+    R_k (m, 3, 3), p_k (m, 3) : pose of the detection's frame; p_n (m, J, 3), R_n (m, J, 3, 3)
+        : the neighbour frames' poses, ``h`` (m, J) seconds from frame k to each (signed; 0:
+        absent).  The pose at a row's delay tau follows the polynomial through frame k and its
+        neighbours (:func:`shutter_weights`): ``p(tau) = p_k + sum_j c_j (p_j - p_k)`` and
+        ``R(tau) = R_k Exp(sum_j c_j Log(R_k^T R_j))``, or, with ``omega_B`` (m, 3) the
+        telemetry's FLU body rate, ``R(tau) = R_k Exp(tau omega_B)``.
     row_fraction (m, c) : image row / height of each point; ``readout`` s.  p_landmark_L
         (m, 3) corner 0; offsets_L (m, c, 3) each point's offset from corner 0 in L (RAE:
         zeros, c = 1).  M (3, 3) misalignment; R_bc (3, 3), t_bc (3,) the nominal mounting.
@@ -180,17 +197,19 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, h_ab, row_fraction, 
     m = len(R_k)
     rho = np.asarray(row_fraction, float).reshape(m, -1)
     c = rho.shape[1]
-    h = np.asarray(h_ab, float).reshape(m, 2)
+    h = np.asarray(h, float).reshape(m, -1)
+    J = h.shape[1]
     tau = readout * rho                                                # (m, c) s after the stamp
-    c_a, c_b, d_a, d_b = shutter_weights(h[:, 0], h[:, 1], tau)
+    cw, dw = shutter_weights(h, tau)                                   # (m, c, J)
     p_k = np.asarray(p_k, float)
-    R_a, R_b = np.asarray(R_a, float), np.asarray(R_b, float)
-    dpa, dpb = np.asarray(p_a, float) - p_k, np.asarray(p_b, float) - p_k
-    shift = c_a[..., None] * dpa[:, None] + c_b[..., None] * dpb[:, None]         # p(tau) - p_k
+    R_n = np.asarray(R_n, float).reshape(m, J, 3, 3)
+    dp = np.asarray(p_n, float).reshape(m, J, 3) - p_k[:, None]        # p_j - p_k
+    shift = np.einsum("mcj,mji->mci", cw, dp)                          # p(tau) - p_k
+    R_kT = np.swapaxes(R_k, -1, -2)
     if omega_B is None:                                                # the neighbour poses' rotation
-        phi_a = so3_log(np.swapaxes(R_k, -1, -2) @ R_a)
-        phi_b = so3_log(np.swapaxes(R_k, -1, -2) @ R_b)
-        phi = c_a[..., None] * phi_a[:, None] + c_b[..., None] * phi_b[:, None]
+        D = R_kT[:, None] @ R_n                                        # (m, J, 3, 3) R_k^T R_j
+        phi_n = so3_log(D)                                             # (m, J, 3)
+        phi = np.einsum("mcj,mji->mci", cw, phi_n)
     else:
         w = np.asarray(omega_B, float)
         phi = tau[..., None] * w[:, None, :]
@@ -217,55 +236,55 @@ def landmark_error(kind: str, R_k, p_k, p_a, R_a, p_b, R_b, h_ab, row_fraction, 
             return e, None
         G = G.reshape(m, c, 2, 3)
     d = e.shape[1]
+    want = (lambda name: True) if slots is None else (lambda name: name in slots)
     Gu = G @ Rm.T                                                      # de / du
     Et = np.swapaxes(E, -1, -2)
     GuEt = Gu @ Et                                                     # de / dq
-    GuEtRt = GuEt @ np.swapaxes(R_k, -1, -2)[:, None]                  # de / dy (L)
-    # translation: y = P - p_k - c_a (p_a - p_k) - c_b (p_b - p_k); dp = R dp_local
-    H_pos = -GuEt * (1.0 - c_a - c_b)[..., None, None]
-    Ha_pos = -(GuEtRt @ R_a[:, None]) * c_a[..., None, None]
-    Hb_pos = -(GuEtRt @ R_b[:, None]) * c_b[..., None, None]
+    GuEtRt = GuEt @ R_kT[:, None]                                      # de / dy (L)
+    # translation: y = P - p_k - sum_j c_j (p_j - p_k); dp = R dp_local
+    H_pos = -GuEt * (1.0 - cw.sum(-1))[..., None, None]
     # rotation: u = Exp(phi)^T R_k^T y, du/dphi = E^T [q]x Jr(-phi)
     H_rot = GuEt @ skew(q)
     Hphi = GuEt @ skew(q) @ so3_right_jacobian(-phi)                   # de / dphi
-    if slots is None or "readout" in slots:
-        dydtau = -(d_a[..., None] * dpa[:, None] + d_b[..., None] * dpb[:, None])
-        du_dtau = np.einsum("mcij,mcj->mci", Et, np.einsum("mji,mcj->mci", R_k, dydtau))
-    zeros3 = np.zeros_like(H_rot)
-    Ha_rot = Hb_rot = zeros3
+    neighbours = []
     if omega_B is None:
-        # phi_x = Log(R_k^T R_x): d/dtheta_x = Jr^-1(phi_x), d/dtheta_k = -Jr^-1(phi_x) (R_k^T R_x)^T
-        Ja, Jb = so3_right_jacobian_inv(phi_a), so3_right_jacobian_inv(phi_b)
-        Da, Db = np.swapaxes(R_k, -1, -2) @ R_a, np.swapaxes(R_k, -1, -2) @ R_b
-        Ha_rot = (Hphi @ Ja[:, None]) * c_a[..., None, None]
-        Hb_rot = (Hphi @ Jb[:, None]) * c_b[..., None, None]
-        H_rot = H_rot - (Hphi @ (Ja @ np.swapaxes(Da, -1, -2))[:, None]) * c_a[..., None, None] \
-            - (Hphi @ (Jb @ np.swapaxes(Db, -1, -2))[:, None]) * c_b[..., None, None]
-        dphi = d_a[..., None] * phi_a[:, None] + d_b[..., None] * phi_b[:, None]
+        # phi_j = Log(R_k^T R_j): d/dtheta_j = Jr^-1(phi_j), d/dtheta_k = -Jr^-1(phi_j) (R_k^T R_j)^T
+        Jinv = so3_right_jacobian_inv(phi_n)                           # (m, J, 3, 3)
+        for j in range(J):
+            cj = cw[..., j][..., None, None]
+            H_rot = H_rot - (Hphi @ (Jinv[:, j] @ np.swapaxes(D[:, j], -1, -2))[:, None]) * cj
+            neighbours.append((Hphi @ Jinv[:, j][:, None]) * cj)
+        dphi = np.einsum("mcj,mji->mci", dw, phi_n)
     else:
+        neighbours = [np.zeros_like(H_rot)] * J
         dphi = np.broadcast_to(w[:, None, :], phi.shape)
-    want = (lambda name: True) if slots is None else (lambda name: name in slots)
+    pose_n = {}
+    for j, name in enumerate(NEIGHBOUR_SLOTS[:J]):
+        if want(name):
+            Hj_pos = -(GuEtRt @ R_n[:, j][:, None]) * cw[..., j][..., None, None]
+            pose_n[name] = np.concatenate([neighbours[j], Hj_pos], -1).reshape(m, d, 6)
     H_ro = None
     if want("readout"):
-        H_ro = (np.einsum("mcij,mcj->mci", Gu, du_dtau) + np.einsum("mcij,mcj->mci", Hphi, dphi)) * rho[..., None]
+        dydtau = -np.einsum("mcj,mji->mci", dw, dp)
+        du_dtau = np.einsum("mcij,mcj->mci", Et, np.einsum("mji,mcj->mci", R_k, dydtau))
+        H_ro = ((np.einsum("mcij,mcj->mci", Gu, du_dtau) + np.einsum("mcij,mcj->mci", Hphi, dphi))
+                * rho[..., None]).reshape(m, d, 1)
     jac = LandmarkJacobians(
         pose=np.concatenate([H_rot, H_pos], -1).reshape(m, d, 6),
-        pose_a=np.concatenate([Ha_rot, Ha_pos], -1).reshape(m, d, 6) if want("pose_a") else None,
-        pose_b=np.concatenate([Hb_rot, Hb_pos], -1).reshape(m, d, 6) if want("pose_b") else None,
         misalignment=(G @ skew(X_C)).reshape(m, d, 3) if want("misalignment") else None,
         landmark_yaw=(np.einsum("mcij,mcj->mci", GuEtRt, np.cross(_EZ, offs)).reshape(m, d, 1)
                       if want("landmark_yaw") else None),
         landmark=GuEtRt.reshape(m, d, 3) if want("landmark") else None,
-        readout=None if H_ro is None else H_ro.reshape(m, d, 1),
-        intrinsics=None if Hk is None else Hk.reshape(m, d, len(INTRINSICS)))
+        readout=H_ro,
+        intrinsics=None if Hk is None else Hk.reshape(m, d, len(INTRINSICS)), **pose_n)
     return e, jac
 
 
 def rae_error(R_L_B, p_L, p_landmark_L, z_rae, jacobians: bool = True):
     """One RAE factor without calibration: ``(e (3,), H_pose (3, 6), H_landmark (3, 3))``."""
     one = np.zeros((1, 3))
-    e, J = landmark_error("rae", np.asarray(R_L_B, float)[None], np.asarray(p_L, float)[None], one, np.eye(3)[None],
-                          one, np.eye(3)[None], np.zeros((1, 2)), np.zeros((1, 1)), 0.0, one,
+    e, J = landmark_error("rae", np.asarray(R_L_B, float)[None], np.asarray(p_L, float)[None], one[:, None],
+                          np.eye(3)[None, None], np.zeros((1, 1)), np.zeros((1, 1)), 0.0, one,
                           np.asarray(p_landmark_L, float)[None], np.zeros((1, 1, 3)), np.eye(3), np.eye(3),
                           np.zeros(3), np.asarray(z_rae, float)[None], jacobians=jacobians)
     if not jacobians:

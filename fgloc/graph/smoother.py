@@ -504,7 +504,10 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
     update_s = np.zeros(n)
     frame_s = np.zeros(n)
     fallbacks = [0]
-    delay = prob.factors.lm.rolling_shutter
+    lm_rows = prob.factors.lm
+    # a rolling-shutter factor needs its neighbour frames' poses: frame k's detections go in
+    # with frame k + delay, its last neighbour
+    delay = int(np.max(lm_rows.n - lm_rows.k[:, None], initial=0)) if lm_rows.rolling_shutter else 0
     last_taken = [float(prob.t[0]) if len(prob.t) else 0.0]      # dead-reckoned from the first frame
     globals_ = [k for k in (OLA, OFFSET, LATENCY, MISALIGNMENT, READOUT, LENS) if prob.initial.exists(k)]
     globals_ += list(prob.landmark_keys.values()) + list(prob.variables.yaw_keys.values())
@@ -561,8 +564,7 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
             stamps[key] = tk
         for f in prob.motion[k]:
             factors.add(f)
-        # a rolling-shutter factor needs the next frame's pose: frame k's detections go in with frame k + 1
-        ready = k - 1 if delay else k
+        ready = k - delay
         if ready >= 0:
             # the prediction's uncertainty grows with the time dead-reckoned since a detection was last taken
             drift = float(prob.t[ready] - last_taken[0])
@@ -577,14 +579,14 @@ def _fixed_lag(prob: Problem, cfg: SmootherConfig, lag: float, progress: bool):
         update_s[k] = time.perf_counter() - t0
         window.append(k)
         frame_s[k] = time.perf_counter() - t_frame
-    if delay and n:                                       # the last frame's detections
+    for ready in range(max(n - delay, 0), n):              # the last frames' detections
         factors = gtsam.NonlinearFactorGraph()
-        _add_landmarks(prob, n - 1, smoother, gtsam.Values(), factors, rejected, cfg, first=False)
+        _add_landmarks(prob, ready, smoother, gtsam.Values(), factors, rejected, cfg, first=False)
         if factors.size():
             try:
                 smoother.update(factors, gtsam.Values(), {})
             except RuntimeError as exc:
-                raise EstimationError(f"fixed-lag smoother failed at the last frame: {exc}") from None
+                raise EstimationError(f"fixed-lag smoother failed at the last frames: {exc}") from None
     for k in window:
         record(k)
     assert done.all(), "fixed-lag: a frame was never recorded"
@@ -617,7 +619,7 @@ def _d2_recorded(prob: Problem, R_L_B, p_L, constants_at) -> np.ndarray:
     for lfs in prob.landmarks:
         for lf in lfs:
             v = gtsam.Values(constants_at[lf.frame_pos])
-            for j in {int(lm.k[lf.index]), int(lm.a[lf.index]), int(lm.b[lf.index])}:
+            for j in {int(lm.k[lf.index]), *(int(x) for x in lm.n[lf.index])}:
                 v.insert(X(j), gtsam.Pose3(gtsam.Rot3(R_L_B[j]), p_L[j]))
             e, _ = prob.factors.landmark_row(v, lf.index)
             w = lf.sqrt_info @ e[0]
