@@ -65,9 +65,10 @@ smoother:
       estimate_readout: false
       readout_prior_sigma: 0.01  # s, around camera.yaml's readout_time when estimated
       rae_row: centroid      # centroid | corner0: the row whose time an RAE point takes
-      interpolation: cubic   # cubic | quadratic: the pose over a row's delay follows the polynomial through frame k
-                             # and the estimated poses of k-1, k+1, k+2 (cubic) or k-1, k+1 (quadratic); a turning
-                             # flight at 5 frames/s needs the cubic
+      interpolation: quartic # quartic | cubic | quadratic: the pose over a row's delay follows the polynomial through
+                             # frame k and the estimated poses of k-2, k-1, k+1, k+2 (quartic), k-1, k+1, k+2 (cubic) or
+                             # k-1, k+1 (quadratic); a turning flight at 5 frames/s needs more than the quadratic, and
+                             # the symmetric quartic averages the neighbours' noise best
       body_rate: poses       # poses | telemetry | auto: what turns the pose over a row's delay: the polynomial
                              # through the neighbour poses' rotations (more accurate than a logged gyro's
                              # p, q, r at a few mrad/s of noise), the telemetry's p, q, r, or auto (those
@@ -86,6 +87,8 @@ smoother:
     first_pose_sigma: 10.0   # m / rad, weak prior on the first pose
     gate_prediction_sigma: 0.05  # m, position uncertainty of a new frame's initial pose for the gate
     gate_prediction_rotation_sigma: 0.01  # rad, its rotation uncertainty (the autopilot attitude's few mrad)
+    interpolation: quadratic # the rolling shutter's interpolation in the window (calibration.rolling_shutter): the
+                             # quadratic needs only the next frame (detections go in one frame late, small cliques)
     calibration: prior       # an earlier (batch) run's constants: prior (variables, that run's posterior as their
                              # prior: their uncertainty reaches the poses) | fixed (held at its values)
 

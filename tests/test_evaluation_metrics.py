@@ -174,11 +174,11 @@ def test_chi2_quantiles():
     assert m.chi2_cdf(2.0 * math.log(20.0), 2) == pytest.approx(0.95, rel=1e-12)  # 1 - exp(-x/2)
     lo, hi = m.chi2_interval(3, n_runs=1)
     assert (lo, hi) == (pytest.approx(0.2157952826238981, rel=1e-8), pytest.approx(9.348403604496148, rel=1e-8))
-    stats = pytest.importorskip("scipy.stats")
-    for dof, runs in ((3, 1), (3, 50), (6, 20)):
+    # the band of an average over runs: chi-square table quantiles (3 decimals) of dof * runs
+    for dof, runs, q025, q975 in ((3, 50, 117.985, 185.800), (6, 20, 91.573, 152.211)):
         lo, hi = m.chi2_interval(dof, runs)
-        assert lo == pytest.approx(stats.chi2.ppf(0.025, dof * runs) / runs, rel=1e-8)
-        assert hi == pytest.approx(stats.chi2.ppf(0.975, dof * runs) / runs, rel=1e-8)
+        assert lo * runs == pytest.approx(q025, abs=6e-4)
+        assert hi * runs == pytest.approx(q975, abs=6e-4)
 
 
 # --------------------------------------------------------------------------- trajectory vs reference

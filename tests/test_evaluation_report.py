@@ -209,7 +209,6 @@ def full_report(sim_flight, tmp_path_factory):
     wrote into FLIGHT/out/smoother-batch/) plus fixed-lag, with calibration results and a
     warning in the default smoother's summary.json."""
     import shutil
-    pytest.importorskip("gtsam")
     flight_dir, _ = sim_flight
     fl = tmp_path_factory.mktemp("full") / "flight"
     shutil.copytree(flight_dir, fl, ignore=shutil.ignore_patterns("out"))

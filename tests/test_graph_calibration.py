@@ -147,6 +147,10 @@ def test_a_constant_the_flight_cannot_see_stays_at_its_prior_and_is_named():
     if "camera_misalignment" in pinned:
         m = np.asarray(tr.info["calibration"]["camera_misalignment"])
         assert np.all(np.abs(m[np.asarray(pinned["camera_misalignment"])]) < 1e-6)   # at the prior: zero
+    if tr.info["time_offset_coarse"]["attitude_cue"] is None:       # not timed: the range searched is all
+        assert "time_offset" in pinned
+        assert tr.info["calibration"]["time_offset_sigma"] == pytest.approx(
+            CFG.calibration.time_offset.search_range / np.sqrt(3))
 
 
 def test_fixed_lag_carries_the_batch_lens_with_its_uncertainty():

@@ -370,7 +370,7 @@ def test_render_flight_of_a_real_world_agrees_with_the_simulator(tmp_path):
     """The simulator's rolling-shutter corners through the true lens and mounting equal the
     renderer's truth corners; camera.yaml keeps the nominal camera; the detector finds the
     corners in the rendered (rolling shutter, blurred) images where the truth says."""
-    sim = pytest.importorskip("fgloc.sim")
+    import fgloc.sim as sim
     from fgloc.vision.detector import Detector
 
     cfg = sim.load_sim_config()

@@ -323,11 +323,14 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
 
     if var.offset:
         values.insert(OFFSET, np.array([offset0]))
-        prior("time_offset", OFFSET, [offset0], [cal.time_offset.prior_sigma])
         if coarse is not None and coarse.attitude_cue is None:
             # the camera saw too little rotation to time it against the autopilot: the graph's own
-            # curvature in T then comes from the telemetry's noise, not from the flight
+            # curvature in T then comes from the telemetry's noise, not from the flight.  Held at
+            # flight.yaml's value, with the spread of the range searched (uniform) as its sigma
+            prior("time_offset", OFFSET, [offset0], [cal.time_offset.search_range / np.sqrt(3.0)])
             pinned["time_offset"] = np.array([True])
+        else:
+            prior("time_offset", OFFSET, [offset0], [cal.time_offset.prior_sigma])
     if var.latency:
         values.insert(LATENCY, np.array([latency0]))
         prior("velocity_latency", LATENCY, [latency0], [cal.velocity_latency.prior_sigma])
@@ -384,7 +387,8 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
             rows_v = (cam.K[1, 1] * p_C[:, 1] / p_C[:, 2] + cam.K[1, 2])[:, None]
         z = np.concatenate([m.rae for m in per_frame if m is not None])
         offsets = np.zeros((len(det_id), 1, 3))
-    steps = SHUTTER_NEIGHBOURS[rs.interpolation] if shutter else (0,)
+    interpolation = rs.interpolation if mode == "batch" else config.fixed_lag.interpolation
+    steps = SHUTTER_NEIGHBOURS[interpolation] if shutter else (0,)
     # the neighbour frames the motion over a row's delay is interpolated through (the fixed-lag
     # smoother adds a frame's detections once its last neighbour is in); one beyond the flight's
     # ends is frame k itself with h = 0: absent

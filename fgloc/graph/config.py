@@ -168,7 +168,7 @@ class RollingShutterConfig:
     estimate_readout: bool = False
     readout_prior_sigma: float = 0.01
     rae_row: Literal["centroid", "corner0"] = "centroid"
-    interpolation: Literal["quartic", "cubic", "quadratic"] = "cubic"
+    interpolation: Literal["quartic", "cubic", "quadratic"] = "quartic"
     body_rate: Literal["auto", "telemetry", "poses"] = "poses"
 
 
@@ -212,6 +212,9 @@ class FixedLagConfig:
     gate_prediction_sigma, gate_prediction_rotation_sigma : metres, radians: uncertainty of
         the predicted pose used to gate a new frame's detections before insertion (the
         telemetry attitude's own error is a few mrad).
+    interpolation : the rolling shutter's interpolation in the window (see
+        :class:`RollingShutterConfig`; ``quadratic``: a frame's detections go in one frame
+        late, with the smallest cliques).
     calibration : how the constants of an earlier (batch) run enter: ``prior`` - variables
         whose priors are that run's posteriors, so their uncertainty reaches the poses'
         covariances; ``fixed`` - held at its values.
@@ -223,6 +226,7 @@ class FixedLagConfig:
     first_pose_sigma: float = 10.0
     gate_prediction_sigma: float = 0.05
     gate_prediction_rotation_sigma: float = 0.01
+    interpolation: Literal["quartic", "cubic", "quadratic"] = "quadratic"
     calibration: Literal["prior", "fixed"] = "prior"
 
 

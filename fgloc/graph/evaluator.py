@@ -113,6 +113,7 @@ class FactorSet:
         self.camera = camera
         self._values = None
         self._eval = None
+        self._weights = None
 
     @property
     def _slots(self) -> frozenset:
@@ -187,12 +188,20 @@ class FactorSet:
             return F.velocity_error(pa, Ra, pb, Rb, o, vr.delta0[rows] + d * rate, rate)
         return F.velocity_error(pa, Ra, pb, Rb, o, vr.delta0[rows])
 
+    def _shutter_weights(self, ro: float, rows):
+        """The rolling shutter's weights of ``rows``, kept for the last readout time (a
+        constant unless the readout is a variable)."""
+        lm = self.lm
+        if self._weights is None or self._weights[0] != ro:
+            self._weights = (ro, *F.shutter_weights(lm.h, ro * lm.row_fraction))
+        return self._weights[1][rows], self._weights[2][rows]
+
     def _landmark(self, Rk, pk, Rn, pn, rows, p_lm, offsets, Mis, ro, camera, jacobians=True):
         lm = self.lm
         return F.landmark_error(lm.kind, Rk, pk, pn, Rn, lm.h[rows], lm.row_fraction[rows], ro,
                                 None if lm.omega_B is None else lm.omega_B[rows], p_lm, offsets, Mis,
                                 self.R_bc, self.t_bc, lm.z[rows], camera, jacobians, self.var.intrinsics,
-                                self._slots)
+                                self._slots, self._shutter_weights(ro, rows))
 
     def evaluate(self, values, jacobians: bool = True) -> dict:
         """Every residual and Jacobian at ``values`` (all poses X(0..n-1) present); with

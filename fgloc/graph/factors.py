@@ -172,7 +172,7 @@ def shutter_weights(h, tau):
 
 def landmark_error(kind: str, R_k, p_k, p_n, R_n, h, row_fraction, readout: float, omega_B,
                    p_landmark_L, offsets_L, M, R_bc, t_bc, z, camera=None, jacobians: bool = True,
-                   lens_jacobian: bool = False, slots=None):
+                   lens_jacobian: bool = False, slots=None, weights=None):
     """Residuals (m, d) of m landmark factors and their Jacobians (see module doc).
 
     kind : ``"rae"`` (d = 3: the RAE of corner 0, eq. 4.22-4.27, angles wrapped) or
@@ -191,7 +191,8 @@ def landmark_error(kind: str, R_k, p_k, p_n, R_n, h, row_fraction, readout: floa
         projected by :func:`fgloc.camera.project_with_jacobians`); ``lens_jacobian``: also
         the Jacobian with respect to its :data:`~fgloc.camera.INTRINSICS` (plumb_bob).
     slots : the :class:`LandmarkJacobians` wanted besides ``pose`` (default all); the others
-        are None.
+        are None.  weights : ``shutter_weights(h, readout * row_fraction)`` when the caller
+        has them already.
     """
     R_k = np.asarray(R_k, float)
     m = len(R_k)
@@ -200,7 +201,7 @@ def landmark_error(kind: str, R_k, p_k, p_n, R_n, h, row_fraction, readout: floa
     h = np.asarray(h, float).reshape(m, -1)
     J = h.shape[1]
     tau = readout * rho                                                # (m, c) s after the stamp
-    cw, dw = shutter_weights(h, tau)                                   # (m, c, J)
+    cw, dw = shutter_weights(h, tau) if weights is None else weights  # (m, c, J)
     p_k = np.asarray(p_k, float)
     R_n = np.asarray(R_n, float).reshape(m, J, 3, 3)
     dp = np.asarray(p_n, float).reshape(m, J, 3) - p_k[:, None]        # p_j - p_k
