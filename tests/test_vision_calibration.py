@@ -44,7 +44,7 @@ def _direct_calibration(files, flags=0):
 
 
 def test_matches_opencv_direct_and_published(result, photos):
-    rms, K, dist, _r, _t, _si, _se, per_view = _direct_calibration(photos, cv2.CALIB_FIX_K3)
+    rms, K, dist, _r, _t, std_in, _se, per_view = _direct_calibration(photos, cv2.CALIB_FIX_K3)
     cam = result.camera
     assert cam.dist[4] == 0.0 and not result.fit_k3          # k3 off by default
     assert cam.image_size == (640, 480)
@@ -54,6 +54,9 @@ def test_matches_opencv_direct_and_published(result, photos):
     np.testing.assert_allclose(cam.dist, dist.ravel()[:5], atol=0.02)
     # per-view errors: the same figures calibrateCameraExtended reports
     np.testing.assert_allclose([e for _, e in result.views], per_view.ravel(), rtol=0.02, atol=0.01)
+    # and the intrinsics' 1-sigma, the smoother's lens prior (printed with the report)
+    np.testing.assert_allclose(result.intrinsics_sigma, np.ravel(std_in)[:8], rtol=0.05, atol=1e-6)
+    assert 0 < result.intrinsics_sigma[0] < 5 and any("1-sigma fx fy cx cy" in line for line in report_lines(result))
     # OpenCV's published numbers for this sample set
     assert 0.3 < result.rms < 0.5
     assert cam.K[0, 0] == pytest.approx(536, abs=3) and cam.K[1, 1] == pytest.approx(536, abs=3)

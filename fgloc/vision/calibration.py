@@ -52,6 +52,8 @@ class CalibrationResult:
     residuals : per used view, (n, 2) reprojected minus found, pixels
     outliers : the views whose RMS exceeds ``OUTLIER_FACTOR`` times the median view's
     fit_k3 : whether k3 was estimated (plumb_bob)
+    intrinsics_sigma : 1-sigma of fx, fy, cx, cy, k1, k2, p1, p2 (OpenCV's
+        ``stdDeviationsIntrinsics``; plumb_bob), the smoother's lens prior
     """
 
     camera: Camera
@@ -65,6 +67,7 @@ class CalibrationResult:
     residuals: tuple[np.ndarray, ...] = ()
     outliers: tuple[Path, ...] = ()
     fit_k3: bool = False
+    intrinsics_sigma: tuple[float, ...] | None = None
 
 
 def expand_images(sources: str | Path | Iterable[str | Path]) -> list[Path]:
@@ -192,6 +195,7 @@ def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float =
             f"calibration needs at least {MIN_VIEWS} images showing the {pattern[0]}x{pattern[1]} board; "
             f"got {len(used)} of {len(paths)} ({len(not_found)} without the board, {len(skipped)} unreadable "
             f"or of another size)")
+    intrinsics_sigma = None
     if model == "equidistant":
         flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
         crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
@@ -205,9 +209,11 @@ def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float =
         dist = np.asarray(dist, float).ravel()[:4].copy()
     else:
         flags = 0 if fit_k3 else cv2.CALIB_FIX_K3
-        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera([obj.reshape(-1, 1, 3)] * len(used), image_points, size,
-                                                         None, None, flags=flags)
+        rms, K, dist, rvecs, tvecs, std_in, _, _ = cv2.calibrateCameraExtended(
+            [obj.reshape(-1, 1, 3)] * len(used), image_points, size, None, None, flags=flags)
         dist = np.asarray(dist, float).ravel()[:5].copy()
+        std_in = np.asarray(std_in, float).ravel()          # fx fy cx cy k1 k2 p1 p2 k3 ...
+        intrinsics_sigma = tuple(float(v) for v in std_in[:8])
     camera = Camera(image_size=(int(size[0]), int(size[1])), K=np.asarray(K, float), dist=dist,
                     R_body_camera=np.asarray(R_body_camera, float), t_body_camera=np.asarray(t_body_camera, float),
                     distortion_model=model)
@@ -222,7 +228,8 @@ def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float =
     med = float(np.median([e for _, e in views]))
     outliers = tuple(p for p, e in views if e > OUTLIER_FACTOR * med)
     return CalibrationResult(camera, float(rms), tuple(views), tuple(not_found), tuple(skipped), pattern, float(square),
-                             tuple(corners), tuple(residuals), outliers, bool(fit_k3 and model == "plumb_bob"))
+                             tuple(corners), tuple(residuals), outliers, bool(fit_k3 and model == "plumb_bob"),
+                             intrinsics_sigma)
 
 
 def report_lines(result: CalibrationResult) -> list[str]:
@@ -237,6 +244,11 @@ def report_lines(result: CalibrationResult) -> list[str]:
         (f"lens {c.distortion_model}, dist (k1 k2 k3 k4): " if c.distortion_model == "equidistant" else
          f"lens plumb_bob ({'k3 fitted' if result.fit_k3 else 'k3 fixed at 0'}), dist (k1 k2 p1 p2 k3): ")
         + " ".join(f"{v:.6g}" for v in c.dist),
+    ]
+    if result.intrinsics_sigma is not None:
+        lines.append("1-sigma fx fy cx cy k1 k2 p1 p2 (the smoother's calibration.intrinsics.prior_sigma): "
+                     + ", ".join(f"{v:.4g}" for v in result.intrinsics_sigma))
+    lines += [
         "per-view RMS reprojection error (px):",
     ]
     out = set(result.outliers)
