@@ -49,7 +49,7 @@ RUNGS = (
     Rung("smoother, no calibration", "real", "smoother-batch-uncalibrated", False, "7.1",
          "a factor graph alone cannot remove constant errors: it rejects the detections they spoil"),
     Rung("fgloc default", "real", "smoother-batch", True, "7.1",
-         "time offset, misalignment, landmarks and rolling shutter calibrated from the flight itself"),
+         "time offset, misalignment, landmarks, lens and rolling shutter calibrated from the flight itself"),
     Rung("fgloc default vs RTK reference", "real-rtk-reference", "smoother-batch", True, "7.1",
          "the same estimate against an RTK receiver (1.1 / 1.1 / 3.2 cm): the reference's own noise dominates"),
 )
