@@ -42,15 +42,14 @@ from fgloc.stats import chi2_ppf
 
 @dataclass
 class LandmarkFactor:
-    """One detection's factor and what the gate needs: ``sqrt_info`` (d, d) whitens its
-    unwhitened residual (``d^2 = |sqrt_info e|^2``), ``dof`` = d, ``index`` its row in the
-    :class:`~fgloc.graph.evaluator.LandmarkRows`."""
+    """One detection's factor and what the gate needs: ``dof`` = d, ``index`` its row in the
+    :class:`~fgloc.graph.evaluator.LandmarkRows` (and in :attr:`Problem.landmark_sqrt_info`,
+    which whitens its residual: ``d^2 = |S e|^2``)."""
 
     factor: object
     frame_pos: int
     row: int
     landmark_id: int
-    sqrt_info: np.ndarray
     dof: int
     index: int
 
@@ -458,7 +457,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         base = corner_noise if cov_all is None else N.gaussian_model(cov_all[j])
         fac = fs.landmark_factor(j, N.robust_model(base, rb.kernel, k_eff))
         k = int(det_frame[j])
-        landmarks[k].append(LandmarkFactor(fac, k, int(det_rows[j]), int(det_id[j]), sqrt_info_all[j], dof, j))
+        landmarks[k].append(LandmarkFactor(fac, k, int(det_rows[j]), int(det_id[j]), dof, j))
 
     repeated = _repeated_ids(det_frame, det_id)
     info = {

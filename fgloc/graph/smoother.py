@@ -36,12 +36,17 @@ from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, 
 from fgloc.trajectory import RunInfo, Trajectory
 
 
+def _whitened_d2(prob: Problem, e, rows=slice(None)) -> np.ndarray:
+    """Squared Mahalanobis distances of the landmark residuals ``e`` (all rows of
+    :class:`~fgloc.graph.evaluator.LandmarkRows`) at ``rows``."""
+    w = np.einsum("mij,mj->mi", prob.landmark_sqrt_info[rows], e[rows])
+    return np.sum(w * w, axis=1)
+
+
 def _d2_all(prob: Problem, values) -> np.ndarray:
     """Squared Mahalanobis distance (m,) of every landmark factor's residual at ``values``,
     in the order of :class:`~fgloc.graph.evaluator.LandmarkRows`."""
-    e = prob.factors.landmark_residuals(values)
-    w = np.einsum("mij,mj->mi", prob.landmark_sqrt_info, e)
-    return np.sum(w * w, axis=1)
+    return _whitened_d2(prob, prob.factors.landmark_residuals(values))
 
 
 def _robust_loss(d2: np.ndarray, kernel: str, k: float) -> np.ndarray:
@@ -63,7 +68,6 @@ def graph_error(prob: Problem, others, landmark_rows: np.ndarray):
     evaluation of the residuals instead of one Python call per factor (a test checks it
     against GTSAM's own)."""
     kernel, k = prob.robust
-    S_lm = prob.landmark_sqrt_info[landmark_rows]
 
     def error(values) -> float:
         ev = prob.factors.evaluate(values, jacobians=False)
@@ -74,8 +78,7 @@ def graph_error(prob: Problem, others, landmark_rows: np.ndarray):
             w = np.einsum("nij,nj->ni", prob.velocity_sqrt_info, ev["vel"][0])
             total += 0.5 * float(np.sum(w * w))
         if len(landmark_rows):
-            w = np.einsum("mij,mj->mi", S_lm, ev["lm"][0][landmark_rows])
-            total += float(np.sum(_robust_loss(np.sum(w * w, axis=1), kernel, k)))
+            total += float(np.sum(_robust_loss(_whitened_d2(prob, ev["lm"][0], landmark_rows), kernel, k)))
         return float(total)
 
     return error
@@ -118,16 +121,16 @@ def lm_params(opt: OptimizerConfig) -> gtsam.LevenbergMarquardtParams:
 
 
 def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False,
-                        stats: dict | None = None, error=None):
+                        stats: dict | None = None, error=None, initial_error: float | None = None):
     """GTSAM's Levenberg-Marquardt (``LevenbergMarquardtOptimizer``, default damping
     ``lambda I``, fixed lambda factor), step for step, driven from Python.
 
     Each linearisation goes through one vectorised evaluation of the residuals and Jacobians
     (:mod:`fgloc.graph.evaluator`), and each error evaluation through ``error`` (default
     ``graph.error`` over a vectorised evaluation; :func:`graph_error` sums it without calling
-    the factors) - GTSAM's optimiser calls the Python factors one by one from C++, several
-    times slower per call (``optimizer.backend: gtsam`` runs it; a test checks both give the
-    same solution).  Per outer iteration: linearise;
+    the factors; ``initial_error``: its value at ``values`` when the caller has it) - GTSAM's
+    optimiser calls the Python factors one by one from C++, several times slower per call
+    (``optimizer.backend: gtsam`` runs it; a test checks both give the same solution).  Per outer iteration: linearise;
     solve the system damped by ``lambda I`` (one prior per variable); accept the step when the
     cost decrease exceeds :data:`MIN_MODEL_FIDELITY` of the linear model's (lambda /= factor,
     floored at the lower bound), else lambda *= factor until the upper bound (give up) or
@@ -156,7 +159,7 @@ def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progr
             with _Prepared(prob, v, jacobians=False):
                 return graph.error(v)
 
-    err = error(values)
+    err = error(values) if initial_error is None else initial_error
     it = trials = 0
     reason = "converged"
     if err <= err_tol:
@@ -217,13 +220,13 @@ def levenberg_marquardt(prob: Problem, graph, values, cfg: SmootherConfig, progr
 
 
 def optimise(prob: Problem, graph, values, cfg: SmootherConfig, progress: bool = False, stats: dict | None = None,
-             error=None):
+             error=None, initial_error: float | None = None):
     """Batch solve with the configured ``optimizer.backend``: ``python``
     (:func:`levenberg_marquardt`, vectorised residuals) or ``gtsam``
     (``gtsam.LevenbergMarquardtOptimizer``, every factor evaluating itself).  Returns
     (values, iterations); ``stats`` gets ``stop``, why the iterations ended."""
     if cfg.optimizer.backend == "python":
-        return levenberg_marquardt(prob, graph, values, cfg, progress, stats, error)
+        return levenberg_marquardt(prob, graph, values, cfg, progress, stats, error, initial_error)
     opt = gtsam.LevenbergMarquardtOptimizer(graph, values, lm_params(cfg.optimizer))
     try:
         result = opt.optimize()
@@ -253,19 +256,6 @@ def _landmark_stats(prob: Problem, d2: np.ndarray, rejected: set, k: float) -> d
     return {"down_weighted": int(np.sum(d2[idx] > k * k)), "nis_per_dof": float(np.mean(d2[idx] / dof))}
 
 
-def _first_answered(error, values, cost):
-    """``error`` that answers its first call for this very ``values`` with ``cost``."""
-    pending = [values]
-
-    def answer(v):
-        if pending and v is pending[0]:
-            pending.clear()
-            return cost
-        pending.clear()
-        return error(v)
-    return answer
-
-
 def _graph(prob: Problem, rejected: set, pinned: dict | None = None):
     """(graph, its error function) without the ``rejected`` detection rows; calibration
     constants' components in ``pinned`` (name -> bool mask) held at their prior means."""
@@ -293,7 +283,6 @@ def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, pinned: dic
     rejected: set = set()
     graph, error = _graph(prob, rejected, pinned)
     cost0 = error(start)
-    error = _first_answered(error, start, cost0)
     if not np.isfinite(cost0):
         raise EstimationError(f"smoother: the cost at the initial values is {cost0} - non-finite numbers in "
                               "the detections or telemetry?")
@@ -304,14 +293,14 @@ def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, pinned: dic
         cfg.optimizer, relative_error_tol=GATE_SOLVE_TOL_FACTOR * cfg.optimizer.relative_error_tol)) if gated else cfg
     iterations, stops = [], []
 
-    def solve(values, c):
+    def solve(values, c, initial_error=None):
         stats: dict = {}
-        values, iters = optimise(prob, graph, values, c, progress, stats, error)
+        values, iters = optimise(prob, graph, values, c, progress, stats, error, initial_error)
         iterations.append(iters)
         stops.append(stats.get("stop"))
         return values
 
-    values = solve(start, loose)
+    values = solve(start, loose, cost0)
     rows = {lf.index: lf for lfs in prob.landmarks for lf in lfs}
     for _ in range(cfg.robust.gate_iterations):
         d2 = _d2_all(prob, values)
@@ -622,7 +611,7 @@ def _d2_recorded(prob: Problem, R_L_B, p_L, constants_at) -> np.ndarray:
             for j in {int(lm.k[lf.index]), *(int(x) for x in lm.n[lf.index])}:
                 v.insert(X(j), gtsam.Pose3(gtsam.Rot3(R_L_B[j]), p_L[j]))
             e, _ = prob.factors.landmark_row(v, lf.index)
-            w = lf.sqrt_info @ e[0]
+            w = prob.landmark_sqrt_info[lf.index] @ e[0]
             d2[lf.index] = float(w @ w)
     return d2
 
@@ -677,8 +666,9 @@ def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: Smoother
     if cfg.robust.gate_iterations == 0:
         return True
     e, J = prob.factors.landmark_row(values, lf.index)
-    ew = lf.sqrt_info @ e[0]
-    Hw = lf.sqrt_info @ J.pose[0]                                  # [rotation, translation]
+    S = prob.landmark_sqrt_info[lf.index]
+    ew = S @ e[0]
+    Hw = S @ J.pose[0]                                             # [rotation, translation]
     fl = cfg.fixed_lag
     pos = fl.gate_prediction_sigma ** 2 + (max(cfg.motion.velocity_sigma) * drift) ** 2   # velocity error, eq. 4.17
     P = np.diag([fl.gate_prediction_rotation_sigma ** 2] * 3 + [pos] * 3)
