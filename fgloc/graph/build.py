@@ -253,8 +253,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     m0 = np.asarray((start or {}).get("camera_misalignment", np.zeros(3)), float)
     var = Variables(offset=cal.enabled and cal.time_offset.estimate and (not held or "time_offset" in carried),
                     latency=cal.enabled and cal.velocity_latency.estimate and (not held or "velocity_latency" in carried),
-                    misalignment=(cal.enabled and cal.misalignment.estimate
-                                  and (mode == "batch" or "camera_misalignment" in carried)),
+                    misalignment=cal.enabled and cal.misalignment.estimate and mode == "batch",
                     readout=(cal.enabled and rs.model and rs.estimate_readout
                              and (not held or "readout_time" in carried)),
                     offset0=offset0, latency0=latency0, readout0=readout0 if (cal.enabled and rs.model) else 0.0,
@@ -372,7 +371,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         if det_px is None:
             raise EstimationError(f"{src}: measurement model 'corners' needs the corner columns "
                                   "u0,v0..u11,v11 in detections.csv")
-        corner_lens = _corner_camera(cam, src)
+        corner_lens = camera_model.Lens(cam.K, cam.dist, cam.distortion_model)   # fgloc.camera projects
         rows_v = det_px[:, :, 1]
         z = det_px
         offsets = C.offsets_in_L(det_id, lm_by_id, corners_own,
@@ -556,11 +555,6 @@ def _repeated_ids(det_frame, det_id) -> int:
     pairs = det_frame.astype(np.int64) * (1 << 20) + det_id.astype(np.int64)
     _, inv, counts = np.unique(pairs, return_inverse=True, return_counts=True)
     return int(np.sum(counts[inv] > 1))
-
-
-def _corner_camera(cam, src):
-    """What the corner factors project with (:func:`fgloc.camera.project_with_jacobians`)."""
-    return camera_model.Lens(cam.K, cam.dist, cam.distortion_model)
 
 
 def _landmark_covariances(model, cam, meas_cfg, init, det_frame, det_id, det_v, z, lm_by_id, corners_own,
