@@ -90,7 +90,8 @@ def test_backend_switch_gives_the_same_trajectory_and_covariances(which, short_s
     flight = synthetic_flight()[0] if which == "synthetic" else short_sim.flight
     a = smooth(flight, CFG, progress=False)
     b = smooth(flight, GTSAM_CFG, progress=False)
-    assert a.info["lm_iterations"] == b.info["lm_iterations"]
+    # the same gate decisions and the same optimum; how many LM steps each backend takes to reach
+    # it is the libraries' float work, not the model (a step either side of a tolerance)
     assert a.info["rejected_rows"] == b.info["rejected_rows"]
     np.testing.assert_allclose(a.p_L, b.p_L, atol=1e-6)
     assert max(_rot_err(Ra, Rb) for Ra, Rb in zip(a.R_L_B, b.R_L_B)) < 1e-6

@@ -2,7 +2,8 @@
 changes only what it names, and the truth of every constant is right."""
 from __future__ import annotations
 
-import hashlib
+import json
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -25,53 +26,110 @@ CLEAN = SHORT.replace(detection__pixel_sigma=0.0, telemetry__velocity_sigma=(0.0
                       telemetry__attitude_sigma=(0.0, 0.0, 0.0))
 REAL = load_world("real")
 
-# sha256 of the files the simulator wrote before worlds existed, for the thesis flight with
-# seed 3 and for a lawnmower over a grid with placement error and a declared-config clock
-# offset, seed 5.  The detections.csv files are those of the camera module's projection
-# (fgloc.camera in place of cv2.projectPoints; the files differ from the earlier ones by at most
-# 4e-7 px or m, through PnP's iterations).
-GOLDEN = {
-    "thesis_seed3": (THESIS, 3, {
-        "telemetry.csv": "0cd7746b3d3d1bd05282ce4f3f9420c61891c84f9e2ad139d0bfc23bb06bbdc2",
-        "detections.csv": "961046847617427f9f52ac623b41e97dda62fac1cc679972ada9f7c77481a8c2",
-        "groundtruth.csv": "fe2b8ae3a4d549742febd039319d94943eadc4f681744b2bdaba5529a5948a01",
-        "frames.csv": "263e5d28c65fb09b70ace0ac156de121753467e38c3ec08a6de4b861c803b965",
-        "camera.yaml": "3ae2c069abd512220647918cdf9606ec3ea5b5425fda763e13105171d0d7986a",
-        "landmarks.yaml": "6efd401b37acabf4a8c1c934f6b136342ed1c710ce222212176b1f9f61f5ce0f"}),
+# The simulator before worlds existed: the values of the files it wrote for the thesis flight
+# with seed 3 and for a lawnmower over a grid with placement error and a declared-config clock
+# offset, seed 5 (tests/data/sim_before_worlds.npz).  Values, not bytes: PnP's iterations and
+# the libraries' float work move the written digits by ~1e-7 px or m.
+REFERENCE_VALUES = Path(__file__).parent / "data" / "sim_before_worlds.npz"
+FILES = ("telemetry.csv", "detections.csv", "groundtruth.csv", "frames.csv", "camera.yaml", "landmarks.yaml")
+CASES = {
+    "thesis_seed3": (THESIS, 3),
     "lawnmower_seed5": (THESIS.replace(trajectory__kind="lawnmower", layout__kind="grid", layout__n_landmarks=9,
                                        layout__placement_error_sigma=0.004, layout__placement_yaw_sigma=0.005,
-                                       time_offset=0.07), 5, {
-        "telemetry.csv": "8fafbf4570fb0d620c811c86ed93a45b54412c739b4970743127eeadee386b81",
-        "detections.csv": "d93f734c35b32abb0865dba66e8a7a7d47707385e7c7f26e8bcf1ee189f797ed",
-        "groundtruth.csv": "35f17b8ce12207f3cbcc4725d8ad49767bf815aa14ddfde833f0ecd17b767e49",
-        "frames.csv": "b0cfeb858c1eb4ac4bb45d794ad1c35a91411300d19720da8644615376a548a9",
-        "camera.yaml": "3ae2c069abd512220647918cdf9606ec3ea5b5425fda763e13105171d0d7986a",
-        "landmarks.yaml": "4af1b6693cce81f3a788e5ada6293124c1edd1d15a033d7b4b8b9d977d150039"}),
+                                       time_offset=0.07), 5),
 }
+#: tolerance of one written value, in its own unit (m, rad, px, s)
+VALUE_TOL = 1e-5
 
 
-def _sha(path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+def _numbers(node) -> list:
+    """Every number of a parsed YAML document, depth first, keys sorted."""
+    if isinstance(node, bool) or node is None or isinstance(node, str):
+        return []
+    if isinstance(node, (int, float)):
+        return [float(node)]
+    if isinstance(node, dict):
+        return [x for k in sorted(node, key=str) for x in _numbers(node[k])]
+    return [x for item in node for x in _numbers(item)]
 
 
-@pytest.mark.parametrize("case", sorted(GOLDEN))
+def file_values(folder: Path) -> dict:
+    """``{"<file>:values": array, "<file>:header"/":text": array of str}`` of the written files:
+    a CSV as its header, its numeric cells (text cells as 0) and its text cells; a YAML file as
+    every number it holds."""
+    out = {}
+    for name in FILES:
+        path = folder / name
+        if name.endswith(".yaml"):
+            out[f"{name}:values"] = np.array(_numbers(yaml.safe_load(path.read_text())))
+            continue
+        header, *rows = [line.split(",") for line in path.read_text().splitlines()]
+        values, text = np.zeros((len(rows), len(header))), []
+        for j, column in enumerate(zip(*rows)):
+            try:
+                values[:, j] = [float(x) if x else np.nan for x in column]
+            except ValueError:                                   # image names: compared as text
+                text.extend(column)
+        out[f"{name}:header"] = np.array(header)
+        out[f"{name}:values"] = values
+        out[f"{name}:text"] = np.array(text, dtype=str)
+    return out
+
+
+def assert_values_match(got: dict, want: dict) -> None:
+    assert set(got) == set(want)
+    for key, w in want.items():
+        g = got[key]
+        if w.dtype.kind in "US":
+            assert g.tolist() == w.tolist(), key
+        else:
+            assert g.shape == w.shape, key
+            np.testing.assert_allclose(g, w, rtol=0, atol=VALUE_TOL, equal_nan=True, err_msg=key)
+
+
+def _want(case: str) -> dict:
+    with np.load(REFERENCE_VALUES) as z:
+        prefix = f"{case}/"
+        return {k[len(prefix):]: z[k] for k in z.files if k.startswith(prefix)}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
 @pytest.mark.parametrize("world", [None, "ideal", "real with every source off"])
-def test_ideal_world_bit_identical_to_the_simulator_before_worlds(case, world, tmp_path):
-    cfg, seed, hashes = GOLDEN[case]
+def test_ideal_world_equals_the_simulator_before_worlds(case, world, tmp_path):
+    cfg, seed = CASES[case]
     worlds = {None: None, "ideal": load_world("ideal"), "real with every source off": REAL.without(*SOURCES)}
     assert worlds[world] is None or worlds[world].is_ideal
     res = simulate(cfg, seed=seed, world=worlds[world])
     out = write_simulation(res, tmp_path / "f")
-    assert {name: _sha(out / name) for name in hashes} == hashes
+    assert_values_match(file_values(out), _want(case))
     assert not (out / REFERENCE_FILE).exists()
     assert yaml.safe_load((out / "flight.yaml").read_text())["time_offset"] == 0.0
+
+
+def test_the_comparison_sees_a_moved_corner_and_swapped_rows(tmp_path):
+    """The check above can fail: one corner moved by 1e-4 px, two telemetry rows swapped."""
+    out = write_simulation(simulate(*CASES["thesis_seed3"]), tmp_path / "f")
+    want = _want("thesis_seed3")
+    assert_values_match(file_values(out), want)
+    det = (out / "detections.csv").read_text().splitlines()
+    cells = det[1].split(",")
+    col = det[0].split(",").index("u0")
+    cells[col] = repr(float(cells[col]) + 1e-4)
+    (out / "detections.csv").write_text("\n".join([det[0], ",".join(cells), *det[2:]]) + "\n")
+    with pytest.raises(AssertionError, match="detections.csv"):
+        assert_values_match(file_values(out), want)
+    write_simulation(simulate(*CASES["thesis_seed3"]), out)
+    tel = (out / "telemetry.csv").read_text().splitlines()
+    tel[5], tel[6] = tel[6], tel[5]
+    (out / "telemetry.csv").write_text("\n".join(tel) + "\n")
+    with pytest.raises(AssertionError, match="telemetry.csv"):
+        assert_values_match(file_values(out), want)
 
 
 def test_cli_default_world_is_ideal(tmp_path, capsys):
     assert main(["simulate", str(tmp_path / "out"), "--seed", "3"]) == 0
     assert "world ideal" in capsys.readouterr().out
-    for name, digest in GOLDEN["thesis_seed3"][2].items():
-        assert _sha(tmp_path / "out" / name) == digest
+    assert_values_match(file_values(tmp_path / "out"), _want("thesis_seed3"))
 
 
 def test_bundled_worlds_name_every_source():
