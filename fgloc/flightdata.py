@@ -30,6 +30,7 @@ class Camera:
     distortion_model: str = "plumb_bob"  # plumb_bob (k1, k2, p1, p2[, k3..]) or equidistant (k1..k4)
     readout_time: float = 0.0            # s from row 0 to the last row (0: global shutter)
     exposure_time: float | None = None   # s, for motion blur; None when not known
+    mounting_sigma: float | None = None  # rad per axis (v3): how well R_body_camera is known
 
     def row_time(self, v) -> np.ndarray:
         """Seconds after the frame stamp at which pixel row ``v`` (pixels from the top) was
@@ -53,6 +54,8 @@ class LandmarkMap:
     id_bits: int
     landmarks: tuple[Landmark, ...]
     placement_sigma: float | None = None
+    origin_lla: np.ndarray | None = None  # (3,) v3: L's origin in WGS-84: lat, lon degrees, height m
+    o_la: float | None = None            # v3: O_LA as surveyed, radians (spec section 1)
 
     def by_id(self) -> dict[int, Landmark]:
         return {lm.id: lm for lm in self.landmarks}

@@ -81,6 +81,31 @@ RUN_INFO_KEYS = tuple(f.name for f in fields(RunInfo) if f.name != "extras")
 
 
 @dataclass(frozen=True)
+class PosePairs:
+    """The smoother's joint covariance of each pair of consecutive frames' poses (and the
+    camera misalignment, when it is a variable): what a pose between two frames needs.
+
+    Attributes
+    ----------
+    cov : ndarray of shape (n - 1, d, d), the joint marginal of ``[X(k), X(k + 1)(, M)]``,
+        GTSAM tangents ([rotation, translation] per pose, translation in the body frame;
+        M perturbed on the right), d = 12 or 15
+    interval_sigma : ndarray of shape (n - 1, 3), the velocity-between factor's sigma per L
+        axis over each interval, metres (its telemetry noise)
+    misalignment : ndarray of shape (3,), the solved misalignment M as a rotation vector
+        (zeros when not estimated)
+    """
+
+    cov: np.ndarray
+    interval_sigma: np.ndarray
+    misalignment: np.ndarray
+
+    @property
+    def with_misalignment(self) -> bool:
+        return self.cov.shape[-1] == 15
+
+
+@dataclass(frozen=True)
 class Trajectory:
     """Estimated body poses in L, one per camera frame.
 
@@ -97,6 +122,8 @@ class Trajectory:
     estimator : str, e.g. ``"ukf"``, ``"smoother-batch"``
     info : RunInfo, what the estimator reports about the run (summary.json); a mapping
         given here is read into one (:meth:`RunInfo.from_mapping`)
+    pose_pairs : PosePairs or None, consecutive frames' joint covariances (the batch
+        smoother's, when asked for)
     """
 
     t: np.ndarray
@@ -109,6 +136,7 @@ class Trajectory:
     landmarks_in_view: np.ndarray
     estimator: str
     info: RunInfo = field(default_factory=RunInfo)
+    pose_pairs: PosePairs | None = None
 
     def __post_init__(self):
         if not isinstance(self.info, RunInfo):

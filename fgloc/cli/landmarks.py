@@ -87,6 +87,8 @@ def run_layout(args) -> int:
     import math
     from dataclasses import replace
 
+    import numpy as np
+
     from fgloc.errors import FglocError
     from fgloc.flight import write_landmarks
     from fgloc.survey import grid_map, survey_map, thesis_map
@@ -113,6 +115,11 @@ def run_layout(args) -> int:
     else:
         res = survey_map(args.survey, args.square_size, enu=args.enu)
         lmap, notes = res.landmarks, list(res.notes)
+        if res.origin_lla is not None:           # spec v3: the site's WGS-84 origin, degrees
+            lat, lon, h = (float(v) for v in res.origin_lla)
+            lmap = replace(lmap, origin_lla=np.array([math.degrees(lat), math.degrees(lon), h]))
+        if res.o_la is not None:
+            lmap = replace(lmap, o_la=float(res.o_la))
     lmap = replace(lmap, square_size=float(args.square_size))
     if args.placement_sigma is not None:
         lmap = replace(lmap, placement_sigma=float(args.placement_sigma))

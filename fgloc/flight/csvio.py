@@ -103,7 +103,9 @@ class _Table:
             raise _err(self.path, f"expected at least {n} {what}, got {len(self.rows)}")
 
 
-def _read_csv(path: Path, required) -> _Table:
+def _read_csv(path: Path, required, any_of: bool = False) -> _Table:
+    """The table of ``path`` whose header has every column of ``required`` (``any_of``: at
+    least one of them)."""
     text = _read_text(path)
     header, header_line, rows, lines = None, 0, [], []
     for n, line in _split_lines(text):
@@ -135,7 +137,12 @@ def _read_csv(path: Path, required) -> _Table:
             raise _err(path, f"duplicate column {_show(name)} in the header", header_line)
         columns[name] = j
     missing = [c for c in required if c not in columns]
-    if len(missing) == len(required):
+    if any_of and len(missing) == len(required):
+        raise _err(path, f"expected a header with one of the columns {', '.join(required)}, got "
+                   f"{_show(','.join(header), 60)}", header_line)
+    if any_of:
+        missing = []
+    if missing and len(missing) == len(required):
         raise _err(path, f"expected a header line '{','.join(required)}', got {_show(','.join(header), 60)}",
                    header_line)
     if missing:

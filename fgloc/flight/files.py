@@ -78,13 +78,15 @@ PLAUSIBLE = {
     "squares": 100,            # columns, rows of squares of a board
     "placement_sigma": (1e-6, 100.0),  # m
     "pixel": 1e6,              # px, |u|, |v| of a corner (then within one image size of the frame)
+    "mounting_sigma": 1.0,     # rad, camera.yaml mounting_sigma (v3)
+    "height": 1e5,             # m, |height| of landmarks.yaml origin_lla (v3)
 }
 _ANGLE_TOL = 1e-6              # rad, slack on the angle ranges below (rounding in logs)
 
 
 # --------------------------------------------------------------------------- camera.yaml
 CAMERA_KEYS = ("image_size", "K", "dist", "R_body_camera", "t_body_camera", "pixel_sigma",
-               "distortion_model", "readout_time", "exposure_time")
+               "distortion_model", "readout_time", "exposure_time", "mounting_sigma")
 #: camera.yaml ``distortion_model`` (spec v2) -> the distortion vector lengths it accepts.
 DISTORTION_MODELS = {"plumb_bob": DIST_LENGTHS, "equidistant": (4,)}
 
@@ -145,8 +147,11 @@ def read_camera(path) -> Camera:
         raise y.error(("exposure_time",), f"expected seconds >= 0, got {exposure!r}")
     if exposure is not None:
         exposure = y.number(exposure, ("exposure_time",), hi=PLAUSIBLE["shutter"], unit="s")
+    mounting = (None if d.get("mounting_sigma") is None else
+                y.number(d["mounting_sigma"], ("mounting_sigma",), positive=True, hi=PLAUSIBLE["mounting_sigma"],
+                         unit="rad", why="mounting_sigma is in radians"))
     return Camera(image_size=size, K=K, dist=dist, R_body_camera=R, t_body_camera=t, pixel_sigma=sigma,
-                  distortion_model=model, readout_time=readout, exposure_time=exposure)
+                  distortion_model=model, readout_time=readout, exposure_time=exposure, mounting_sigma=mounting)
 
 
 def write_camera(camera: Camera, path) -> Path:
@@ -171,11 +176,13 @@ def write_camera(camera: Camera, path) -> Path:
         text += f"readout_time: {_yfloat(camera.readout_time)}\n"
     if camera.exposure_time is not None:
         text += f"exposure_time: {_yfloat(camera.exposure_time)}\n"
+    if getattr(camera, "mounting_sigma", None) is not None:
+        text += f"mounting_sigma: {_yfloat(camera.mounting_sigma)}\n"
     return write_text(path, text)
 
 
 # --------------------------------------------------------------------------- landmarks.yaml
-LANDMARKS_KEYS = ("square_size", "squares", "id_bits", "placement_sigma", "landmarks")
+LANDMARKS_KEYS = ("square_size", "squares", "id_bits", "placement_sigma", "origin_lla", "o_la", "landmarks")
 LANDMARK_KEYS = ("id", "position", "yaw")
 
 
@@ -197,6 +204,16 @@ def read_landmarks(path) -> LandmarkMap:
     sigma = d.get("placement_sigma")
     lo, hi = PLAUSIBLE["placement_sigma"]
     sigma = None if sigma is None else y.number(sigma, ("placement_sigma",), positive=True, lo=lo, hi=hi, unit="m")
+    origin = None
+    if d.get("origin_lla") is not None:              # v3: degrees, degrees, metres
+        origin = y.vector(d["origin_lla"], ("origin_lla",), 3)
+        for i, (name, lim, unit) in enumerate((("lat", 90.0, "deg"), ("lon", 180.0, "deg"),
+                                               ("height", PLAUSIBLE["height"], "m"))):
+            y.number(origin[i], ("origin_lla", i), lo=-lim, hi=lim, unit=unit,
+                     why="origin_lla is lat, lon in degrees and height in metres" if i < 2 else "")
+    o_la = (None if d.get("o_la") is None else
+            y.number(d["o_la"], ("o_la",), lo=-2 * math.pi - _ANGLE_TOL, hi=2 * math.pi + _ANGLE_TOL, unit="rad",
+                     why="o_la is in radians, not degrees"))
     items = d["landmarks"]
     if not isinstance(items, list) or not items:
         raise y.error(("landmarks",), f"expected a non-empty list of landmarks, got {_show(items)}")
@@ -214,7 +231,7 @@ def read_landmarks(path) -> LandmarkMap:
                         unit="rad", why="yaw is in radians, not degrees") if "yaw" in m else 0.0)
         out.append(Landmark(id=lid, position=pos, yaw=yaw))
     return LandmarkMap(square_size=square, squares=squares, id_bits=id_bits, landmarks=tuple(out),
-                       placement_sigma=sigma)
+                       placement_sigma=sigma, origin_lla=origin, o_la=o_la)
 
 
 def write_landmarks(landmarks: LandmarkMap, path) -> Path:
@@ -225,6 +242,10 @@ def write_landmarks(landmarks: LandmarkMap, path) -> Path:
             f"id_bits: {int(landmarks.id_bits)}\n")
     if landmarks.placement_sigma is not None:
         text += f"placement_sigma: {_yfloat(landmarks.placement_sigma)}\n"
+    if getattr(landmarks, "origin_lla", None) is not None:
+        text += f"origin_lla: {_yvec(landmarks.origin_lla)}   # lat, lon degrees, height m (WGS-84)\n"
+    if getattr(landmarks, "o_la", None) is not None:
+        text += f"o_la: {_yfloat(landmarks.o_la)}   # rad, surveyed\n"
     text += "landmarks:\n"
     for lm in landmarks.landmarks:
         text += f"  - {{id: {int(lm.id)}, position: {_yvec(lm.position)}, yaw: {_yfloat(lm.yaw)}}}\n"

@@ -33,7 +33,8 @@ from fgloc.graph import noise as N
 from fgloc.graph.build import LandmarkFactor, Problem, build_problem
 from fgloc.graph.config import OptimizerConfig, SmootherConfig, load_smoother_config
 from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, X
-from fgloc.trajectory import RunInfo, Trajectory
+from fgloc.frames import so3_log
+from fgloc.trajectory import PosePairs, RunInfo, Trajectory
 
 
 def _whitened_d2(prob: Problem, e, rows=slice(None)) -> np.ndarray:
@@ -315,7 +316,30 @@ def _solve_gated(prob: Problem, cfg: SmootherConfig, progress: bool, pinned: dic
     return values, (graph, error), rejected, iterations, stops
 
 
-def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
+def pose_pair_covariances(prob: Problem, values, marg: gtsam.Marginals, progress: bool = False) -> PosePairs:
+    """The joint marginal covariance of every pair of consecutive frames' poses and the
+    misalignment (when it is a variable), ``gtsam.Marginals.jointMarginalCovariance``, blocks
+    in the order ``[X(k), X(k + 1)(, M)]``; with the velocity factors' sigmas and the solved
+    misalignment (:class:`~fgloc.trajectory.PosePairs`)."""
+    n = len(prob.t)
+    keys = [X(0), X(1)] + ([MISALIGNMENT] if prob.variables.misalignment else [])
+    dims = [6, 6] + ([3] if prob.variables.misalignment else [])
+    d = sum(dims)
+    cov = np.empty((max(n - 1, 0), d, d))
+    starts = np.concatenate([[0], np.cumsum(dims)])
+    for k in tqdm(range(n - 1), desc="pose pairs", unit="pair", disable=not progress or None, leave=False):
+        keys[0], keys[1] = X(k), X(k + 1)
+        jm = marg.jointMarginalCovariance(gtsam.KeyVector(keys))
+        for i, ki in enumerate(keys):
+            for j, kj in enumerate(keys):
+                cov[k, starts[i]:starts[i + 1], starts[j]:starts[j + 1]] = jm.at(ki, kj)
+    sig = 1.0 / np.diagonal(prob.velocity_sqrt_info, axis1=1, axis2=2) if n > 1 else np.zeros((0, 3))
+    m = (gtsam.Rot3.Logmap(values.atRot3(MISALIGNMENT)) if prob.variables.misalignment
+         else so3_log(np.asarray(prob.variables.misalignment0, float)))
+    return PosePairs(cov=cov, interval_sigma=np.asarray(sig, float), misalignment=np.asarray(m, float))
+
+
+def _batch(prob: Problem, cfg: SmootherConfig, progress: bool, pairs: bool = False):
     t0 = time.perf_counter()
     pinned = {name: mask.copy() for name, mask in prob.pinned.items()}
     values, (graph, error), rejected, iterations, stops = _solve_gated(prob, cfg, progress, pinned)
@@ -355,6 +379,8 @@ def _batch(prob: Problem, cfg: SmootherConfig, progress: bool):
     info.update(_landmark_stats(prob, _d2_all(prob, values), rejected, prob.info["robust_k"]))
     info["calibration"] = _calibration(prob, values, marg.marginalCovariance, pinned)
     info["calibration_pinned"] = {name: [bool(b) for b in mask] for name, mask in pinned.items()}
+    if pairs:
+        info["pose_pairs"] = pose_pair_covariances(prob, values, marg, progress)
     return R_L_B, p_L, pos_cov, att_sig, o_la, o_sig, info
 
 
@@ -677,7 +703,7 @@ def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: Smoother
 
 
 def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", lag: float | None = None,
-           progress: bool = True, calibration: dict | None = None) -> Trajectory:
+           progress: bool = True, calibration: dict | None = None, pose_pairs: bool = False) -> Trajectory:
     """Estimate the flight's trajectory with the factor-graph smoother.
 
     Parameters
@@ -692,6 +718,9 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
         latency, misalignment, readout, landmarks) instead of searching; the fixed-lag
         smoother holds those constants at its values, and without it (calibration on) runs
         the batch smoother first to find them
+    pose_pairs : batch only: also the joint covariance of each pair of consecutive poses
+        (``Trajectory.pose_pairs``, :func:`pose_pair_covariances`; what a pose between
+        frames needs, e.g. ``fgloc source``)
 
     Returns
     -------
@@ -729,13 +758,14 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     try:
         prob = build_problem(flight, cfg, mode, progress, start=calibration)
         if mode == "batch":
-            R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress)
+            R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress, pose_pairs)
         else:
             R, p, pos_cov, att_sig, o_la, o_sig, extra = _fixed_lag(prob, cfg, lag, progress)
     finally:
         if gc_was_enabled:
             gc.enable()
     info = dict(prob.info)
+    pairs = extra.pop("pose_pairs", None)
     info.update(extra)
     if prob.info.get("o_la_held_sigma"):                    # held at an earlier run's O_LA
         o_sig = prob.info["o_la_held_sigma"]
@@ -751,4 +781,5 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     return Trajectory(t=prob.t.copy(), p_L=p, R_L_B=R, position_cov=pos_cov, attitude_sigma=att_sig,
                       o_la=o_la, o_la_sigma=o_sig, landmarks_in_view=lv,
                       estimator="smoother-batch" if mode == "batch" else "smoother-fixed-lag",
-                      info=RunInfo.from_mapping(info))     # the shared keys typed, the smoother's own in extras
+                      info=RunInfo.from_mapping(info),     # the shared keys typed, the smoother's own in extras
+                      pose_pairs=pairs)
