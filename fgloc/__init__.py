@@ -7,13 +7,13 @@ The pipeline, as the package tree shows it::
 
 The Python API (:mod:`fgloc.api`, imported on first use so ``import fgloc`` stays light)::
 
-    fgloc.read_flight, fgloc.detect, fgloc.smooth, fgloc.run_ukf, fgloc.evaluate,
+    fgloc.read_flight, fgloc.detect, fgloc.smooth, fgloc.source, fgloc.run_ukf, fgloc.evaluate,
     fgloc.simulate, fgloc.write_simulation
 """
 from fgloc.errors import FglocError
 
 __version__ = "0.1.0"
-_API = ("read_flight", "detect", "smooth", "run_ukf", "evaluate", "simulate", "write_simulation")
+_API = ("read_flight", "detect", "smooth", "source", "run_ukf", "evaluate", "simulate", "write_simulation")
 __all__ = ["FglocError", "__version__", *_API]
 
 

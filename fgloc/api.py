@@ -43,6 +43,34 @@ def smooth(flight_or_path, config=None, mode: str = "batch", lag: float | None =
     return _smooth(_flight(flight_or_path), config, mode=mode, lag=lag, progress=progress)
 
 
+def source(flight_or_path, samples=None, antenna=None, trajectory=None, config=None, progress: bool = False):
+    """The test source's pose at the receiver's sample times (spec section 6) ->
+    :class:`fgloc.antenna.source.SourcePoses` (``values`` by source.csv column, ``in_view``,
+    ``cov``).  ``samples``: sample times on the camera clock (an array) or a samples.csv path
+    (default the flight's); ``antenna``: an :class:`~fgloc.antenna.files.Antenna` or an
+    antenna.yaml path (default the flight's); ``trajectory``: a batch smoother solution with
+    ``pose_pairs`` (default: the smoother runs, ``pose_pairs=True``)."""
+    from fgloc.antenna.files import Antenna, read_antenna, read_samples
+    from fgloc.antenna.source import source_poses
+    from fgloc.graph import load_smoother_config
+    from fgloc.graph import smooth as _smooth
+
+    flight = _flight(flight_or_path)
+    root = Path(flight.root)
+    ant = antenna if isinstance(antenna, Antenna) else read_antenna(antenna if antenna is not None
+                                                                    else root / "antenna.yaml")
+    lines, where = None, "samples"
+    if samples is None or isinstance(samples, (str, Path)):
+        s = read_samples(samples if samples is not None else root / "samples.csv", flight.meta.time_origin_unix)
+        ts, lines, where = s.t, s.lines, s.path
+    else:
+        ts = np.asarray(samples, float)
+    cfg = config if config is not None else load_smoother_config()
+    traj = trajectory if trajectory is not None else _smooth(flight, cfg, progress=progress, pose_pairs=True)
+    return source_poses(traj, flight.telemetry, flight.camera, ant, ts, lines, where,
+                        attitude_sigma=cfg.motion.attitude_sigma)
+
+
 def run_ukf(flight_or_path, config=None, progress: bool = False):
     """The thesis UKF (config: a UkfConfig or None for the bundled one) -> Trajectory."""
     from ukf_baseline import load_ukf_config

@@ -75,8 +75,9 @@ def bracket(t_frames, ts, where: str = "samples.csv", lines=None):
     if np.any(out):
         i = int(np.flatnonzero(out)[0])
         at = f"line {lines[i]}" if lines is not None else f"sample {i}"
-        raise FglocError(f"{where}: {at}: t = {ts[i]!r} s is outside the flight's solved frames "
-                         f"[{t_frames[0]!r}, {t_frames[-1]!r}] s (camera clock); {int(out.sum())} sample(s) outside")
+        raise FglocError(f"{where}: {at}: t = {float(ts[i])!r} s is outside the flight's frames "
+                         f"[{float(t_frames[0])!r}, {float(t_frames[-1])!r}] s (camera clock); "
+                         f"{int(out.sum())} sample(s) outside")
     k = np.clip(np.searchsorted(t_frames, ts, side="right") - 1, 0, len(t_frames) - 2)
     w = np.clip((ts - t_frames[k]) / (t_frames[k + 1] - t_frames[k]), 0.0, 1.0)
     return k, w
