@@ -135,3 +135,21 @@ def test_bridge_meets_both_frames_and_keeps_the_telemetry_shape():
     assert np.allclose(bridge_positions(pa, pb, D_ab, D_ab, np.array([1.0])), pb)
     mid = bridge_positions(pa, pb, np.array([[0.3, 0.0, 0.0]]), D_ab, np.array([0.5]))
     assert np.allclose(mid, pa + [0.3, 0.0, 0.0] + 0.5 * (pb - pa - D_ab))
+
+
+def test_averaged_velocity_integral_against_quadrature():
+    from fgloc.align import TelemetryTrack
+    from fgloc.antenna.source import averaged_antiderivative
+    from fgloc.flightdata import Telemetry
+    t = np.cumsum(RNG.uniform(0.05, 0.15, 60))
+    tel = Telemetry(t=t, v_ned=RNG.normal(size=(60, 3)), rpy=np.zeros((60, 3)))
+    track = TelemetryTrack(tel)
+    tq = np.linspace(t[10], t[-10], 50)
+    W = 0.5
+    x = np.linspace(-W, W, 4001)
+    w = np.full(len(x), 1.0)
+    w[0] = w[-1] = 0.5
+    w /= w.sum()
+    ref = np.einsum("j,njk->nk", w, track.antiderivative((tq[:, None] + x).ravel()).reshape(len(tq), len(x), 3))
+    assert np.allclose(averaged_antiderivative(track, tq, W), ref, atol=1e-6)
+    assert np.allclose(averaged_antiderivative(track, tq, 0.0), track.antiderivative(tq))

@@ -30,7 +30,8 @@ from fgloc.align import TelemetryTrack
 from fgloc.antenna import geometry as G
 from fgloc.antenna.files import SOURCE_COLUMNS
 from fgloc.errors import FglocError
-from fgloc.frames import R_L_ENU, R_L_NED, autopilot_A, so3_exp, so3_log, so3_right_jacobian, so3_right_jacobian_inv
+from fgloc.frames import (R_L_ENU, R_L_NED, autopilot_A, matrix_to_quat, quat_to_matrix, slerp, so3_exp, so3_log,
+                          so3_right_jacobian, so3_right_jacobian_inv)
 
 #: samples per chunk of the covariance propagation (bounds the memory of the (n, d, d) blocks)
 CHUNK = 20000
@@ -39,8 +40,10 @@ CHUNK = 20000
 #: it changes of the motion (a constant or linear offset over an interval, from the
 #: acceleration) is what the bridge's pull to both frames removes
 VELOCITY_WINDOW = 0.5
-#: nodes of the composite Simpson rule of the moving average (odd)
+#: nodes of the composite Simpson rule of the attitude's moving average (odd)
 _AVERAGE_NODES = 17
+#: grid points per telemetry interval on which the averaged attitude is computed
+ATTITUDE_GRID = 4
 #: s: a sample this close outside the first or last frame counts as at it (clock rounding)
 TIME_TOL = 1e-9
 
@@ -110,20 +113,39 @@ def _simpson(window: float):
 
 
 def averaged_antiderivative(track: TelemetryTrack, tq, window: float) -> np.ndarray:
-    """The antiderivative (n, 3) of the telemetry NED velocity averaged over ``tq +- window``
-    (composite Simpson over the exact antiderivative of the interpolant); ``window`` 0: the
-    velocity itself."""
+    """The antiderivative (n, 3) of the telemetry NED velocity averaged over ``tq +- window``:
+    ``(G(t + W) - G(t - W)) / 2W`` with G the exact integral of the piecewise-quadratic
+    antiderivative of the interpolated velocity; ``window`` 0: the velocity itself."""
     tq = np.asarray(tq, float)
     if window <= 0:
         return track.antiderivative(tq)
-    x, w = _simpson(window)
-    F = track.antiderivative((tq[:, None] + x[None, :]).ravel()).reshape(len(tq), len(x), 3)
-    return np.einsum("j,njk->nk", w, F)
+    return (_double_antiderivative(track, tq + window) - _double_antiderivative(track, tq - window)) / (2 * window)
+
+
+def _double_antiderivative(track: TelemetryTrack, tq) -> np.ndarray:
+    """G(t) (n, 3): the integral of the velocity's antiderivative from the first sample (times
+    outside the span continue the end segments' polynomials)."""
+    t, v, F = track.t, track.v, track._F
+    h = np.diff(t)[:, None]
+    dv = (v[1:] - v[:-1]) / h
+    seg = F[:-1] * h + v[:-1] * h**2 / 2 + dv * h**3 / 6
+    G0 = np.concatenate([np.zeros((1, 3)), np.cumsum(seg, axis=0)])
+    j = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, len(t) - 2)
+    d = (tq - t[j])[:, None]
+    return G0[j] + F[j] * d + v[j] * d**2 / 2 + dv[j] * d**3 / 6
+
+
+def _simpson(window: float):
+    x = np.linspace(-window, window, _AVERAGE_NODES)
+    w = np.ones(_AVERAGE_NODES)
+    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+    return x, w / w.sum()
 
 
 def averaged_attitude(track: TelemetryTrack, tq, window: float) -> np.ndarray:
     """R_NED_FRD (n, 3, 3) averaged over ``tq +- window``: ``R(t) Exp(mean_j Log(R(t)^T R(t + x_j)))``
-    (the rotation-vector mean about the attitude at t); ``window`` 0: the slerped attitude."""
+    (the rotation-vector mean about the attitude at t, composite Simpson); ``window`` 0: the
+    slerped attitude."""
     tq = np.asarray(tq, float)
     R0 = track.attitude(tq)[0]
     if window <= 0:
@@ -132,6 +154,27 @@ def averaged_attitude(track: TelemetryTrack, tq, window: float) -> np.ndarray:
     Rx = track.attitude((tq[:, None] + x[None, :]).ravel())[0].reshape(len(tq), len(x), 3, 3)
     phi = so3_log(np.swapaxes(R0, -1, -2)[:, None] @ Rx)
     return R0 @ so3_exp(np.einsum("j,njk->nk", w, phi))
+
+
+class AveragedAttitude:
+    """:func:`averaged_attitude` on a grid of :data:`ATTITUDE_GRID` points per telemetry
+    interval, slerped between (the average is smooth over the window: the grid's slerp error
+    is the average's angular acceleration times (dt / grid)^2 / 8), exact at ``exact`` times."""
+
+    def __init__(self, track: TelemetryTrack, window: float, span):
+        self.track, self.window = track, window
+        dt = float(np.median(np.diff(track.t))) / ATTITUDE_GRID
+        lo, hi = span
+        self.tg = np.arange(lo - dt, hi + 2 * dt, dt)
+        self.q = matrix_to_quat(averaged_attitude(track, self.tg, window))
+
+    def __call__(self, tq) -> np.ndarray:
+        tq = np.asarray(tq, float)
+        if self.window <= 0:
+            return self.track.attitude(tq)[0]
+        j = np.clip(np.searchsorted(self.tg, tq, side="right") - 1, 0, len(self.tg) - 2)
+        s = (tq - self.tg[j]) / (self.tg[j + 1] - self.tg[j])
+        return quat_to_matrix(slerp(self.q[j], self.q[j + 1], s))
 
 
 def source_poses(trajectory, telemetry, camera, antenna, ts, lines=None, where: str = "samples.csv",
@@ -158,8 +201,10 @@ def source_poses(trajectory, telemetry, camera, antenna, ts, lines=None, where: 
     R_ln = R_L_NED(o_la)
     Rz_T = R_L_ENU(o_la)                             # Rz(O_LA)^T
 
+    averaged = AveragedAttitude(track, window, (tf[0] + offset, tf[-1] + offset))
+
     def R_tel(tq):                                   # the autopilot's R_L_B (spec section 1), averaged
-        return Rz_T @ autopilot_A(averaged_attitude(track, tq + offset, window))
+        return Rz_T @ autopilot_A(averaged(tq + offset))
 
     if attitude_sigma is None:
         from fgloc.graph.config import load_smoother_config
@@ -197,7 +242,7 @@ def source_poses(trajectory, telemetry, camera, antenna, ts, lines=None, where: 
         if pairs.with_misalignment:
             H[:, 0:3, 12:15] = J["s_m"]
             H[:, 3:6, 12:15] = J["a_m"]
-        P = np.einsum("nij,njk,nlk->nil", H, pairs.cov[kk], H)      # (m, 6, 6) in L
+        P = H @ pairs.cov[kk] @ np.swapaxes(H, -1, -2)                # (m, 6, 6) in L
         # the bridge's own noise: what the telemetry's noise leaves between the frames it is
         # pulled to, w (1 - w) of the interval's variance, the share rho of it the average
         # over 2 window s leaves in an interval of h s (its increments over h, h < 2 window)
