@@ -84,6 +84,7 @@ class Telemetry:
     lla: np.ndarray | None = None        # (n, 3) lat, lon (radians, spec section 1), alt (metres)
     source: str = "telemetry.csv"
     rates_frd: np.ndarray | None = None  # (n, 3) p, q, r: body rates about FRD x, y, z, rad/s
+    unix_offset: float | None = None     # s, telemetry time + this = UTC (a log's GPS / system time), when known
 
 
 @dataclass(frozen=True)

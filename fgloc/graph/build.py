@@ -148,9 +148,23 @@ def _check_finite(flight, tel, src):
                                   f"({len(bad)} such rows)")
 
 
+def utc_time_offset(flight) -> float:
+    """The camera-telemetry offset to start from (spec section 1): flight.yaml's
+    ``time_offset`` when it declares one; else, when both clocks' UTC origins are known
+    (flight.yaml ``time_origin_unix``, the telemetry log's GPS or system time), their
+    difference ``time_origin_unix - unix_offset`` (a frame at camera time t is at UTC
+    t + time_origin_unix, i.e. at telemetry time t + time_origin_unix - unix_offset); else 0."""
+    declared = float(getattr(flight.meta, "time_offset", 0.0) or 0.0)
+    origin = getattr(flight.meta, "time_origin_unix", None)
+    unix = getattr(flight.telemetry, "unix_offset", None)
+    if declared == 0.0 and origin is not None and unix is not None:
+        return float(origin) - float(unix)
+    return declared
+
+
 def _calibration_start(flight, config, per_det, track, t_all, frames_all, src, start):
     """(offset, latency, CoarseOffset or None): the time offset the graph starts from."""
-    declared = float(getattr(flight.meta, "time_offset", 0.0) or 0.0)
+    declared = utc_time_offset(flight)
     cal = config.calibration
     if start and "time_offset" in start:
         return float(start["time_offset"]), float(start.get("velocity_latency", 0.0)), None

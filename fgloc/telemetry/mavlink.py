@@ -711,7 +711,8 @@ def _assemble(path: Path, kind: str, streams, clock, meta, config: TelemetryConf
         camera = CameraTriggers(name, t_cam, t_unix, c.values[:, 0].astype(int))
         used["camera"] = name
 
-    tele = Telemetry(t=t, v_ned=v_ned, rpy=rpy, heading=heading, lla=lla, source=path.name, rates_frd=rates)
+    tele = Telemetry(t=t, v_ned=v_ned, rpy=rpy, heading=heading, lla=lla, source=path.name, rates_frd=rates,
+                     unix_offset=unix_offset)
     gaps = [(float(t[k]), float(t[k + 1])) for k in np.flatnonzero(np.diff(t) > config.max_gap)]
     cores = {}
     if vel.name in ekf_cores:
