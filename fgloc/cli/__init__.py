@@ -71,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:2] == ["plan", "scan"]:              # `fgloc plan scan ...` is the command plan-scan
+        argv = ["plan-scan"] + argv[2:]
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

@@ -27,6 +27,18 @@ def register(subparsers) -> None:
                    help="also render images/ of every frame (fgloc.vision.render, slow at full resolution)")
     p.add_argument("--render-config", default=None,
                    help="YAML with a 'render:' section for --images (default: the bundled render.yaml)")
+    p.add_argument("--mission", type=Path, default=None, metavar="FILE",
+                   help="fly this QGC WPL 110 mission (minimum-jerk legs, its hold times) over the site of "
+                        "--landmarks, and write antenna.yaml, samples.csv (a 50 Hz receiver on UTC) and "
+                        "source_truth.csv (the true source at each sample)")
+    p.add_argument("--landmarks", type=Path, default=None, metavar="FILE",
+                   help="with --mission: the site's landmarks.yaml (origin_lla and o_la, spec v3)")
+    p.add_argument("--antenna", type=Path, default=None, metavar="FILE",
+                   help="with --mission: antenna.yaml (default: an AUT at the layout's centre, a dipole 30 cm below)")
+    p.add_argument("--heading", choices=("hold", "follow"), default="hold",
+                   help="with --mission: the heading held along +Y_L or following the path")
+    p.add_argument("--mission-speed", type=float, default=1.0, metavar="M/S",
+                   help="with --mission: the speed before any DO_CHANGE_SPEED item (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -56,8 +68,25 @@ def run(args) -> int:
             config = config.replace(camera__resolution_scale=config.camera.resolution_scale
                                     * render_config.resolution_scale)
             render_config = replace(render_config, resolution_scale=1.0)
-    result = simulate(config, seed=args.seed, world=world, progress=not args.no_progress)
-    out = write_simulation(result, args.out)
+    if args.mission is None and (args.landmarks or args.antenna):
+        raise FglocError("--landmarks and --antenna go with --mission FILE")
+    if args.mission is not None:
+        from fgloc.antenna.files import read_antenna
+        from fgloc.antenna.simulate import simulate_mission, write_mission_simulation
+
+        if args.landmarks is None:
+            raise FglocError("--mission needs --landmarks FILE: the site's landmarks.yaml with origin_lla and o_la")
+        if not (args.mission_speed > 0 and args.mission_speed < 50):
+            raise FglocError(f"--mission-speed: expected m/s in (0, 50), got {args.mission_speed}")
+        sim = simulate_mission(args.mission, args.landmarks, config, seed=args.seed, world=world,
+                               antenna=read_antenna(args.antenna) if args.antenna else None, heading=args.heading,
+                               progress=not args.no_progress, mission_speed=args.mission_speed)
+        result = sim.result
+        out = write_mission_simulation(sim, args.out)
+        print(f"mission: {len(sim.t_unix)} receiver samples at 50 Hz (UTC), antenna.yaml, source_truth.csv")
+    else:
+        result = simulate(config, seed=args.seed, world=world, progress=not args.no_progress)
+        out = write_simulation(result, args.out)
     tr = result.truth
     n_seen = sum(len(v) > 0 for v in tr.visible)
     print(f"simulated {len(tr.t)} frames ({tr.t[-1] - tr.t[0]:.1f} s, {n_seen} with landmarks, "

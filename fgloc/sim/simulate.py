@@ -114,7 +114,8 @@ def check_world(world: World, config: SimConfig, where: str | None = None) -> No
                               f"at frame_rate {config.frame_rate:g} Hz)")
 
 
-def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progress: bool = False) -> SimResult:
+def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progress: bool = False,
+             path: FlightPath | None = None) -> SimResult:
     """Simulate one flight in ``world`` (None: the ideal world, today's simulator exactly).
 
     Random streams are independent children of ``np.random.default_rng(seed)``: the
@@ -123,6 +124,8 @@ def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progr
     noise unchanged, and switching one world source off leaves the others' draws unchanged.
     The world's clock offset adds to ``config.time_offset``; its placement sigmas, when set,
     replace the layout's; its pixel sigma, when set, replaces ``detection.pixel_sigma``.
+    ``path``: the flight path to fly instead of the configured trajectory's (e.g. a mission's,
+    :func:`fgloc.sim.mission.mission_path`).
     """
     world = World() if world is None else world
     check_world(world, config)
@@ -150,7 +153,7 @@ def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progr
                                   config.layout.placement_yaw_sigma, rng_place)
     else:
         true_map = nominal
-    path = make_path(config.trajectory, nominal)
+    path = make_path(config.trajectory, nominal) if path is None else path
 
     def pose_at(t):
         s = path.state(t)
