@@ -552,6 +552,13 @@ def build_report(flight_dir: str | Path, out_dir: str | Path | None = None, runs
                 "Average position NEES over the runs per frame against the chi-square band of the average.",
                 plots.plot_monte_carlo_nees(mc_run.t, mc_run.anees, tuple(mc["nees_band"]), 3, runs))
 
+    # ---- the antenna measurement (spec section 6), when the flight has antenna.yaml
+    antenna = None
+    if (flight_dir / "antenna.yaml").is_file():
+        antenna = antenna_section(flight_dir, out, progress, echo)
+        for file, title, caption, fig in antenna.pop("figures", []):
+            figs.append(Figure(file, title, caption, plots.figure_png_bytes(fig, dpi), False))
+
     # ---- write
     out.mkdir(parents=True, exist_ok=True)
     for f in figs:
@@ -570,13 +577,52 @@ def build_report(flight_dir: str | Path, out_dir: str | Path | None = None, runs
         "default_smoother": primary, "duplicates": aliases,
         "head_to_head": None if h2h is None else {k_: v for k_, v in h2h.items()
                                                   if k_ not in ("t", "diff_m", "seen", "sigma_ukf_m", "sigma_smoother_m")},
-        "monte_carlo": mc, "figures": [f.file for f in figs],
+        "monte_carlo": mc, "figures": [f.file for f in figs], "antenna": antenna,
     }
     write_text(out / "metrics.json", json.dumps(json_safe(metrics_json), indent=2, default=str) + "\n")
     page = render_html(flight, flight_dir, analyses, skipped, figs, has_gt, mc, cfg, truth,
-                       pair=pair, aliases=aliases, head=metrics_json["head_to_head"])
+                       pair=pair, aliases=aliases, head=metrics_json["head_to_head"], antenna=antenna)
     html_path = write_text(out / "report.html", page)
     return ReportResult(out, html_path, figs, metrics_json, skipped)
+
+
+def antenna_section(flight_dir: Path, out: Path, progress: bool = False,
+                    echo: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
+    """The antenna section: ``fgloc source`` on the flight (its samples.csv; the batch run
+    reused or run), source.csv written into the report's folder; the verdict (share of the
+    samples whose 2-sigma position is under 1 cm), the figures (``(file, title, caption,
+    matplotlib figure)``) and a few rows; or ``{"error": ...}`` when it cannot be computed."""
+    from fgloc.antenna.plots import plot_cuts, plot_theta_phi
+    from fgloc.antenna.run import REQUIREMENT, REQUIREMENT_K, position_sigma, run_source
+
+    try:
+        done = run_source(flight_dir, out=out / "source.csv", progress=progress, echo=echo)
+    except FglocError as exc:
+        return {"error": f"no antenna section: {exc}"}
+    s = done.summary()
+    v, iv = done.poses.values, done.poses.in_view
+    pos = position_sigma(v)
+    verdict = (f"{100 * s['share_within_requirement']:.1f} % of the {s['samples']} samples have their source position "
+               f"within {100 * REQUIREMENT:g} cm at {REQUIREMENT_K:g} sigma (3-D position sigma)")
+    rows = [("samples", str(s["samples"])), ("between frames that saw landmarks", f"{100 * np.mean(iv):.1f} %"),
+            ("median position sigma", f"{1000 * np.median(pos):.2f} mm"),
+            ("median sigma theta / phi / psi", " / ".join(f"{1000 * _finite_median(v[c]):.2f}" for c in
+                                                         ("sigma_theta", "sigma_phi", "sigma_psi")) + " mrad"),
+            ("range r", f"{np.min(v['r']):.2f} to {np.max(v['r']):.2f} m"),
+            ("solution", s["solution"])]
+    figures = [("antenna_theta_phi.png", "Samples on the (theta, phi) plane",
+                f"Each sample at theta cos(phi), theta sin(phi) (degrees), coloured by {REQUIREMENT_K:g} x its position "
+                f"sigma over the {100 * REQUIREMENT:g} cm requirement (green under it); circled: dead-reckoned samples.",
+                plot_theta_phi(v, iv, pos, REQUIREMENT, REQUIREMENT_K)),
+               ("antenna_cuts.png", "theta and psi along the samples",
+                "The cuts as theta against sample, with the polarisation angle psi.", plot_cuts(v, iv))]
+    return {"verdict": verdict, "rows": rows, "summary": s, "figures": figures}
+
+
+def _finite_median(a) -> float:
+    a = np.asarray(a, float)
+    a = a[np.isfinite(a)]
+    return float(np.median(a)) if len(a) else math.nan
 
 
 def _sim_config_for(flight, flight_dir: Path, truth: dict | None, sim_config: Any):
@@ -684,7 +730,7 @@ def _figure_html(f: Figure) -> str:
 def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis], skipped: dict[str, str],
                 figs: Sequence[Figure], has_gt: bool, mc: dict | None, cfg: EvaluationConfig,
                 truth: dict | None, pair: Sequence[str] = (), aliases: dict[str, list[str]] | None = None,
-                head: dict[str, Any] | None = None) -> str:
+                head: dict[str, Any] | None = None, antenna: dict[str, Any] | None = None) -> str:
     """The self-contained report page (well-formed XHTML-compatible HTML5; every figure
     embedded, no script, no link to another file).
 
@@ -819,7 +865,15 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
                      "share of those frames whose error is inside ±3 sigma (0.997 for a consistent Gaussian); NEES: "
                      "mean position NEES (3 for a consistent estimator).</p>")
     parts.append("<h3>Figures</h3>")
-    parts.extend(_figure_html(f) for f in figs if not f.first_screen)
+    parts.extend(_figure_html(f) for f in figs if not f.first_screen and not f.file.startswith("antenna_"))
+    if antenna is not None:
+        parts.append("<h2>Antenna measurement</h2>")
+        if antenna.get("error"):
+            parts.append(f'<p class="skip">{_esc(antenna["error"])}</p>')
+        else:
+            parts.append(f'<p><b>{_esc(antenna["verdict"])}</b></p>')
+            parts.append(_table(None, [[_esc(k), _esc(v)] for k, v in antenna["rows"]]))
+            parts.extend(_figure_html(f) for f in figs if f.file.startswith("antenna_"))
     # residuals and rejections
     parts.append("<h3>Per-landmark residuals, down-weighting and rejection</h3>")
     for n, a in analyses.items():
