@@ -52,8 +52,11 @@ from fgloc.stats import chi2_ppf                                             # n
 from fgloc.survey import grid_map                                            # noqa: E402
 
 COLS = ("x", "y", "z", "r", "theta", "phi", "psi")
-ANTENNA = Antenna(aut_origin=np.array([1.6, 1.6, 0.0]), aut_yaw=0.0, aut_origin_sigma=0.0,
-                  lever_arm=np.array([0.0, 0.0, -0.30]), lever_arm_sigma=0.002, axis=np.array([0.0, 1.0, 0.0]))
+#: the real world's antenna.yaml declares 2 mm for the AUT's survey and the lever arm (and the
+#: simulator draws the truth from them); the ideal world's declares them exact
+ANTENNA_REAL = Antenna(aut_origin=np.array([1.6, 1.6, 0.0]), aut_yaw=0.0, aut_origin_sigma=0.002,
+                       lever_arm=np.array([0.0, 0.0, -0.30]), lever_arm_sigma=0.002, axis=np.array([0.0, 1.0, 0.0]))
+ANTENNA = replace(ANTENNA_REAL, aut_origin_sigma=0.0, lever_arm_sigma=0.0)
 TILT = math.radians(10.0)
 TARGETS = {"ratio": 1.15, "mean_mm_real": 5.0, "angle_mrad": 1.0, "psi_deg_ideal": 0.3, "coverage": 0.97}
 
@@ -80,7 +83,9 @@ def wrap(e):
 
 def run_one(mission_file, landmarks_file, world_name, seed, sim_cfg, smoother_cfg):
     world = load_world(world_name)
-    sim = simulate_mission(mission_file, landmarks_file, sim_cfg, seed=seed, world=world, antenna=ANTENNA)
+    antenna = ANTENNA if world.is_ideal else ANTENNA_REAL
+    sim = simulate_mission(mission_file, landmarks_file, sim_cfg, seed=seed, world=world, antenna=antenna)
+    true_ant = sim.true_antenna
     res = sim.result
     flight = res.flight
     if world.mount_error > 0:                     # the user states how well the mount is known
@@ -89,7 +94,7 @@ def run_one(mission_file, landmarks_file, world_name, seed, sim_cfg, smoother_cf
     ts = sim.t_unix - sim.time_origin_unix
     keep = (ts >= traj.t[0]) & (ts <= traj.t[-1])
     ts, truth = ts[keep], sim.truth[keep]
-    sp = source_poses(traj, flight.telemetry, flight.camera, ANTENNA, ts, attitude_sigma=smoother_cfg.motion.attitude_sigma)
+    sp = source_poses(traj, flight.telemetry, flight.camera, antenna, ts, attitude_sigma=smoother_cfg.motion.attitude_sigma)
     est = np.column_stack([sp.values[c] for c in COLS])
     sig = np.column_stack([sp.values["sigma_" + c] for c in COLS])
     e = wrap(est - truth[:, :7])
@@ -97,16 +102,16 @@ def run_one(mission_file, landmarks_file, world_name, seed, sim_cfg, smoother_cf
     # the same code at the frames themselves
     seen = np.asarray(traj.landmarks_in_view) > 0
     tf = traj.t[seen]
-    spf = source_poses(traj, flight.telemetry, flight.camera, ANTENNA, tf, attitude_sigma=smoother_cfg.motion.attitude_sigma)
-    ef = wrap(np.column_stack([spf.values[c] for c in COLS]) - true_source(res.truth, ANTENNA, tf)[:, :7])
+    spf = source_poses(traj, flight.telemetry, flight.camera, antenna, tf, attitude_sigma=smoother_cfg.motion.attitude_sigma)
+    ef = wrap(np.column_stack([spf.values[c] for c in COLS]) - true_source(res.truth, true_ant, tf)[:, :7])
     # NEES of the position
     inv = np.linalg.inv(sp.cov[m][:, :3, :3])
     nees = np.einsum("ni,nij,nj->n", e[m, :3], inv, e[m, :3])
     # omitted lever arm / dipole tilt
-    sp0 = source_poses(traj, flight.telemetry, flight.camera, replace(ANTENNA, lever_arm=np.zeros(3)), ts,
+    sp0 = source_poses(traj, flight.telemetry, flight.camera, replace(antenna, lever_arm=np.zeros(3)), ts,
                        attitude_sigma=smoother_cfg.motion.attitude_sigma)
     e0 = wrap(np.column_stack([sp0.values[c] for c in COLS]) - truth[:, :7])
-    tilted = replace(ANTENNA, axis=np.array([0.0, math.cos(TILT), math.sin(TILT)]))
+    tilted = replace(true_ant, axis=np.array([0.0, math.cos(TILT), math.sin(TILT)]))
     truth_t = true_source(res.truth, tilted, ts)
     e_tilt = wrap(est - truth_t[:, :7])
     # the body's yaw at the frames

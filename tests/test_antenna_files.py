@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fgloc import flight as fl
-from fgloc.antenna.files import (SOURCE_COLUMNS, Antenna, read_antenna, read_samples, read_source, write_antenna,
+from fgloc.antenna.files import (SOURCE_COLUMNS, read_antenna, read_samples, read_source, write_antenna,
                                  write_samples, write_source)
 from fgloc.errors import FlightFormatError
 from tests.test_flight_roundtrip import make_flight
@@ -151,3 +151,17 @@ def test_v3_keys_of_camera_and_landmarks_round_trip_and_are_checked(tmp_path):
     raises(fl.read_landmarks, lm, match=r"landmarks.yaml.*origin_lla.*list of 3")
     lm.write_text(lm.read_text().replace("[-0.59, 18.86]", "[-133.0, 18.86, 110.0]"))
     raises(fl.read_landmarks, lm, match=r"origin_lla\[0\]'.*degrees")
+
+
+def test_fgloc_check_reads_the_antenna_files(tmp_path, capsys):
+    from fgloc.cli import main
+    fl.write_flight(make_flight(tmp_path), tmp_path)
+    (tmp_path / "antenna.yaml").write_text(GOOD)
+    (tmp_path / "samples.csv").write_text("t,power\n0.1,1\n0.2,2\n")
+    assert main(["check", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "antenna      AUT at (1.000, 2.000, 0.300)" in out and "samples      2 over [0.100, 0.200] s" in out
+    (tmp_path / "antenna.yaml").write_text(GOOD.replace("axis: [0.0, 1.0, 0.0]", "axis: [0.0, 2.0, 0.0]"))
+    assert main(["check", str(tmp_path)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "antenna.yaml" in err[0] and "source.axis" in err[0]

@@ -2,7 +2,8 @@
 (landmarks.yaml with ``origin_lla`` and ``o_la``) in any world, with the antenna measurement
 around it: antenna.yaml, the receiver's samples.csv (50 Hz on its own UTC clock, ``t_unix``;
 flight.yaml ``time_origin_unix``) and the true source at every sample (``source_truth.csv``,
-truth only: no estimator reads it)."""
+truth only: no estimator reads it).  Outside the ideal world the true AUT origin and lever
+arm differ from antenna.yaml's by draws of its declared sigmas."""
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
@@ -49,6 +50,7 @@ class MissionSimulation:
     t_unix: np.ndarray                  # the receiver's samples, UTC
     time_origin_unix: float
     truth: np.ndarray                   # (n, 10) see true_source
+    true_antenna: Antenna | None = None  # the antenna as it really was (the declared one off by its sigmas)
 
 
 def simulate_mission(mission_file, landmarks_file, config, seed: int = 0, world=None, antenna: Antenna | None = None,
@@ -69,12 +71,17 @@ def simulate_mission(mission_file, landmarks_file, config, seed: int = 0, world=
     origin_unix = UTC_EPOCH + 1000.0 * int(seed)
     t = res.truth.t
     rng = np.random.default_rng([int(seed), 2])
+    true_ant = ant
+    if world is not None and not world.is_ideal:
+        # a real measurement's survey and lever arm are off by their declared sigmas
+        true_ant = replace(ant, aut_origin=ant.aut_origin + rng.normal(size=3) * ant.aut_origin_sigma,
+                           lever_arm=ant.lever_arm + rng.normal(size=3) * ant.lever_arm_sigma)
     phase = rng.uniform(0.0, 1.0 / sample_rate)
     t_unix = origin_unix + np.arange(t[0] + phase, t[-1], 1.0 / sample_rate)
     flight = replace(res.flight, meta=replace(res.flight.meta, time_origin_unix=origin_unix))
     res = replace(res, flight=flight)
     return MissionSimulation(result=res, antenna=ant, t_unix=t_unix, time_origin_unix=origin_unix,
-                             truth=true_source(res.truth, ant, t_unix - origin_unix))
+                             truth=true_source(res.truth, true_ant, t_unix - origin_unix), true_antenna=true_ant)
 
 
 def write_mission_simulation(sim: MissionSimulation, out) -> Path:

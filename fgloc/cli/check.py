@@ -68,6 +68,23 @@ def describe_flight(flight) -> list[str]:
         out.append(f"  time offset  {flight.meta.time_offset:g} s")
     if flight.frames is None and flight.detections is None:
         out.append("  warning      neither frames.csv nor detections.csv: nothing to localise from")
+    out.extend(_antenna_lines(flight))
+    return out
+
+
+def _antenna_lines(flight) -> list[str]:
+    """antenna.yaml and samples.csv (spec section 6), read strictly when present."""
+    from fgloc.antenna.files import ANTENNA_FILE, SAMPLES_FILE, read_antenna, read_samples
+    out = []
+    root = Path(flight.root)
+    if (root / ANTENNA_FILE).exists():
+        a = read_antenna(root / ANTENNA_FILE)
+        out.append(f"  antenna      AUT at ({', '.join(f'{v:.3f}' for v in a.aut_origin)}) m, yaw {a.aut_yaw:g} rad; "
+                   f"source lever arm |{np.linalg.norm(a.lever_arm):.3f}| m, dipole ({', '.join(f'{v:.3f}' for v in a.axis)})")
+    if (root / SAMPLES_FILE).exists():
+        s = read_samples(root / SAMPLES_FILE, flight.meta.time_origin_unix)
+        out.append(f"  samples      {len(s)} over [{s.t[0]:.3f}, {s.t[-1]:.3f}] s (camera clock)"
+                   + (f", passing through {', '.join(s.columns)}" if s.columns else ""))
     return out
 
 
