@@ -105,13 +105,6 @@ def bridge_positions(p_a, p_b, D_as, D_ab, w):
     return p_a + D_as + w[:, None] * (p_b - p_a - D_ab)
 
 
-def _simpson(window: float):
-    x = np.linspace(-window, window, _AVERAGE_NODES)
-    w = np.ones(_AVERAGE_NODES)
-    w[1:-1:2], w[2:-1:2] = 4.0, 2.0
-    return x, w / w.sum()
-
-
 def averaged_antiderivative(track: TelemetryTrack, tq, window: float) -> np.ndarray:
     """The antiderivative (n, 3) of the telemetry NED velocity averaged over ``tq +- window``:
     ``(G(t + W) - G(t - W)) / 2W`` with G the exact integral of the piecewise-quadratic
