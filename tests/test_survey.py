@@ -84,6 +84,10 @@ def test_latlon_survey_gives_o_la(tmp_path):
     assert main(["landmarks", "layout", "--survey", str(p), "--out", str(out)]) == 0
     assert read_landmarks(out).by_id()[3].yaw == pytest.approx(0.7, abs=1e-6)
     assert (tmp_path / "landmarks_layout.pdf").stat().st_size > 1000
+    site = read_landmarks(out)                      # spec v3: the site's origin (degrees) and O_LA
+    assert site.o_la == pytest.approx(o_la, abs=1e-8)
+    lat0, lon0, h0 = rows[0][2]                     # landmark 0's corner 0 is L's origin
+    np.testing.assert_allclose(site.origin_lla, [lat0, lon0, h0], atol=1e-9)
 
 
 def test_bad_surveys_are_named(tmp_path):
