@@ -39,6 +39,10 @@ detector:
   ring_points: 8             # points sampled around each circle's ring
   ring_box: 0.25             # half-side of the box at each ring point, fraction of the ring width
   min_ring_px: 3.0           # rings are checked only when at least this wide in the image, px
+  # black from white
+  local_contrast: true       # squares judged pair by pair, each ID circle against its own surroundings
+                             # (false: against the board's median black/white, the thesis's rule)
+  paper_box: 0.3             # half-side of the box at the paper around each circle, fraction of the paper gap
 pipeline:
   workers: 0                 # detection processes; 0 = one per CPU core
   chunksize: 2               # frames handed to a worker at a time

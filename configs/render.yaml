@@ -24,3 +24,15 @@ render:
   rs_block_rows: 8           # rolling shutter (camera.yaml readout_time): rows rendered from one pose
   blur_step_px: 0.5          # motion blur (camera.yaml exposure_time): image motion between sub-exposure renders
   max_blur_samples: 16       # at most this many sub-exposure renders per row block
+  # a field's bad day, drawn per frame (none by default): any of motion_blur, shadow, glare,
+  # vignetting, gamma, jpeg; each drawn uniformly from its range
+  conditions: []
+  motion_blur_px: [2.0, 4.0]     # linear motion blur length, px (direction uniform)
+  shadow_darkening: [0.3, 0.5]   # light lost on the shadow's side of a straight soft edge
+  shadow_penumbra_px: [2.0, 6.0] # width of the soft edge, px
+  glare_peak: [300.0, 600.0]     # glare radiance added at its centre, grey levels (> 255 saturates)
+  glare_sigma: [0.3, 0.6]        # glare Gaussian radius, fraction of the aimed sheet's square side
+  field_vignetting: [0.3, 0.5]   # brightness lost at the image corners (replaces vignetting)
+  gamma_range: [0.6, 1.6]        # tone curve I' = 255 (I / 255)^gamma
+  field_jpeg_quality: 75         # JPEG re-encoding quality
+  aim_conditions: true           # shadow edges cross a sheet in view, glare sits beside its ID row

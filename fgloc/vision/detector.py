@@ -19,8 +19,17 @@ frame again and again, painting over each board found; the final, failing search
 3. **Full resolution**: ``cv2.cornerSubPix`` with a window scaled to the square size, a
    plane-homography check of the refined corners in undistorted pixels, PnP with the
    calibration's distortion (:mod:`fgloc.vision.pnp`), then the 4 ID bits read at the circle
-   centres projected through that pose (thesis section 5.3: compared with the board's own
-   black and white levels), with the rings and the paper between them checked too.
+   centres projected through that pose, with the rings and the paper between them checked too.
+
+**Local contrast.**  A field has shadows and glare: one side of a board may get half the light
+of the other, a glare spot may brighten the paper beside the ID row.  Wherever black is told
+from white the comparison is local: the candidates come from an adaptive threshold, the
+squares' colours are judged pair by pair (each white square against the black squares it
+shares an edge with), and each ID circle's centre is compared with its own surroundings (the
+paper around that circle, the circle's ring or the nearest black square), not with one
+black/white midpoint for the whole board (the thesis's section 5.3 rule, kept selectable with
+``local_contrast: false`` for comparison).  A bit that is not clearly on one side of its local
+midpoint rejects the board ("ambiguous"): an id is read or refused, never guessed.
 
 Boards that are partial (touching the image border, a square or the ID row out of view), too small, too low
 in contrast or ambiguous (orientation, bits, geometry) are rejected and counted by reason;
@@ -93,6 +102,11 @@ class DetectorConfig:
     ring_box : half-side of the box averaging each ring point, fraction of the ring width.
     min_ring_px : the rings are checked only when the ring width in the image is at least
         this, pixels.
+    local_contrast : colours and ID bits judged against their neighbourhood (the squares
+        sharing an edge, each circle's own surroundings); false: against the board's median
+        black and white levels (the thesis's rule, section 5.3; fails under a shadow edge).
+    paper_box : half-side of the box averaging the paper around each ID circle (local
+        contrast), fraction of the paper gap between the circles and the board / sheet edge.
     """
 
     candidate_max_width: int = 1296
@@ -128,6 +142,8 @@ class DetectorConfig:
     ring_points: int = 8
     ring_box: float = 0.25
     min_ring_px: float = 3.0
+    local_contrast: bool = True
+    paper_box: float = 0.3
 
     def __post_init__(self):
         checks = {
@@ -162,6 +178,7 @@ class DetectorConfig:
             "ring_points": self.ring_points >= 3,
             "ring_box": self.ring_box > 0.0,
             "min_ring_px": self.min_ring_px >= 0.0,
+            "paper_box": 0.0 < self.paper_box <= 0.5,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -216,8 +233,13 @@ def board_geometry(landmarks) -> dict:
 
     Returns a dict with ``inner`` (cols, rows of inner corners), ``obj`` (n, 3) inner corners
     in metres, ``square`` (metres), ``circles`` (bits, 2) circle centres, ``r_inner`` and
-    ``r_outer`` (metres), ``paper`` (bits - 1, 2) points between circles, and
-    ``black_squares`` (cols*rows, 2) square centres in grid units with their expected colour.
+    ``r_outer`` (metres), ``paper`` (bits - 1, 2) points between circles,
+    ``squares_grid`` (cols*rows, 2) square centres in grid units and ``squares_black`` their
+    expected colour, ``square_pairs`` (m, 2) indices (white, black) of the squares sharing an
+    edge, ``circle_black`` (bits, 2) the black square nearest each circle (twice when one is),
+    ``paper_gap`` (metres) the paper between the circles' rims and the board / sheet edge,
+    ``circle_paper`` (bits, 2, 3) the paper points flanking each circle along the row (between
+    circles, or as far out on the sheet's margin).
     """
     cols, rows = (int(v) for v in landmarks.squares)
     if (cols, rows) != artwork.BOARD_SQUARES or int(landmarks.id_bits) != artwork.ID_BITS:
@@ -234,6 +256,22 @@ def board_geometry(landmarks) -> dict:
     c_grid = ii.ravel() - 0.5
     r_grid = (rows - 1 - jj.ravel()) - 0.5
     black = ((ii.ravel() + jj.ravel()) % 2 == 0)
+    sq_idx = np.arange(cols * rows).reshape(rows, cols)
+    pairs = [(a, b) for a, b in itertools.chain(zip(sq_idx[:, :-1].ravel(), sq_idx[:, 1:].ravel()),
+                                                 zip(sq_idx[:-1].ravel(), sq_idx[1:].ravel()))]
+    pairs = np.array([(a, b) if not black[a] else (b, a) for a, b in pairs])          # (white, black)
+    sq_own = np.column_stack([c_grid, r_grid]) * s
+    d = np.linalg.norm(centres[:, None] - sq_own[None], axis=2)
+    d[:, ~black] = np.inf
+    order = np.argsort(d, axis=1)
+    nearest = np.where(np.isclose(d[np.arange(len(centres)), order[:, 1]], d[np.arange(len(centres)), order[:, 0]],
+                                  rtol=1e-6)[:, None], order[:, :2], order[:, :1].repeat(2, axis=1))
+    rim_mm = artwork.CIRCLE_ROW_MM - artwork.CIRCLE_DIAMETER_MM / 2.0
+    gap_mm = min(rim_mm - (artwork.BOARD_ORIGIN_MM[1] + rows * artwork.SQUARE_MM),
+                 artwork.SHEET_MM[1] - (artwork.CIRCLE_ROW_MM + artwork.CIRCLE_DIAMETER_MM / 2.0))
+    step = centres[1] - centres[0]
+    flanks = np.concatenate([centres[:1] - step, paper, centres[-1:] + step])        # (bits + 1, 2)
+    circle_paper = np.stack([flanks[:-1], flanks[1:]], axis=1)
     return {
         "inner": (cols - 1, rows - 1),
         "obj": np.asarray(landmarks.corners_own(), float),
@@ -244,6 +282,10 @@ def board_geometry(landmarks) -> dict:
         "r_inner": (artwork.CIRCLE_DIAMETER_MM / 2.0 - artwork.RING_WIDTH_MM) * k / 1000.0,
         "squares_grid": np.column_stack([c_grid, r_grid]),
         "squares_black": black,
+        "square_pairs": pairs,
+        "circle_black": nearest,
+        "paper_gap": gap_mm * k / 1000.0,
+        "circle_paper": np.concatenate([circle_paper, np.zeros(circle_paper.shape[:2] + (1,))], axis=2),
     }
 
 
@@ -464,7 +506,10 @@ def order_corners(pts: np.ndarray, gray: np.ndarray, geom: dict,
         v = _box_mean(gray, c, config.colour_box * side)
         if np.isnan(v).any():
             raise _Reject("partial")                    # an outer square off the image: board cut
-        score = v[~geom["squares_black"]].mean() - v[geom["squares_black"]].mean()   # white - black
+        if config.local_contrast:                       # each white square against its black neighbours
+            score = float(np.median(v[geom["square_pairs"][:, 0]] - v[geom["square_pairs"][:, 1]]))
+        else:
+            score = v[~geom["squares_black"]].mean() - v[geom["squares_black"]].mean()   # white - black
         if best is None or score > best[0]:
             best = (score, ordered)
     score, ordered = best
@@ -582,19 +627,33 @@ class Detector:
             # an outer square off the image: the board is cut (and a NaN black/white level
             # would pass every check below and read every ID bit as 0)
             raise _Reject("partial")
-        blk, wht = v[geom["squares_black"]], v[~geom["squares_black"]]
-        black, white = float(np.median(blk)), float(np.median(wht))
-        contrast = white - black
-        if contrast < cfg.min_contrast:
-            raise _Reject("low_contrast")
-        if wht.min() - blk.max() <= 0:
-            raise _Reject("ambiguous")
+        if cfg.local_contrast:
+            # each white square brighter than every black square it shares an edge with; the
+            # board's contrast the median of those differences (a shadow edge across the board
+            # darkens both squares of a pair alike, the board's extreme levels it does not)
+            diff = v[geom["square_pairs"][:, 0]] - v[geom["square_pairs"][:, 1]]
+            contrast = float(np.median(diff))
+            if contrast < cfg.min_contrast:
+                raise _Reject("low_contrast")
+            if diff.min() <= 0:
+                raise _Reject("ambiguous")
+        else:
+            blk, wht = v[geom["squares_black"]], v[~geom["squares_black"]]
+            black, white = float(np.median(blk)), float(np.median(wht))
+            contrast = white - black
+            if contrast < cfg.min_contrast:
+                raise _Reject("low_contrast")
+            if wht.min() - blk.max() <= 0:
+                raise _Reject("ambiguous")
         # PnP with the calibration's distortion -> corner 0 in C
         pose = solve_pnp(corners, geom["obj"], self.K, self.dist, model=self.model)
         if pose is None:
             raise _Reject("ambiguous")
         R_C_M, p_C, rms = pose.R_C_O, pose.t_C, pose.rms_px
-        landmark_id = self._read_id(gray, R_C_M, p_C, black, white, side)
+        if cfg.local_contrast:
+            landmark_id = self._read_id_local(gray, R_C_M, p_C, v, side)
+        else:
+            landmark_id = self._read_id(gray, R_C_M, p_C, black, white, side)
         return BoardDetection(landmark_id, corners, np.asarray(p_C, float), np.asarray(R_C_M, float),
                               float(side), float(contrast), float(rms))
 
@@ -626,6 +685,54 @@ class Detector:
         ring_px = side * (geom["r_outer"] - geom["r_inner"]) / geom["square"]
         if ring_px >= cfg.min_ring_px and np.any(np.median(ring_val, axis=1) - mid > -need):
             raise _Reject("ambiguous")                  # no circle there (resolved rings only)
+        bits = (c_val < mid).astype(int)
+        return artwork.id_from_bits(bits)
+
+    def _read_id_local(self, gray, R_C_M, p_C, squares, side) -> int:
+        """Each circle's centre against its own surroundings: white is the median of the paper
+        around the circle (8 points in the gap between its rim and the board / sheet edge, and
+        the paper flanking it along the row), black its ring's median (when the ring is
+        resolved) or the nearest black square.  The paper around the circle has its majority
+        on the centre's side of any straight shadow edge, so the levels are those of the
+        centre's light; a centre within ``bit_margin`` of its midpoint, a ring not dark, or
+        paper between two circles not brighter than one of their midpoints rejects the board."""
+        cfg, geom = self.config, self.geom
+        n_bits = len(geom["circles"])
+        px_per_m = side / geom["square"]
+        centres = self._project(R_C_M, p_C, geom["circles"])
+        if _near_border(centres, gray.shape, px_per_m * (geom["r_outer"] + geom["paper_gap"]) + cfg.border_margin):
+            raise _Reject("partial")
+        rad = max(1.0, cfg.id_centre_box * px_per_m * geom["r_inner"])
+        c_val = _box_mean(gray, centres, rad)
+        ang = np.arange(cfg.ring_points) * (2.0 * np.pi) / cfg.ring_points
+        unit = np.stack([np.cos(ang), np.sin(ang), 0 * ang], -1)[None]                # (1, points, 3)
+        # white: paper around each circle, mid-gap, and the paper flanking it along the row
+        r_paper = geom["r_outer"] + 0.5 * geom["paper_gap"]
+        around = self._project(R_C_M, p_C, (geom["circles"][:, None, :] + r_paper * unit).reshape(-1, 3))
+        paper_rad = max(1.0, cfg.paper_box * px_per_m * geom["paper_gap"])
+        around_val = _box_mean(gray, around, paper_rad).reshape(n_bits, -1)
+        flank_val = _box_mean(gray, self._project(R_C_M, p_C, geom["circle_paper"].reshape(-1, 3)), rad).reshape(n_bits, 2)
+        white = np.median(np.concatenate([around_val, flank_val], axis=1), axis=1)
+        # black: the ring when resolved, else the nearest black square(s) of the board
+        ring_px = px_per_m * (geom["r_outer"] - geom["r_inner"])
+        resolved = ring_px >= cfg.min_ring_px
+        if resolved:
+            r_ring = 0.5 * (geom["r_outer"] + geom["r_inner"])
+            ring = self._project(R_C_M, p_C, (geom["circles"][:, None, :] + r_ring * unit).reshape(-1, 3))
+            ring_rad = max(1.0, cfg.ring_box * ring_px)
+            black = np.median(_box_mean(gray, ring, ring_rad).reshape(n_bits, -1), axis=1)
+        else:
+            black = squares[geom["circle_black"]].mean(axis=1)
+        if np.any(~np.isfinite(c_val)) or np.any(~np.isfinite(white)) or np.any(~np.isfinite(black)):
+            raise _Reject("partial")
+        if np.any(white - black < cfg.min_contrast):
+            raise _Reject("ambiguous")                  # no contrast around a circle (glare, dark)
+        mid, need = 0.5 * (black + white), cfg.bit_margin * 0.5 * (white - black)
+        if np.any(np.abs(c_val - mid) < need):
+            raise _Reject("ambiguous")
+        between = flank_val[1:, 0]                      # paper between circles i and i + 1
+        if np.any(between - np.minimum(mid[:-1], mid[1:]) < np.minimum(need[:-1], need[1:])):
+            raise _Reject("ambiguous")                  # the circles run together
         bits = (c_val < mid).astype(int)
         return artwork.id_from_bits(bits)
 

@@ -21,6 +21,10 @@ does, rather than warping a picture and hoping the geometry agrees:
    are the right sub-pixel places (measured: OpenCV's finder lands 0.03 px RMS from them).
 4. **Sensor**: per-frame brightness (gain and offset drawn from the config), vignetting,
    Gaussian optical blur, Gaussian sensor noise, rounding to 8 bits.
+4b. **A field's bad day** (``conditions``, all off by default; :class:`FieldDay`): a soft
+   shadow edge, a saturated glare spot, 2-4 px linear motion blur, strong vignetting, a gamma
+   change and JPEG re-encoding, each drawn per frame from the frame's generator (shadow edges
+   and glare aimed at a sheet in view, glare beside its ID row) or given explicitly.
 5. **Motion** (:func:`render_frame_moving`): a rolling shutter (camera.yaml ``readout_time``)
    renders each block of rows from the pose at its rows' time, and an exposure
    (``exposure_time``) averages renders at sub-exposure times centred on it (motion blur);
@@ -52,6 +56,8 @@ from fgloc.frames import rot_z
 from fgloc.vision import artwork
 
 N_CORNERS = 12
+#: A field's ordinary bad day, by name (``RenderConfig.conditions``).
+FIELD_CONDITIONS = ("motion_blur", "shadow", "glare", "vignetting", "gamma", "jpeg")
 
 
 # --------------------------------------------------------------------------- config
@@ -79,6 +85,18 @@ class RenderConfig:
     blur_step_px, max_blur_samples : motion blur over camera.yaml ``exposure_time``: renders
         at sub-exposure times at most ``blur_step_px`` of image motion apart, at most
         ``max_blur_samples`` of them.
+    conditions : the field's bad day drawn for every frame, names of :data:`FIELD_CONDITIONS`
+        (empty: none); the ranges below are drawn uniformly:
+    motion_blur_px : length of the linear motion blur, pixels (direction uniform).
+    shadow_darkening : fraction of the light the shadowed side loses.
+    shadow_penumbra_px : width of the shadow's soft edge (0 to 100 % of the darkening), pixels.
+    glare_peak : the glare's added radiance at its centre, grey levels (above 255: saturated).
+    glare_sigma : the glare's Gaussian radius (1 sigma), fraction of the aimed sheet's square side.
+    field_vignetting : relative brightness lost at the image corners (replaces ``vignetting``).
+    gamma_range : the tone curve's exponent, ``I' = 255 (I / 255)^gamma``.
+    field_jpeg_quality : JPEG quality the frame is re-encoded with.
+    aim_conditions : shadow edges cross, and glare spots sit beside the ID row of, a sheet
+        wholly in view (anywhere in the image when none is, or when false).
     """
 
     resolution_scale: float = 1.0
@@ -104,6 +122,16 @@ class RenderConfig:
     rs_block_rows: int = 8
     blur_step_px: float = 0.5
     max_blur_samples: int = 16
+    conditions: tuple[str, ...] = ()
+    motion_blur_px: tuple[float, float] = (2.0, 4.0)
+    shadow_darkening: tuple[float, float] = (0.3, 0.5)
+    shadow_penumbra_px: tuple[float, float] = (2.0, 6.0)
+    glare_peak: tuple[float, float] = (300.0, 600.0)
+    glare_sigma: tuple[float, float] = (0.3, 0.6)
+    field_vignetting: tuple[float, float] = (0.3, 0.5)
+    gamma_range: tuple[float, float] = (0.6, 1.6)
+    field_jpeg_quality: int = 75
+    aim_conditions: bool = True
 
     def __post_init__(self):
         if self.resolution_scale <= 0:
@@ -126,6 +154,20 @@ class RenderConfig:
             raise ConfigError(f"render.max_blur_samples: expected >= 1, got {self.max_blur_samples}")
         if self.ground_tile < 8:
             raise ConfigError(f"render.ground_tile: expected >= 8, got {self.ground_tile}")
+        unknown = [c for c in self.conditions if c not in FIELD_CONDITIONS]
+        if unknown:
+            raise ConfigError(f"render.conditions: unknown condition {unknown[0]!r}; expected any of "
+                              f"{', '.join(FIELD_CONDITIONS)}")
+        bounds = {"motion_blur_px": (0.0, 100.0), "shadow_darkening": (0.0, 1.0), "shadow_penumbra_px": (0.0, 1e4),
+                  "glare_peak": (0.0, 1e5), "glare_sigma": (1e-3, 100.0), "field_vignetting": (0.0, 1.0),
+                  "gamma_range": (0.05, 20.0)}
+        for name, (lo_ok, hi_ok) in bounds.items():
+            lo, hi = getattr(self, name)
+            if not lo_ok <= lo <= hi <= hi_ok:
+                raise ConfigError(f"render.{name}: expected [low, high] with {lo_ok:g} <= low <= high <= {hi_ok:g}, "
+                                  f"got {[lo, hi]}")
+        if not 1 <= self.field_jpeg_quality <= 100:
+            raise ConfigError(f"render.field_jpeg_quality: expected 1..100, got {self.field_jpeg_quality}")
 
 
 def load_render_config(path=None) -> RenderConfig:
@@ -373,7 +415,7 @@ def _sheet_bbox(camera, landmarks, lm_yaw, lm_pos, R_C_L, p_cam):
 
 
 def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config: RenderConfig | None = None,
-                 rng=None) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+                 rng=None, field: FieldDay | None = None) -> tuple[np.ndarray, dict[int, np.ndarray]]:
     """Render one camera frame from one pose (a global shutter, no motion during the exposure).
 
     Parameters
@@ -389,7 +431,10 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
         Body origin in L, metres.
     config : RenderConfig, optional
     rng : seed or Generator, optional
-        Draws the frame's brightness and sensor noise.
+        Draws the frame's brightness and sensor noise (and, from a child generator, the
+        conditions of ``config.conditions``).
+    field : FieldDay, optional
+        The frame's bad-day conditions as given (then ``config.conditions`` is not drawn).
 
     Returns
     -------
@@ -402,8 +447,10 @@ def render_frame(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, config
     rng = np.random.default_rng(rng)
     _check_landmarks(landmarks_true)
     R_L_B, p_L = _check_pose(R_L_B, p_L)
+    field = _field_day_for(config, camera, landmarks_true, R_L_B, p_L, rng, field)
     img, sheet_alpha = _render_scene(camera, landmarks_true, R_L_B, p_L, config)
-    return _sensor(img, sheet_alpha, camera, config, rng), true_corners_px(camera, landmarks_true, R_L_B, p_L)
+    return (_sensor(img, sheet_alpha, camera, config, rng, field),
+            true_corners_px(camera, landmarks_true, R_L_B, p_L))
 
 
 def _check_pose(R_L_B, p_L):
@@ -519,11 +566,20 @@ def _render_scene(camera: Camera, landmarks_true: LandmarkMap, R_L_B, p_L, confi
     return (None, None) if levels_only else (img, sheet_alpha)
 
 
-def _sensor(img, sheet_alpha, camera: Camera, config: RenderConfig, rng) -> np.ndarray:
-    """The sensor: vignetting, per-frame brightness, optical blur, noise, 8 bits."""
+def _sensor(img, sheet_alpha, camera: Camera, config: RenderConfig, rng, field: FieldDay | None = None) -> np.ndarray:
+    """The sensor: vignetting, per-frame brightness, optical blur, noise, 8 bits; with
+    ``field``, the shadow (on the scene's light), glare (added radiance) and motion blur
+    before it, the gamma curve before the rounding and the JPEG re-encoding after it."""
     gain = rng.uniform(*config.gain_range)
     offset = rng.uniform(*config.offset_range)
-    vig = _vignetting(camera, config.vignetting)
+    field = field or FieldDay()
+    if field.shadow is not None:
+        img = img * shadow_factor(img.shape, field.shadow)
+    if field.glare is not None:
+        img = img + glare_radiance(img.shape, field.glare)
+    if field.motion_blur is not None:
+        img = cv2.filter2D(img, -1, motion_blur_kernel(*field.motion_blur), borderType=cv2.BORDER_REFLECT)
+    vig = _vignetting(camera, config.vignetting if field.vignetting is None else field.vignetting)
     if config.color:
         tint = np.array([0.80, 1.00, 0.92], np.float32)           # B, G, R of the ground
         ground_mix = (1.0 - sheet_alpha)[..., None]
@@ -535,7 +591,10 @@ def _sensor(img, sheet_alpha, camera: Camera, config: RenderConfig, rng) -> np.n
         out = cv2.GaussianBlur(out, (0, 0), config.blur_sigma, borderType=cv2.BORDER_REFLECT)
     if config.noise_sigma > 0:
         out = out + rng.standard_normal(out.shape).astype(np.float32) * np.float32(config.noise_sigma)
-    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+    if field.gamma is not None:
+        out = np.float32(255.0) * (np.clip(out, 0.0, 255.0) / np.float32(255.0)) ** np.float32(field.gamma)
+    out = np.clip(np.rint(out), 0, 255).astype(np.uint8)
+    return out if field.jpeg_quality is None else jpeg_roundtrip(out, field.jpeg_quality)
 
 
 def exposure_offsets(camera: Camera, landmarks_true: LandmarkMap, pose_at, t_frame: float,
@@ -563,7 +622,8 @@ def exposure_offsets(camera: Camera, landmarks_true: LandmarkMap, pose_at, t_fra
 
 
 def render_frame_moving(camera: Camera, landmarks_true: LandmarkMap, pose_at, t_frame: float,
-                        config: RenderConfig | None = None, rng=None) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+                        config: RenderConfig | None = None, rng=None,
+                        field: FieldDay | None = None) -> tuple[np.ndarray, dict[int, np.ndarray]]:
     """Render one frame of a moving camera: rolling shutter row by row, motion blur over the
     exposure (spec section 1: row ``v`` is exposed at ``t_frame + readout_time v / H``).
 
@@ -579,6 +639,8 @@ def render_frame_moving(camera: Camera, landmarks_true: LandmarkMap, pose_at, t_
         (s or None = no motion blur).
     pose_at : callable t (n,) -> (R_L_B (n, 3, 3), p_L (n, 3)), the true body pose.
     t_frame : float, the time row 0 is exposed (the frame stamp on the pose's clock).
+    field : FieldDay, optional, as :func:`render_frame` (drawn, when ``config.conditions``,
+        at the mid-frame pose).
 
     Returns
     -------
@@ -598,6 +660,7 @@ def render_frame_moving(camera: Camera, landmarks_true: LandmarkMap, pose_at, t_
     block = h if readout == 0 else int(config.rs_block_rows)
     dpis: dict = {}
     R_mid, p_mid = pose_at(np.array([t_frame + 0.5 * readout]))
+    field = _field_day_for(config, camera, landmarks_true, R_mid[0], p_mid[0], rng, field)
     _render_scene(camera, landmarks_true, R_mid[0], p_mid[0], config, dpis=dpis, levels_only=True)
     # the rows each sheet can reach during this frame: its pixel boxes at the first and last
     # row's extreme sub-exposure times and mid-frame, joined, plus a margin (the motion over
@@ -636,7 +699,7 @@ def render_frame_moving(camera: Camera, landmarks_true: LandmarkMap, pose_at, t_
         if np.all(p_C[:, 2] > 1e-6) and np.all((uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0)
                                                 & (uv[:, 1] <= h - 1)):
             corners[int(lm.id)] = uv
-    return _sensor(img, sheet_alpha, camera, config, rng), corners
+    return _sensor(img, sheet_alpha, camera, config, rng, field), corners
 
 
 def _footprint(M: np.ndarray, R0: np.ndarray, dRu: np.ndarray, dRv: np.ndarray) -> float:
@@ -670,6 +733,182 @@ def _vignetting(camera: Camera, amount: float) -> np.ndarray:
     dv = (np.arange(h, dtype=np.float32) - cy) ** 2
     r2 = dv[:, None] + du[None, :]
     return (1.0 - amount * r2 / r2.max()).astype(np.float32)
+
+
+# --------------------------------------------------------------------------- a field's bad day
+@dataclass(frozen=True)
+class Shadow:
+    """A straight soft shadow edge: pixels with ``(x - point) . normal > 0`` lose
+    ``darkening`` of their light, a smoothstep over ``penumbra_px`` centred on the line."""
+
+    point: tuple[float, float]
+    normal: tuple[float, float]          # unit vector pointing into the shadow
+    darkening: float
+    penumbra_px: float
+
+
+@dataclass(frozen=True)
+class Glare:
+    """A specular glare spot: ``peak exp(-d^2 / (2 sigma_px^2))`` grey levels of radiance added
+    around ``centre`` (saturating the sensor where the total exceeds 255)."""
+
+    centre: tuple[float, float]
+    sigma_px: float
+    peak: float
+
+
+@dataclass(frozen=True)
+class FieldDay:
+    """The concrete conditions of one frame (None: off).
+
+    motion_blur : (length px, direction rad) of a linear blur centred on the exposure's middle
+    (the truth corners stay where they are); shadow : :class:`Shadow`; glare : :class:`Glare`;
+    vignetting : brightness lost at the image corners (replaces the config's); gamma : the tone
+    curve's exponent; jpeg_quality : the frame is JPEG-encoded and decoded at this quality.
+    """
+
+    motion_blur: tuple[float, float] | None = None
+    shadow: Shadow | None = None
+    glare: Glare | None = None
+    vignetting: float | None = None
+    gamma: float | None = None
+    jpeg_quality: int | None = None
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The conditions on, in :data:`FIELD_CONDITIONS` order."""
+        return tuple(n for n in FIELD_CONDITIONS if getattr(self, "jpeg_quality" if n == "jpeg" else n) is not None)
+
+
+@dataclass(frozen=True)
+class SheetTarget:
+    """Where a sheet wholly in view lies in the image (for aiming shadows and glare):
+    ``corners`` (12, 2) inner corners, ``circles`` (bits, 2) ID circle centres, pixels;
+    ``square_px`` its mean square side and ``circle_px`` its ID circle radius, pixels."""
+
+    corners: np.ndarray
+    circles: np.ndarray
+    square_px: float
+    circle_px: float
+
+
+def sheet_targets(camera: Camera, landmarks: LandmarkMap, R_L_B, p_L) -> list[SheetTarget]:
+    """:class:`SheetTarget` of every sheet wholly in view from one pose."""
+    R_C_L, p_cam = camera_pose(camera, R_L_B, p_L)
+    circles_own = artwork.sheet_to_own(artwork.circle_centres_mm(), landmarks.square_size)
+    out = []
+    for lm in landmarks.landmarks:
+        if not sheet_in_view(camera, landmarks, lm.id, R_L_B, p_L):
+            continue
+        corners = project_points(camera, (landmarks.corners_L(lm.id) - p_cam) @ R_C_L.T)
+        X_L = np.c_[circles_own, np.zeros(len(circles_own))] @ rot_z(lm.yaw).T + np.asarray(lm.position, float)
+        circles = project_points(camera, (X_L - p_cam) @ R_C_L.T)
+        grid = corners.reshape(4, 3, 2)
+        square = float(np.mean(np.r_[np.linalg.norm(np.diff(grid, axis=0), axis=2).ravel(),
+                                     np.linalg.norm(np.diff(grid, axis=1), axis=2).ravel()]))
+        out.append(SheetTarget(corners, circles, square, square * artwork.CIRCLE_DIAMETER_MM / 2.0 / artwork.SQUARE_MM))
+    return out
+
+
+def draw_field_day(config: RenderConfig, camera: Camera, rng, targets=(), names=None) -> FieldDay:
+    """Draw the conditions ``names`` (default ``config.conditions``) for one frame from ``rng``.
+
+    With ``config.aim_conditions`` and ``targets`` (:func:`sheet_targets`), a shadow edge
+    crosses one sheet's board (through a point inside its inner corners, any direction) and a
+    glare spot sits beside its ID row: its centre 1.5 sigma outside one ID circle's rim, its
+    direction away from the circle drawn at random (sigma ``glare_sigma`` of the square side).
+    """
+    rng = np.random.default_rng(rng)
+    names = tuple(config.conditions if names is None else names)
+    w, h = camera.image_size
+    target = targets[int(rng.integers(len(targets)))] if (targets and config.aim_conditions) else None
+    kw = {}
+    if "motion_blur" in names:
+        kw["motion_blur"] = (float(rng.uniform(*config.motion_blur_px)), float(rng.uniform(0.0, np.pi)))
+    if "shadow" in names:
+        if target is not None:
+            a, b = rng.uniform(0.2, 0.8, 2)               # a point inside the board's inner corners
+            g = target.corners.reshape(4, 3, 2)
+            point = (1 - a) * ((1 - b) * g[0, 0] + b * g[0, 2]) + a * ((1 - b) * g[3, 0] + b * g[3, 2])
+        else:
+            point = rng.uniform([0.0, 0.0], [w - 1.0, h - 1.0])
+        ang = rng.uniform(-np.pi, np.pi)
+        kw["shadow"] = Shadow((float(point[0]), float(point[1])), (float(np.cos(ang)), float(np.sin(ang))),
+                              float(rng.uniform(*config.shadow_darkening)), float(rng.uniform(*config.shadow_penumbra_px)))
+    if "glare" in names:
+        square = target.square_px if target is not None else 0.02 * w
+        sigma = float(rng.uniform(*config.glare_sigma)) * square
+        if target is not None:
+            ang = rng.uniform(-np.pi, np.pi)
+            c = target.circles[int(rng.integers(len(target.circles)))]
+            centre = c + (target.circle_px + 1.5 * sigma) * np.array([np.cos(ang), np.sin(ang)])
+        else:
+            centre = rng.uniform([0.0, 0.0], [w - 1.0, h - 1.0])
+        kw["glare"] = Glare((float(centre[0]), float(centre[1])), sigma, float(rng.uniform(*config.glare_peak)))
+    if "vignetting" in names:
+        kw["vignetting"] = float(rng.uniform(*config.field_vignetting))
+    if "gamma" in names:
+        kw["gamma"] = float(rng.uniform(*config.gamma_range))
+    if "jpeg" in names:
+        kw["jpeg_quality"] = int(config.field_jpeg_quality)
+    return FieldDay(**kw)
+
+
+def shadow_factor(shape, shadow: Shadow) -> np.ndarray:
+    """(H, W) float32 light left by ``shadow``: 1 on the lit side, ``1 - darkening`` in the
+    shadow, a smoothstep of width ``penumbra_px`` between."""
+    h, w = shape[:2]
+    nx, ny = shadow.normal
+    d = ((np.arange(w, dtype=np.float32)[None, :] - shadow.point[0]) * nx
+         + (np.arange(h, dtype=np.float32)[:, None] - shadow.point[1]) * ny)
+    if shadow.penumbra_px > 0:
+        t = np.clip(d / np.float32(shadow.penumbra_px) + 0.5, 0.0, 1.0)
+        t = t * t * (3.0 - 2.0 * t)
+    else:
+        t = (d > 0).astype(np.float32)
+    return (1.0 - np.float32(shadow.darkening) * t).astype(np.float32)
+
+
+def glare_radiance(shape, glare: Glare) -> np.ndarray:
+    """(H, W) float32 radiance the glare spot adds, grey levels."""
+    h, w = shape[:2]
+    dx2 = (np.arange(w, dtype=np.float32) - glare.centre[0]) ** 2
+    dy2 = (np.arange(h, dtype=np.float32) - glare.centre[1]) ** 2
+    return (np.float32(glare.peak) * np.exp(-(dy2[:, None] + dx2[None, :]) / np.float32(2.0 * glare.sigma_px ** 2))
+            ).astype(np.float32)
+
+
+def motion_blur_kernel(length_px: float, direction: float) -> np.ndarray:
+    """Normalised float32 kernel of a linear motion of ``length_px`` pixels along
+    ``direction`` (rad from the image x axis), centred (symmetric about its middle pixel)."""
+    half = int(np.ceil(length_px / 2.0)) + 1
+    k = np.zeros((2 * half + 1, 2 * half + 1), np.float32)
+    n = max(int(np.ceil(length_px * 8)), 1)
+    s = ((np.arange(n) + 0.5) / n - 0.5) * length_px           # samples along the path, symmetric
+    xs, ys = half + s * np.cos(direction), half + s * np.sin(direction)
+    x0, y0 = np.floor(xs).astype(int), np.floor(ys).astype(int)
+    fx, fy = xs - x0, ys - y0
+    for dx, dy, wgt in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)), (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
+        np.add.at(k, (y0 + dy, x0 + dx), wgt.astype(np.float32))
+    return k / k.sum()
+
+
+def jpeg_roundtrip(image: np.ndarray, quality: int) -> np.ndarray:
+    """``image`` JPEG-encoded at ``quality`` and decoded (cv2.imencode / imdecode)."""
+    ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise VisionError("cannot JPEG-encode the rendered image")
+    return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+
+
+def _field_day_for(config: RenderConfig, camera: Camera, landmarks: LandmarkMap, R_L_B, p_L, rng,
+                   field: FieldDay | None) -> FieldDay | None:
+    """The frame's conditions: ``field`` as given, else drawn when ``config.conditions`` (from
+    a child of ``rng``, so the frame's brightness and noise are those without conditions)."""
+    if field is not None or not config.conditions:
+        return field
+    targets = sheet_targets(camera, landmarks, R_L_B, p_L) if config.aim_conditions else ()
+    return draw_field_day(config, camera, rng.spawn(1)[0], targets)
 
 
 # --------------------------------------------------------------------------- flights
