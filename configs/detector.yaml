@@ -43,6 +43,8 @@ detector:
   local_contrast: true       # squares judged pair by pair, each ID circle against its own surroundings
                              # (false: against the board's median black/white, the thesis's rule)
   paper_box: 0.3             # half-side of the box at the paper around each circle, fraction of the paper gap
+  interior_radius: 0.6       # points at this fraction of a circle's inner radius must agree with its centre
+  ring_dark: 0.1             # an unresolved ring darkens its place by this fraction of the contrast per px of width
 pipeline:
   workers: 0                 # detection processes; 0 = one per CPU core
   chunksize: 2               # frames handed to a worker at a time

@@ -32,6 +32,7 @@ render:
   shadow_penumbra_px: [2.0, 6.0] # width of the soft edge, px
   glare_peak: [300.0, 600.0]     # glare radiance added at its centre, grey levels (> 255 saturates)
   glare_sigma: [0.3, 0.6]        # glare Gaussian radius, fraction of the aimed sheet's square side
+  glare_rim: 80.0                # aimed glare: its radiance at the nearest ID circle's rim, grey levels
   field_vignetting: [0.3, 0.5]   # brightness lost at the image corners (replaces vignetting)
   gamma_range: [0.6, 1.6]        # tone curve I' = 255 (I / 255)^gamma
   field_jpeg_quality: 75         # JPEG re-encoding quality

@@ -107,6 +107,11 @@ class DetectorConfig:
         black and white levels (the thesis's rule, section 5.3; fails under a shadow edge).
     paper_box : half-side of the box averaging the paper around each ID circle (local
         contrast), fraction of the paper gap between the circles and the board / sheet edge.
+    interior_radius : the median of ``ring_points`` points at this fraction of the circle's
+        inner radius must lie on the centre's side of the midpoint too (local contrast).
+    ring_dark : a ring narrower than ``min_ring_px`` must darken the paper's level at its
+        place by this fraction of the circle's contrast per pixel of its width (at most half
+        the contrast) (local contrast).
     """
 
     candidate_max_width: int = 1296
@@ -144,6 +149,8 @@ class DetectorConfig:
     min_ring_px: float = 3.0
     local_contrast: bool = True
     paper_box: float = 0.3
+    interior_radius: float = 0.6
+    ring_dark: float = 0.1
 
     def __post_init__(self):
         checks = {
@@ -179,6 +186,8 @@ class DetectorConfig:
             "ring_box": self.ring_box > 0.0,
             "min_ring_px": self.min_ring_px >= 0.0,
             "paper_box": 0.0 < self.paper_box <= 0.5,
+            "interior_radius": 0.0 < self.interior_radius < 1.0,
+            "ring_dark": 0.0 <= self.ring_dark <= 1.0,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -605,19 +614,18 @@ class Detector:
         win = int(np.clip(round(cfg.subpix_window * side), cfg.subpix_window_min, cfg.subpix_window_max))
         if _near_border(ordered, gray.shape, win + cfg.border_margin):
             raise _Reject("partial")
-        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, cfg.subpix_max_iter, cfg.subpix_epsilon)
-        refined = cv2.cornerSubPix(gray, ordered.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), crit)
-        corners = refined.reshape(-1, 2).astype(float)
-        if np.linalg.norm(corners - ordered, axis=1).max() > cfg.max_subpix_shift * side:
-            raise _Reject("ambiguous")
-        # plane check in undistorted pixels: 12 corners of one flat board
-        und = camera_model.undistort_pixels(corners, self.camera)
-        if not np.all(np.isfinite(und)):
-            raise _Reject("ambiguous")
-        Hg, _ = cv2.findHomography(_grid_points(geom["inner"]), und, 0)
+        corners = self._refine(gray, ordered, win, side)
+        Hg = self._plane_check(corners)                 # 12 corners of one flat board
+        if Hg is None and cfg.local_contrast:
+            # a shadow edge through a corner's window pulls cornerSubPix towards it; in the
+            # logarithm of the light the shadow is a step of log(1 - darkening), small beside
+            # the ink's log(paper / ink), and the board's own corners do not move
+            x0, y0 = np.maximum(np.floor(ordered.min(0)) - win - 2, 0).astype(int)
+            x1, y1 = (np.minimum(np.ceil(ordered.max(0)) + win + 3, [w, h])).astype(int)
+            log_light = np.log1p(gray[y0:y1, x0:x1].astype(np.float32))
+            corners = self._refine(log_light, ordered - [x0, y0], win, side) + [x0, y0]
+            Hg = self._plane_check(corners)
         if Hg is None:
-            raise _Reject("ambiguous")
-        if np.sqrt(np.mean(np.sum((_apply_h(Hg, _grid_points(geom["inner"])) - und) ** 2, axis=1))) > cfg.max_homography_rms:
             raise _Reject("ambiguous")
         # board colours from the refined geometry
         sq = _apply_h(Hg, geom["squares_grid"])
@@ -657,6 +665,31 @@ class Detector:
         return BoardDetection(landmark_id, corners, np.asarray(p_C, float), np.asarray(R_C_M, float),
                               float(side), float(contrast), float(rms))
 
+    def _refine(self, image, ordered, win, side) -> np.ndarray:
+        """cornerSubPix of the ordered corners on ``image``; a corner moved further than
+        ``max_subpix_shift`` of the square side rejects the board."""
+        cfg = self.config
+        crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, cfg.subpix_max_iter, cfg.subpix_epsilon)
+        refined = cv2.cornerSubPix(image, ordered.astype(np.float32).reshape(-1, 1, 2), (win, win), (-1, -1), crit)
+        corners = refined.reshape(-1, 2).astype(float)
+        if np.linalg.norm(corners - ordered, axis=1).max() > cfg.max_subpix_shift * side:
+            raise _Reject("ambiguous")
+        return corners
+
+    def _plane_check(self, corners) -> np.ndarray | None:
+        """The homography from the grid to the corners in undistorted pixels when they lie on
+        one plane (RMS about it at most ``max_homography_rms``), else None."""
+        grid = _grid_points(self.geom["inner"])
+        und = camera_model.undistort_pixels(corners, self.camera)
+        if not np.all(np.isfinite(und)):
+            return None
+        Hg, _ = cv2.findHomography(grid, und, 0)
+        if Hg is None:
+            return None
+        if np.sqrt(np.mean(np.sum((_apply_h(Hg, grid) - und) ** 2, axis=1))) > self.config.max_homography_rms:
+            return None
+        return Hg
+
     def _project(self, R_C_M, p_C, pts_M):
         return project_landmark(R_C_M, p_C, np.asarray(pts_M, float).reshape(-1, 3), self.K, self.dist, self.model)
 
@@ -694,8 +727,11 @@ class Detector:
         the paper flanking it along the row), black its ring's median (when the ring is
         resolved) or the nearest black square.  The paper around the circle has its majority
         on the centre's side of any straight shadow edge, so the levels are those of the
-        centre's light; a centre within ``bit_margin`` of its midpoint, a ring not dark, or
-        paper between two circles not brighter than one of their midpoints rejects the board."""
+        centre's light.  Rejected ("ambiguous"): less than ``min_contrast`` between a circle's
+        white and black (no ring, no paper: glare, an object), an unresolved ring that does
+        not darken its place (``ring_dark``), a centre (or the median of
+        points around it inside the circle) within ``bit_margin`` of its midpoint, paper
+        between two circles not brighter than one of their midpoints."""
         cfg, geom = self.config, self.geom
         n_bits = len(geom["circles"])
         px_per_m = side / geom["square"]
@@ -713,22 +749,28 @@ class Detector:
         around_val = _box_mean(gray, around, paper_rad).reshape(n_bits, -1)
         flank_val = _box_mean(gray, self._project(R_C_M, p_C, geom["circle_paper"].reshape(-1, 3)), rad).reshape(n_bits, 2)
         white = np.median(np.concatenate([around_val, flank_val], axis=1), axis=1)
-        # black: the ring when resolved, else the nearest black square(s) of the board
+        # black: the ring when resolved, else the nearest black square(s) of the board; an
+        # unresolved ring must still darken its place by ring_dark per pixel of its width
         ring_px = px_per_m * (geom["r_outer"] - geom["r_inner"])
+        r_ring = 0.5 * (geom["r_outer"] + geom["r_inner"])
+        ring = self._project(R_C_M, p_C, (geom["circles"][:, None, :] + r_ring * unit).reshape(-1, 3))
+        ring_val = np.median(_box_mean(gray, ring, max(1.0, cfg.ring_box * ring_px)).reshape(n_bits, -1), axis=1)
         resolved = ring_px >= cfg.min_ring_px
-        if resolved:
-            r_ring = 0.5 * (geom["r_outer"] + geom["r_inner"])
-            ring = self._project(R_C_M, p_C, (geom["circles"][:, None, :] + r_ring * unit).reshape(-1, 3))
-            ring_rad = max(1.0, cfg.ring_box * ring_px)
-            black = np.median(_box_mean(gray, ring, ring_rad).reshape(n_bits, -1), axis=1)
-        else:
-            black = squares[geom["circle_black"]].mean(axis=1)
+        black = ring_val if resolved else squares[geom["circle_black"]].mean(axis=1)
+        if not resolved and np.any(white - ring_val < min(cfg.ring_dark * ring_px, 0.5) * (white - black)):
+            raise _Reject("ambiguous")                  # no ring there: glare over the circle
         if np.any(~np.isfinite(c_val)) or np.any(~np.isfinite(white)) or np.any(~np.isfinite(black)):
             raise _Reject("partial")
         if np.any(white - black < cfg.min_contrast):
             raise _Reject("ambiguous")                  # no contrast around a circle (glare, dark)
         mid, need = 0.5 * (black + white), cfg.bit_margin * 0.5 * (white - black)
         if np.any(np.abs(c_val - mid) < need):
+            raise _Reject("ambiguous")
+        # the interior agrees with the centre (a glint inside a black circle is not a white one)
+        inner = self._project(R_C_M, p_C, (geom["circles"][:, None, :]
+                                           + cfg.interior_radius * geom["r_inner"] * unit).reshape(-1, 3))
+        inner_val = np.median(_box_mean(gray, inner, 1.0).reshape(n_bits, -1), axis=1)
+        if np.any((inner_val - mid) * np.sign(c_val - mid) < need):
             raise _Reject("ambiguous")
         between = flank_val[1:, 0]                      # paper between circles i and i + 1
         if np.any(between - np.minimum(mid[:-1], mid[1:]) < np.minimum(need[:-1], need[1:])):

@@ -92,6 +92,7 @@ class RenderConfig:
     shadow_penumbra_px : width of the shadow's soft edge (0 to 100 % of the darkening), pixels.
     glare_peak : the glare's added radiance at its centre, grey levels (above 255: saturated).
     glare_sigma : the glare's Gaussian radius (1 sigma), fraction of the aimed sheet's square side.
+    glare_rim : the glare's radiance at the nearest ID circle's rim (aimed glare), grey levels.
     field_vignetting : relative brightness lost at the image corners (replaces ``vignetting``).
     gamma_range : the tone curve's exponent, ``I' = 255 (I / 255)^gamma``.
     field_jpeg_quality : JPEG quality the frame is re-encoded with.
@@ -128,6 +129,7 @@ class RenderConfig:
     shadow_penumbra_px: tuple[float, float] = (2.0, 6.0)
     glare_peak: tuple[float, float] = (300.0, 600.0)
     glare_sigma: tuple[float, float] = (0.3, 0.6)
+    glare_rim: float = 80.0
     field_vignetting: tuple[float, float] = (0.3, 0.5)
     gamma_range: tuple[float, float] = (0.6, 1.6)
     field_jpeg_quality: int = 75
@@ -166,6 +168,8 @@ class RenderConfig:
             if not lo_ok <= lo <= hi <= hi_ok:
                 raise ConfigError(f"render.{name}: expected [low, high] with {lo_ok:g} <= low <= high <= {hi_ok:g}, "
                                   f"got {[lo, hi]}")
+        if not self.glare_rim > 0:
+            raise ConfigError(f"render.glare_rim: expected > 0, got {self.glare_rim}")
         if not 1 <= self.field_jpeg_quality <= 100:
             raise ConfigError(f"render.field_jpeg_quality: expected 1..100, got {self.field_jpeg_quality}")
 
@@ -815,8 +819,9 @@ def draw_field_day(config: RenderConfig, camera: Camera, rng, targets=(), names=
 
     With ``config.aim_conditions`` and ``targets`` (:func:`sheet_targets`), a shadow edge
     crosses one sheet's board (through a point inside its inner corners, any direction) and a
-    glare spot sits beside its ID row: its centre 1.5 sigma outside one ID circle's rim, its
-    direction away from the circle drawn at random (sigma ``glare_sigma`` of the square side).
+    glare spot sits beside its ID row: on the row's far side from the board (within 75 deg),
+    where it adds ``glare_rim`` grey levels at one ID circle's rim (sigma ``glare_sigma`` of
+    the square side; its saturated core reaches the rim, not the circle).
     """
     rng = np.random.default_rng(rng)
     names = tuple(config.conditions if names is None else names)
@@ -839,12 +844,23 @@ def draw_field_day(config: RenderConfig, camera: Camera, rng, targets=(), names=
         square = target.square_px if target is not None else 0.02 * w
         sigma = float(rng.uniform(*config.glare_sigma)) * square
         if target is not None:
-            ang = rng.uniform(-np.pi, np.pi)
+            # beside the row: from one circle out on the row's far side from the board (within
+            # 75 deg of the way out), until the glare adds at most glare_rim at every circle's rim
+            out = target.circles.mean(0) - target.corners.mean(0)
+            ang = np.arctan2(out[1], out[0]) + rng.uniform(-1.0, 1.0) * np.radians(75.0)
+            u = np.array([np.cos(ang), np.sin(ang)])
             c = target.circles[int(rng.integers(len(target.circles)))]
-            centre = c + (target.circle_px + 1.5 * sigma) * np.array([np.cos(ang), np.sin(ang)])
+            peak = float(rng.uniform(*config.glare_peak))
+            keep = target.circle_px + sigma * np.sqrt(2.0 * np.log(max(peak / config.glare_rim, 1.0)))
+            d = c - target.circles                                   # |d_j + t u| >= keep for every j
+            du = d @ u
+            disc = du ** 2 - np.sum(d ** 2, axis=1) + keep ** 2
+            t = float(np.max(np.where(disc > 0, -du + np.sqrt(np.maximum(disc, 0.0)), 0.0)))
+            centre = c + t * u
+            kw["glare"] = Glare((float(centre[0]), float(centre[1])), sigma, peak)
         else:
             centre = rng.uniform([0.0, 0.0], [w - 1.0, h - 1.0])
-        kw["glare"] = Glare((float(centre[0]), float(centre[1])), sigma, float(rng.uniform(*config.glare_peak)))
+            kw["glare"] = Glare((float(centre[0]), float(centre[1])), sigma, float(rng.uniform(*config.glare_peak)))
     if "vignetting" in names:
         kw["vignetting"] = float(rng.uniform(*config.field_vignetting))
     if "gamma" in names:
