@@ -23,7 +23,7 @@ frames, in one run:
   renderer's truth; and their time per clean frame, in-process on one thread, interleaved.
 
 Usage: ``python evaluation/bench_detector.py [--frames 40] [--thesis-frames 4] [--workers 2]
-[--scale 1.0] [--seed 0] [--field-frames 40] [--field-scale 1.0]``.  The machine is shared:
+[--scale 1.0] [--seed 0] [--field-frames 60] [--field-scale 1.0]``.  The machine is shared:
 timings are noisy, quote them with the load.
 """
 from __future__ import annotations
@@ -216,7 +216,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--scale", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--field-frames", type=int, default=40, help="thesis-flight frames in the field-light section (0: skip)")
+    ap.add_argument("--field-frames", type=int, default=60, help="thesis-flight frames in the field-light section (0: skip)")
     ap.add_argument("--field-scale", type=float, default=1.0, help="resolution scale of the field-light frames")
     args = ap.parse_args(argv)
 

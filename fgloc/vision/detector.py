@@ -615,18 +615,25 @@ class Detector:
         if _near_border(ordered, gray.shape, win + cfg.border_margin):
             raise _Reject("partial")
         corners = self._refine(gray, ordered, win, side)
-        Hg = self._plane_check(corners)                 # 12 corners of one flat board
-        if Hg is None and cfg.local_contrast:
+        fit = self._plane_fit(corners)                  # 12 corners of one flat board
+        if cfg.local_contrast and (fit is None or fit[2] > cfg.max_homography_rms):
             # a shadow edge through a corner's window pulls cornerSubPix towards it; in the
             # logarithm of the light the shadow is a step of log(1 - darkening), small beside
-            # the ink's log(paper / ink), and the board's own corners do not move
+            # the ink's log(paper / ink), and the board's own corners do not move: the
+            # refinement of the two that fits the plane better
             x0, y0 = np.maximum(np.floor(ordered.min(0)) - win - 2, 0).astype(int)
             x1, y1 = (np.minimum(np.ceil(ordered.max(0)) + win + 3, [w, h])).astype(int)
             log_light = np.log1p(gray[y0:y1, x0:x1].astype(np.float32))
-            corners = self._refine(log_light, ordered - [x0, y0], win, side) + [x0, y0]
-            Hg = self._plane_check(corners)
-        if Hg is None:
+            try:
+                corners_log = self._refine(log_light, ordered - [x0, y0], win, side) + [x0, y0]
+                fit_log = self._plane_fit(corners_log)
+            except _Reject:
+                fit_log = None
+            if fit_log is not None and (fit is None or fit_log[1] < fit[1]):
+                corners, fit = corners_log, fit_log
+        if fit is None or fit[1] > cfg.max_homography_rms:
             raise _Reject("ambiguous")
+        Hg = fit[0]
         # board colours from the refined geometry
         sq = _apply_h(Hg, geom["squares_grid"])
         sq = camera_model.distort_pixels(sq, self.camera)
@@ -676,9 +683,9 @@ class Detector:
             raise _Reject("ambiguous")
         return corners
 
-    def _plane_check(self, corners) -> np.ndarray | None:
-        """The homography from the grid to the corners in undistorted pixels when they lie on
-        one plane (RMS about it at most ``max_homography_rms``), else None."""
+    def _plane_fit(self, corners):
+        """(homography from the grid to the corners in undistorted pixels, RMS and largest
+        corner residual about it, pixels), or None when it cannot be fitted."""
         grid = _grid_points(self.geom["inner"])
         und = camera_model.undistort_pixels(corners, self.camera)
         if not np.all(np.isfinite(und)):
@@ -686,9 +693,8 @@ class Detector:
         Hg, _ = cv2.findHomography(grid, und, 0)
         if Hg is None:
             return None
-        if np.sqrt(np.mean(np.sum((_apply_h(Hg, grid) - und) ** 2, axis=1))) > self.config.max_homography_rms:
-            return None
-        return Hg
+        r = np.linalg.norm(_apply_h(Hg, grid) - und, axis=1)
+        return Hg, float(np.sqrt(np.mean(r ** 2))), float(r.max())
 
     def _project(self, R_C_M, p_C, pts_M):
         return project_landmark(R_C_M, p_C, np.asarray(pts_M, float).reshape(-1, 3), self.K, self.dist, self.model)
@@ -751,13 +757,16 @@ class Detector:
         white = np.median(np.concatenate([around_val, flank_val], axis=1), axis=1)
         # black: the ring when resolved, else the nearest black square(s) of the board; an
         # unresolved ring must still darken its place by ring_dark per pixel of its width
+        # (against the paper around it or a white centre, whichever is brighter: the paper
+        # samples of a small circle touch its ring and the sheet's edge)
         ring_px = px_per_m * (geom["r_outer"] - geom["r_inner"])
         r_ring = 0.5 * (geom["r_outer"] + geom["r_inner"])
         ring = self._project(R_C_M, p_C, (geom["circles"][:, None, :] + r_ring * unit).reshape(-1, 3))
         ring_val = np.median(_box_mean(gray, ring, max(1.0, cfg.ring_box * ring_px)).reshape(n_bits, -1), axis=1)
         resolved = ring_px >= cfg.min_ring_px
         black = ring_val if resolved else squares[geom["circle_black"]].mean(axis=1)
-        if not resolved and np.any(white - ring_val < min(cfg.ring_dark * ring_px, 0.5) * (white - black)):
+        lit = np.maximum(white, c_val)
+        if not resolved and np.any(lit - ring_val < min(cfg.ring_dark * ring_px, 0.5) * (lit - black)):
             raise _Reject("ambiguous")                  # no ring there: glare over the circle
         if np.any(~np.isfinite(c_val)) or np.any(~np.isfinite(white)) or np.any(~np.isfinite(black)):
             raise _Reject("partial")
