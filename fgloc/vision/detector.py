@@ -735,9 +735,9 @@ class Detector:
         on the centre's side of any straight shadow edge, so the levels are those of the
         centre's light.  Rejected ("ambiguous"): less than ``min_contrast`` between a circle's
         white and black (no ring, no paper: glare, an object), an unresolved ring that does
-        not darken its place (``ring_dark``), a centre (or the median of
-        points around it inside the circle) within ``bit_margin`` of its midpoint, paper
-        between two circles not brighter than one of their midpoints."""
+        not darken its place (``ring_dark``), a centre (or the median of points around it
+        inside the circle) within ``bit_margin`` of its midpoint, paper between two circles
+        not brighter than one of their midpoints."""
         cfg, geom = self.config, self.geom
         n_bits = len(geom["circles"])
         px_per_m = side / geom["square"]
@@ -765,11 +765,11 @@ class Detector:
         ring_val = np.median(_box_mean(gray, ring, max(1.0, cfg.ring_box * ring_px)).reshape(n_bits, -1), axis=1)
         resolved = ring_px >= cfg.min_ring_px
         black = ring_val if resolved else squares[geom["circle_black"]].mean(axis=1)
+        if not np.all(np.isfinite(np.concatenate([c_val, white, black, ring_val]))):
+            raise _Reject("partial")
         lit = np.maximum(white, c_val)
         if not resolved and np.any(lit - ring_val < min(cfg.ring_dark * ring_px, 0.5) * (lit - black)):
             raise _Reject("ambiguous")                  # no ring there: glare over the circle
-        if np.any(~np.isfinite(c_val)) or np.any(~np.isfinite(white)) or np.any(~np.isfinite(black)):
-            raise _Reject("partial")
         if np.any(white - black < cfg.min_contrast):
             raise _Reject("ambiguous")                  # no contrast around a circle (glare, dark)
         mid, need = 0.5 * (black + white), cfg.bit_margin * 0.5 * (white - black)
