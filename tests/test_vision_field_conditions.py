@@ -188,10 +188,10 @@ def test_aimed_conditions_cross_the_board_and_sit_beside_the_id_row(camera):
         t = min(targets, key=lambda t: np.min(np.linalg.norm(t.circles - day.glare.centre, axis=1)))
         rim = np.linalg.norm(t.circles - day.glare.centre, axis=1) - t.circle_px
         assert np.all(day.glare.peak * np.exp(-rim ** 2 / (2 * day.glare.sigma_px ** 2)) <= cfg.glare_rim * 1.001)
-        out = t.circles.mean(0) - t.corners.mean(0)
-        assert (np.asarray(day.glare.centre) - t.circles.mean(0)) @ out > -1e-6 * np.linalg.norm(out) - 1e-9 or \
-            np.min(rim) > 0
-        assert np.min(np.linalg.norm(np.asarray(day.glare.centre) - t.circles, axis=1)) < t.circle_px + 3 * day.glare.sigma_px + t.square_px * 2
+        out = (t.circles.mean(0) - t.corners.mean(0)) / np.linalg.norm(t.circles.mean(0) - t.corners.mean(0))
+        assert (np.asarray(day.glare.centre) - t.circles.mean(0)) @ out > -0.05 * t.square_px
+        # and near the row: within a few glare radii of a circle's rim
+        assert np.min(rim) < 3.0 * day.glare.sigma_px + t.square_px
 
 
 def test_unknown_condition_and_bad_ranges_are_config_errors():
