@@ -164,7 +164,7 @@ def exif_capture_times(paths, utc_offset: float | None = None, progress: bool = 
 
     paths = [Path(p) for p in paths]
     times, missing = [], []
-    for p in tqdm(paths, desc="EXIF", unit="image", disable=not progress):
+    for p in tqdm(paths, desc="EXIF", unit="image", disable=None if progress else True):
         et = exif_time(p)
         (missing.append(p.name) if et is None else times.append((p, et)))
     if missing:
@@ -390,7 +390,7 @@ def video_frames(path, out_dir, progress: bool = False) -> tuple[list[str], np.n
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         names, t = [], []
-        bar = tqdm(total=announced or None, desc="frames", unit="frame", disable=not progress)
+        bar = tqdm(total=announced or None, desc="frames", unit="frame", disable=None if progress else True)
         while True:
             ok, frame = cap.read()
             if not ok:
@@ -452,9 +452,8 @@ def import_images(src, out, times: str | None = None, pts=None, log=None, utc_of
         clock (``time_offset`` for ``exif`` times with a time zone).
     utc_offset : the camera clock's time zone (s east of UTC) for EXIF without one.
     force : replace an existing frames.csv.
+    An import that fails leaves no images/ (nor ``out``) it created behind.
     """
-    from fgloc.flight import FlightMeta, Frames, read_flight_meta, write_flight_meta, write_frames
-
     src, out = Path(src), Path(out)
     if not src.exists():
         raise VisionError(f"{src}: not found")
@@ -480,8 +479,22 @@ def import_images(src, out, times: str | None = None, pts=None, log=None, utc_of
     if frames_csv.exists() and not force:
         raise FglocError(f"{frames_csv}: already exists (use --force to replace it)")
     images_dir = out / "images"
+    made = [d for d in (out, images_dir) if not d.exists()]     # removed again if the import fails
     images_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        return _import_into(src, out, images_dir, is_video, times, pts, log, utc_offset, progress)
+    except BaseException:
+        for d in reversed(made):
+            shutil.rmtree(d, ignore_errors=True)
+        raise
 
+
+def _import_into(src: Path, out: Path, images_dir: Path, is_video: bool, times: str, pts, log,
+                 utc_offset: float | None, progress: bool) -> ImageImport:
+    """:func:`import_images` once its arguments are checked and images/ exists."""
+    from fgloc.flight import FlightMeta, Frames, read_flight_meta, write_flight_meta, write_frames
+
+    frames_csv = out / "frames.csv"
     if is_video:
         names, t_video = video_frames(src, images_dir, progress)
         sources = names
@@ -531,18 +544,21 @@ def import_images(src, out, times: str | None = None, pts=None, log=None, utc_of
 
 
 def check_image_sizes(paths, progress: bool = False) -> tuple[int, int]:
-    """The (width, height) all images share; VisionError naming an unreadable image or the
+    """The (width, height) all images share; VisionError naming an image that cannot be
+    decoded whole (truncated, damaged: :func:`fgloc.vision.pipeline.read_image`) or the
     first one whose size differs from the first image's."""
-    from PIL import Image, UnidentifiedImageError
     from tqdm import tqdm
 
+    from fgloc.vision.pipeline import read_image
+
     size = first = None
-    for p in tqdm(list(paths), desc="check", unit="image", disable=not progress):
+    for p in tqdm(list(paths), desc="check", unit="image", disable=None if progress else True):
         try:
-            with Image.open(p) as im:
-                s = im.size
-        except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
-            raise VisionError(f"{p}: cannot be read as an image ({exc})") from None
+            h, w = read_image(p).shape[:2]
+        except VisionError as exc:
+            why = str(exc).removeprefix(f"{p}: ")
+            raise VisionError(f"{p}: cannot be read as an image ({why}); nothing imported") from None
+        s = (w, h)
         if size is None:
             size, first = s, Path(p).name
         elif s != size:
@@ -554,7 +570,7 @@ def check_image_sizes(paths, progress: bool = False) -> tuple[int, int]:
 def _copy_images(paths, images_dir: Path, progress: bool) -> None:
     from tqdm import tqdm
 
-    for p in tqdm(list(paths), desc="copy", unit="image", disable=not progress):
+    for p in tqdm(list(paths), desc="copy", unit="image", disable=None if progress else True):
         p = Path(p)
         dst = images_dir / p.name
         if dst.exists() and dst.resolve() == p.resolve():

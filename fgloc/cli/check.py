@@ -16,6 +16,7 @@ def register(subparsers) -> None:
                     "physical plausibility checks the estimators rely on; print a summary, or one error "
                     "line naming the file, line or key (exit 1).")
     p.add_argument("flight", type=Path, metavar="FLIGHT", help="flight folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar while the images are decoded")
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -102,11 +103,17 @@ def flight_summary(flight) -> dict:
 def run(args) -> int:
     from fgloc.flight import check_estimable, read_flight
 
+    from fgloc.vision.pipeline import check_images
+
     flight = read_flight(args.flight)
     check_estimable(flight)
+    decoded = check_images(flight, progress=not args.no_progress)
     say = result_printer(args)
     for line in describe_flight(flight):
         say(line)
+    if decoded:
+        say(f"  images       {decoded} decoded, each {flight.camera.image_size[0]}x{flight.camera.image_size[1]} "
+            "px as camera.yaml says")
     say("ok: the flight folder follows flight-format.md")
     if args.json:
         emit_json(flight_summary(flight))

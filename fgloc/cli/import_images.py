@@ -24,6 +24,7 @@ def register(subparsers) -> None:
     p.add_argument("--utc-offset", default=None,
                    help="time zone of the camera clock for EXIF without OffsetTimeOriginal, e.g. +02:00")
     p.add_argument("--force", action="store_true", help="replace an existing frames.csv")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars (none either when stderr is no terminal)")
     p.set_defaults(func=run)
 
 
@@ -47,7 +48,7 @@ def run(args) -> int:
         except ValueError as exc:
             raise FglocError(f"--utc-offset: {exc}") from None
     res = import_images(args.src, args.out, times=times, pts=pts, log=args.log, utc_offset=utc,
-                        force=args.force, progress=True)
+                        force=args.force, progress=not args.no_progress)
     t = res.frames.t
     span = f"{t[0]:.3f}..{t[-1]:.3f} s" if len(t) else "none"
     print(f"{len(t)} frames -> {args.out / 'images'}, {args.out / 'frames.csv'} (t {span})")

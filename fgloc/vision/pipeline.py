@@ -161,6 +161,35 @@ def read_image(path) -> np.ndarray:
     return img
 
 
+def check_images(flight, progress: bool = False) -> int:
+    """Decode every image frames.csv lists and compare its size with camera.yaml.
+
+    ``flight``: a :class:`~fgloc.flightdata.Flight` as read.  An image missing from images/
+    is passed over (the reader decided whether that is allowed).  Returns how many images
+    were decoded; VisionError naming the first file that cannot be decoded (truncated,
+    unreadable) or whose size is not camera.yaml's ``image_size``.
+    """
+    from tqdm import tqdm
+
+    if flight.frames is None:
+        return 0
+    images = flight_paths(flight.root, flight.meta)["images"]
+    if not images.is_dir():
+        return 0
+    want = tuple(int(v) for v in flight.camera.image_size)
+    n = 0
+    for name in tqdm(flight.frames.file, desc="check images", unit="image", disable=None if progress else True):
+        p = images / name
+        if not p.exists():
+            continue
+        img = read_image(p)
+        h, w = img.shape[:2]
+        if (w, h) != want:
+            raise VisionError(f"{p}: image is {w}x{h} pixels, camera.yaml says {want[0]}x{want[1]}")
+        n += 1
+    return n
+
+
 def _jpeg_complete(data: bytes) -> bool:
     """Whether a JPEG's marker stream reaches the main image's end-of-image marker.
 
@@ -442,7 +471,7 @@ def detect_flight(flight, config: DetectorConfig | None = None, workers: int | N
     arr = np.asarray(rows, float).reshape(len(rows), -1) if rows else np.zeros((0, 28))
     dets = Detections(frame=np.asarray(rows_f, np.int64), t=np.asarray(rows_t, float),
                       landmark_id=arr[:, 0].astype(np.int64), p_C=np.ascontiguousarray(arr[:, 1:4]),
-                      corners_px=np.ascontiguousarray(arr[:, 4:]).reshape(len(arr), -1, 2))
+                      corners_px=np.ascontiguousarray(arr[:, 4:]).reshape(len(arr), (arr.shape[1] - 4) // 2, 2))
     write_detections(dets, out)
     if with_lm == 0:
         log.warning("no landmark found in any of the %d usable frames", used)
