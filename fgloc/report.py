@@ -716,6 +716,10 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
                 lines.append(f"{_esc(n)} runs with thesis defects switched on: {_esc(', '.join(map(str, named)))}.")
         if has_gt:
             for n in pair:
+                ev = analyses[n].evaluation
+                if ev is not None:
+                    lines.append(f"<b>{_esc(_name_cell(n, aliases))}</b>: {_esc(ev.headline)}.")
+            for n in pair:
                 r = analyses[n].row
                 if "x_cm" in r:
                     lines.append(f"{_esc(_name_cell(n, aliases))} against groundtruth: mean |error| "
@@ -797,7 +801,8 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
     if has_gt:
         parts.append("<h3>Accuracy: every estimator against the thesis (Tables 6.2 and 7.1)</h3>")
         hdr = ["estimator", "X [cm]", "Y [cm]", "Z [cm]", "SD X [cm]", "SD Y [cm]", "SD Z [cm]", "yaw [deg]",
-               "pitch [deg]", "roll [deg]", "APE RMSE [cm]", "APE RMSE seen [cm]", "in 3σ X/Y/Z", "NEES"]
+               "pitch [deg]", "roll [deg]", "3-D RMSE, landmarks in view [mm]", "3-D RMSE, all frames [mm]",
+               "in 3σ X/Y/Z", "NEES"]
         rows, cls = [], []
         for tname, t in (("thesis Table 6.2 (simulation)", THESIS_TABLE_6_2), ("thesis Table 7.1 (flight tests)", THESIS_TABLE_7_1)):
             rows.append([tname] + [_fmt(t.get(c), 2) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
@@ -809,13 +814,14 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
                 continue
             rows.append([_name_cell(n, aliases)] + [_fmt(r.get(c), 3) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
                         + [_fmt(r.get(c), 3) for c in ("yaw_deg", "pitch_deg", "roll_deg")]
-                        + [_fmt(r.get("ape_rmse_cm"), 2), _fmt(r.get("ape_rmse_with_landmarks_cm"), 3),
+                        + [_fmt(10 * r["ape_rmse_with_landmarks_cm"], 2), _fmt(10 * r["ape_rmse_cm"], 2),
                            "/".join(_fmt(r.get(f"inside_3sigma_{ax}"), 2) for ax in "xyz"), _fmt(r.get("nees_mean"), 2)])
             cls.append("")
         parts.append(_table(hdr, rows, cls))
         parts.append("<p>X/Y/Z: mean absolute error per L axis over the frames with landmarks in view (the thesis's "
                      "rule, Table 6.2); SD: mean 1-sigma over those frames; yaw/pitch/roll: mean absolute Z-Y-X Euler "
-                     "error of R_L_B; APE RMSE over all frames, and (seen) over the frames with landmarks; in 3σ: "
+                     "error of R_L_B; 3-D RMSE over the frames with landmarks in view (the headline every command "
+                     "prints), and beside it over all frames (the climb and landing included); in 3σ: "
                      "share of those frames whose error is inside ±3 sigma (0.997 for a consistent Gaussian); NEES: "
                      "mean position NEES (3 for a consistent estimator).</p>")
     parts.append("<h3>Figures</h3>")

@@ -28,14 +28,28 @@ def test_readme_example_runs(tmp_path, monkeypatch, capsys):
     exec(compile(code, str(README), "exec"), scope)
     out = capsys.readouterr()
     lines = out.out.strip().splitlines()
-    assert len(lines) == 2 and all(l.endswith("mm RMSE") for l in lines)
+    pattern = (r"^(smoother-batch|ukf): 3-D RMSE over the (\d+) frames with landmarks in view: ([\d.]+) mm "
+               r"\(over all (\d+) frames: ([\d.]+) mm\)$")
+    found = [re.match(pattern, line) for line in lines]
+    assert len(lines) == 2 and all(found), lines
     assert out.err == ""                                          # quiet: no progress bars
     assert (tmp_path / "demo-flight" / "groundtruth.csv").is_file()
-    mm = [float(re.search(r": ([\d.]+) mm", l).group(1)) for l in lines]
-    assert mm[0] < 20.0 and mm[0] < mm[1]                         # the smoother beats the thesis UKF
-    # the figure is the same as evaluating against the simulator's own truth
-    ev = scope["fgloc"].evaluate(scope["track"], scope["result"])
-    assert 1000 * ev.summary["ape_rmse"] == pytest.approx(mm[1], abs=0.051)
+    head = [float(m.group(3)) for m in found]
+    every = [float(m.group(5)) for m in found]
+    assert head[0] < 5.0 and head[0] < 0.8 * head[1]              # the smoother beats the thesis UKF where it sees
+    assert all(e > h for e, h in zip(every, head))                # the unobserved climb only adds error
+    # the figures are the same as evaluating against the simulator's own truth, recomputed here
+    fg = scope["fgloc"]
+    ev = fg.evaluate(scope["track"], scope["result"])
+    t_sim = np.asarray(scope["result"].truth.t, float)
+    track = scope["track"]
+    i = np.searchsorted(t_sim, track.t)
+    err = np.linalg.norm(track.p_L - np.asarray(scope["result"].truth.p_L)[i], axis=1)
+    vis = np.asarray(track.landmarks_in_view) > 0
+    assert int(found[1].group(2)) == int(vis.sum()) and int(found[1].group(4)) == len(track.t)
+    assert 1000 * np.sqrt(np.mean(err[vis] ** 2)) == pytest.approx(head[1], abs=0.006)
+    assert 1000 * np.sqrt(np.mean(err ** 2)) == pytest.approx(every[1], abs=0.006)
+    assert 1000 * ev.summary["headline"]["rmse_3d_with_landmarks"] == pytest.approx(head[1], abs=0.006)
 
 
 def test_import_fgloc_is_light():

@@ -21,6 +21,10 @@ def register(subparsers) -> None:
                    help="largest time difference of an associated pair, seconds (default 0.01, as evo)")
     p.add_argument("--offset", type=float, default=0.0, metavar="S", help="seconds added to EST's times")
     p.add_argument("--out", default=None, metavar="DIR", help="folder for evaluation.json and ape.png")
+    p.add_argument("--frames", choices=("with-landmarks", "all"), default="with-landmarks",
+                   help="the frames the APE is over: with landmarks in view (default: what the flight measures; "
+                        "known when EST is an estimator's trajectory.csv, or its trajectory.tum beside one) "
+                        "or all of them; the other figure is printed beside it")
     p.add_argument("--config", default=None, help="evaluation YAML (default: bundled evaluation.yaml)")
     add_json_flag(p)
     p.set_defaults(func=run)
@@ -30,7 +34,8 @@ def run(args: argparse.Namespace) -> int:
     from fgloc.evaluation.compare import compare_files
     from fgloc.evaluation.settings import load_evaluation_config
     result = compare_files(args.ref, args.est, align=args.align, max_dt=args.max_dt, out_dir=args.out,
-                           config=load_evaluation_config(args.config), offset=args.offset)
+                           config=load_evaluation_config(args.config), offset=args.offset,
+                           frames=args.frames)
     result_printer(args)(result.table())
     if args.out:
         status(f"evaluate: wrote {args.out}/evaluation.json and {args.out}/ape.png")

@@ -20,7 +20,7 @@ from fgloc.atomic import write_text
 from fgloc.errors import FglocError
 from fgloc.evaluation import metrics
 from fgloc.evaluation.settings import EvaluationConfig
-from fgloc.evaluation.trajectory_files import PoseSeries, read_poses
+from fgloc.evaluation.trajectory_files import PoseSeries, landmarks_in_view, read_poses
 
 
 @dataclass(frozen=True)
@@ -37,7 +37,10 @@ class FileComparison:
     def table(self) -> str:
         """The human-readable table ``fgloc evaluate`` prints."""
         s = self.summary
-        lines = [f"APE w.r.t. translation (m), align={s['align']}, {s['pairs']} pairs "
+        over = ("frames with landmarks in view" if s["frames"] == "with-landmarks" else
+                "all frames" if s["headline"]["frames_with_landmarks"] is not None else
+                "all frames (the estimate does not say which had landmarks in view)")
+        lines = [f"APE w.r.t. translation (m), align={s['align']}, {s['pairs']} pairs over {over} "
                  f"of {s['ref_poses']} reference / {s['est_poses']} estimate poses (max_dt {s['max_dt']} s)"]
         for k in ("rmse", "mean", "median", "std", "min", "max", "sse"):
             lines.append(f"  {k:>7s}  {s['ape'][k]:.6f}")
@@ -53,6 +56,11 @@ class FileComparison:
             r = s["relative"]
             lines.append(f"RPE over {r['delta']} {r['unit']}: translation rmse {r['translation']['rmse']:.6f} m "
                          f"({r['translation']['n']} pairs)")
+        h = s["headline"]
+        if h["frames_with_landmarks"] is not None:
+            lines.append(metrics.format_headline(h))
+        else:
+            lines.append(f"{metrics.ALL_FRAMES_NAME} ({h['frames_all']}): {1000 * h['rmse_3d_all_frames']:.2f} mm")
         if s["align"] != "none":
             a = s["alignment"]
             lines.append(f"alignment: yaw {np.degrees(a['yaw_rad']):.4f} deg, t = "
@@ -60,9 +68,15 @@ class FileComparison:
         return "\n".join(lines)
 
 
+#: What ``--frames`` may select: the frames with landmarks in view (the default: what a
+#: flight measures) or every associated frame.
+FRAME_SELECTIONS = ("with-landmarks", "all")
+
+
 def compare_files(ref_path: str | Path, est_path: str | Path, align: str | None = None,
                   max_dt: float | None = None, out_dir: str | Path | None = None,
-                  config: EvaluationConfig | None = None, offset: float = 0.0) -> FileComparison:
+                  config: EvaluationConfig | None = None, offset: float = 0.0,
+                  frames: str = "with-landmarks") -> FileComparison:
     """Evaluate the estimate file ``est_path`` against the reference ``ref_path``.
 
     Parameters
@@ -72,6 +86,9 @@ def compare_files(ref_path: str | Path, est_path: str | Path, align: str | None 
     max_dt : seconds, association tolerance (default from the config, 0.01 as evo)
     out_dir : folder for evaluation.json and ape.png, or None
     offset : seconds added to the estimate's times before association
+    frames : ``with-landmarks`` (the APE, alignment and RPE over the estimate's frames with
+        landmarks in view, when the estimate says which: a trajectory.csv, or a trajectory.tum
+        beside one) or ``all``; the summary's ``headline`` holds both RMSEs either way
 
     Raises
     ------
@@ -84,10 +101,21 @@ def compare_files(ref_path: str | Path, est_path: str | Path, align: str | None 
         raise FglocError(f"max_dt (--max-dt): expected seconds >= 0, got {max_dt}")
     ref = read_poses(ref_path)
     est = read_poses(est_path)
+    if frames not in FRAME_SELECTIONS:
+        raise FglocError(f"frames (--frames): expected one of {', '.join(FRAME_SELECTIONS)}, got {frames!r}")
     i_ref, i_est = metrics.associate(ref.t, est.t, max_dt=max_dt, offset=offset)
     if len(i_ref) < 2:
         raise FglocError(f"{est.path}: only {len(i_ref)} pose(s) lie within {max_dt} s of a pose in {ref.path}; "
                          "check the clocks or raise --max-dt")
+    in_view = landmarks_in_view(est)
+    vis_all = None if in_view is None else in_view[i_est]
+    i_ref_all, i_est_all = i_ref, i_est
+    selected = "all"
+    if frames == "with-landmarks" and vis_all is not None:
+        if vis_all.sum() < 2:
+            raise FglocError(f"{est.path}: only {int(vis_all.sum())} of the {len(i_est)} associated frames had "
+                             "landmarks in view; evaluate with --frames all")
+        i_ref, i_est, selected = i_ref[vis_all], i_est[vis_all], "with-landmarks"
     with_R = ref.R is not None and est.R is not None
     try:
         a = metrics.ape(ref.p[i_ref], est.p[i_est], ref.R[i_ref] if with_R else None,
@@ -104,7 +132,14 @@ def compare_files(ref_path: str | Path, est_path: str | Path, align: str | None 
         "mae_xyz": [float(v) for v in metrics.mean_absolute_error(err)],
         "rmse_xyz": [float(v) for v in metrics.rmse(err)],
         "alignment": a.alignment.as_dict(),
+        "frames": selected,
+        "frames_requested": frames,
     }
+    p_all, _ = a.alignment.apply(est.p[i_est_all], None)        # the same alignment over every pair
+    errors_all = np.linalg.norm(ref.p[i_ref_all] - p_all, axis=1)
+    summary["headline"] = (metrics.headline(errors_all, vis_all) if vis_all is not None else
+                           dict(metrics.headline(errors_all, np.zeros(len(errors_all), bool)),
+                                frames_with_landmarks=None))
     if with_R:
         summary["ape_rotation_deg"] = a.rotation_stats.as_dict()
         eul = metrics.euler_errors_deg(ref.R[i_ref], a.R_est_aligned)

@@ -226,6 +226,47 @@ def euler_errors_deg(R_ref: np.ndarray, R_est: np.ndarray) -> np.ndarray:
     return np.degrees(wrap_angle(e_est - e_ref))
 
 
+# --------------------------------------------------------------------------- the headline
+#: The figure every command, the API, the report and the demo lead with: what the flight
+#: measures (between the landmarks the camera sees, the estimate only carries the telemetry).
+HEADLINE_NAME = "3-D RMSE over the frames with landmarks in view"
+#: The figure beside it, under its own name: every evaluated frame (climb and landing too).
+ALL_FRAMES_NAME = "3-D RMSE over all frames"
+
+
+def headline(errors: np.ndarray, with_landmarks: np.ndarray) -> dict[str, Any]:
+    """The headline figures of per-frame 3-D position errors.
+
+    Parameters
+    ----------
+    errors : ndarray of shape (n,), |p_est - p_ref| per evaluated frame, metres
+    with_landmarks : ndarray of shape (n,), bool: a landmark was in view in that frame
+
+    Returns
+    -------
+    dict with ``rmse_3d_with_landmarks`` (m, NaN when no frame saw a landmark),
+    ``frames_with_landmarks``, ``rmse_3d_all_frames`` (m) and ``frames_all``, plus the two
+    names (``name``, ``all_frames_name``).
+    """
+    e = np.asarray(errors, float).ravel()
+    vis = np.asarray(with_landmarks, bool).ravel()
+    rms = (lambda x: float(np.sqrt(np.mean(x ** 2))) if len(x) else float("nan"))
+    return {"name": HEADLINE_NAME, "rmse_3d_with_landmarks": rms(e[vis]), "frames_with_landmarks": int(vis.sum()),
+            "all_frames_name": ALL_FRAMES_NAME, "rmse_3d_all_frames": rms(e), "frames_all": int(len(e))}
+
+
+def _mm(v) -> str:
+    return "n/a" if v is None or not math.isfinite(float(v)) else f"{1000.0 * float(v):.2f} mm"
+
+
+def format_headline(h: dict[str, Any]) -> str:
+    """One line: the headline figure, its name and frame count, then the all-frames figure
+    under its own name (``h`` from :func:`headline`)."""
+    return (f"3-D RMSE over the {h['frames_with_landmarks']} frames with landmarks in view: "
+            f"{_mm(h['rmse_3d_with_landmarks'])} (over all {h['frames_all']} frames: "
+            f"{_mm(h['rmse_3d_all_frames'])})")
+
+
 # --------------------------------------------------------------------------- APE
 @dataclass(frozen=True)
 class ApeResult:
@@ -476,6 +517,12 @@ class TrajectoryEvaluation:
     alignment: Alignment
     summary: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def headline(self) -> str:
+        """The headline line (:func:`format_headline`): 3-D RMSE over the frames with
+        landmarks in view, with their count, and beside it the all-frames figure."""
+        return format_headline(self.summary["headline"])
+
 
 def _vec(a) -> list[float] | None:
     return None if a is None else [float(x) for x in np.asarray(a).ravel()]
@@ -551,6 +598,7 @@ def evaluate_associated(trajectory, i_ref: np.ndarray, i_est: np.ndarray, p_ref:
         "share_inside_3sigma_xyz": _vec(share_inside_3sigma(err, sigma)),
         "nees_mean": float(np.nanmean(q)) if np.isfinite(q).any() else float("nan"),
         "alignment": A.as_dict(),
+        "headline": headline(a.errors, vis),
     }
     if eul is not None:
         summary["mae_rpy_deg"] = _vec(mean_absolute_error(eul))

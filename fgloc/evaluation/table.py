@@ -10,7 +10,9 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-from fgloc.evaluation.metrics import associate, evaluate_associated, share_inside_3sigma
+import numpy as np
+
+from fgloc.evaluation.metrics import associate, evaluate_associated, format_headline, headline, share_inside_3sigma
 from fgloc.flight.outputs import json_safe
 from fgloc.frames import quat_to_matrix
 
@@ -43,7 +45,9 @@ def accuracy(trajectory, groundtruth, max_dt: float | None = None) -> dict[str, 
     pitch_deg, roll_deg`` (mean |Euler error| of R_L_B, degrees; NaN without ground-truth
     attitude), all over the frames with landmarks in view (the thesis's rule), plus
     ``frames_evaluated``, ``frames_with_landmarks_evaluated`` and
-    ``share_inside_3sigma_xyz`` (share of those frames whose error is within 3 sigma).
+    ``share_inside_3sigma_xyz`` (share of those frames whose error is within 3 sigma) and
+    ``headline`` (:func:`~fgloc.evaluation.metrics.headline`: the 3-D RMSE over the frames
+    with landmarks in view, and over all frames).
     Plain floats, ready for JSON (NaN becomes ``None``).
     """
     if max_dt is None:
@@ -53,13 +57,14 @@ def accuracy(trajectory, groundtruth, max_dt: float | None = None) -> dict[str, 
     nan = float("nan")
     out: dict[str, Any] = {k: nan for k, _, _ in COLUMNS}
     out.update(frames_evaluated=int(len(i_est)), frames_with_landmarks_evaluated=0,
-               share_inside_3sigma_xyz=[nan, nan, nan])
+               share_inside_3sigma_xyz=[nan, nan, nan], headline=headline(np.zeros(0), np.zeros(0, bool)))
     if len(i_est) == 0:
         return json_safe(out)
     R_ref = None if groundtruth.q_L_B is None else quat_to_matrix(groundtruth.q_L_B)
     ev = evaluate_associated(trajectory, i_ref, i_est, groundtruth.p_L, R_ref)   # the report's figures
     vis = ev.with_landmarks
     out["frames_with_landmarks_evaluated"] = int(vis.sum())
+    out["headline"] = ev.summary["headline"]
     if not vis.any():
         return json_safe(out)
     s = ev.summary
@@ -95,4 +100,7 @@ def format_table(results: Mapping[str, Mapping[str, Any]],
         lines.append(f"{name:<{name_w}}  " + "  ".join(cells))
     lines.append("position: mean |error| per L axis over frames with landmarks in view; "
                  "attitude: mean |Z-Y-X Euler error| of R_L_B")
+    for name, r in results.items():
+        if isinstance(r.get("headline"), Mapping):
+            lines.append(f"{name}: {format_headline(r['headline'])}")
     return "\n".join(lines)

@@ -35,7 +35,8 @@ class PoseSeries:
     """Timed poses read from a file.
 
     t : (n,) seconds, non-decreasing; p : (n, 3) metres; R : (n, 3, 3) or None;
-    sigma : (n, 3) 1-sigma per axis, metres, or None; path, format : where it came from.
+    sigma : (n, 3) 1-sigma per axis, metres, or None; path, format : where it came from;
+    in_view : (n,) bool, a landmark was in view (trajectory.csv ``landmarks_in_view``), or None.
     """
 
     t: np.ndarray
@@ -44,6 +45,7 @@ class PoseSeries:
     sigma: np.ndarray | None
     path: Path
     format: str
+    in_view: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -165,10 +167,32 @@ def read_poses(path: str | Path, format: str | None = None) -> PoseSeries:
     t = v[:, col["t"]]
     _check_time(path, t, nos)
     p = v[:, [col["x"], col["y"], col["z"]]]
-    R = sigma = None
+    R = sigma = in_view = None
     if fmt == "trajectory":
         R = euler_zyx_to_matrix(v[:, col["roll"]], v[:, col["pitch"]], v[:, col["yaw"]])
         sigma = v[:, [col["sigma_x"], col["sigma_y"], col["sigma_z"]]]
+        if "landmarks_in_view" in col:
+            in_view = v[:, col["landmarks_in_view"]] > 0
     elif all(k in col for k in ("qx", "qy", "qz", "qw")):
         R = _quat(path, v[:, [col["qx"], col["qy"], col["qz"], col["qw"]]], nos)
-    return PoseSeries(t, p, R, sigma, path, fmt)
+    return PoseSeries(t, p, R, sigma, path, fmt, in_view)
+
+
+def landmarks_in_view(poses: PoseSeries) -> np.ndarray | None:
+    """Which poses had a landmark in view: the file's own ``landmarks_in_view`` column, or,
+    for an estimator's trajectory.tum, that of the trajectory.csv beside it (spec section 4)
+    when its times are the same; None when nothing says."""
+    if poses.in_view is not None:
+        return poses.in_view
+    if poses.format != "tum":
+        return None
+    beside = poses.path.with_name("trajectory.csv")
+    if not beside.is_file():
+        return None
+    try:
+        other = read_poses(beside)
+    except (FlightFormatError, ValueError):
+        return None
+    if other.in_view is None or len(other) != len(poses) or not np.allclose(other.t, poses.t, rtol=0, atol=1e-6):
+        return None
+    return other.in_view
