@@ -104,3 +104,23 @@ def test_detect_skips_an_image_that_is_a_fifo(rendered, tmp_path):
     os.mkfifo(img)
     report = pipeline.detect_flight(root, workers=1, progress=False, force=True)   # would block on the FIFO
     assert report.skipped["unreadable"] == 1 and report.used == 5
+
+
+@pytest.mark.parametrize("argv,dest,value", [
+    (["import-reference", "x.pos", "--flight", "f", "--origin", "-35.36,149.16,580"], "origin", "-35.36,149.16,580"),
+    (["import-reference", "x.pos", "--flight", "f", "--o-la", "-0.3", "--lever-arm", "-0.1,0,0.2"], "o_la", -0.3),
+    (["import-reference", "x.pos", "--flight", "f", "--lever-arm", "-0.1,0,0.2"], "lever_arm", "-0.1,0,0.2"),
+    (["import-images", "src", "--out", "o", "--utc-offset", "-05:00"], "utc_offset", "-05:00"),
+    (["evaluate", "a", "b", "--offset", "-1e-3"], "offset", -0.001),
+    (["evaluate", "a", "b", "--offset", "-.5"], "offset", -0.5),
+])
+def test_negative_numbers_are_values_in_every_option(argv, dest, value):
+    from fgloc.cli import build_parser
+    assert getattr(build_parser().parse_args(argv), dest) == value
+
+
+def test_a_dash_word_is_still_an_option(capsys):
+    from fgloc.cli import build_parser
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["evaluate", "a", "b", "--offset", "-x"])
+    assert "expected one argument" in capsys.readouterr().err

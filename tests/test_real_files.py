@@ -222,3 +222,22 @@ def test_calibration_photos_calibrate_and_the_exif_photos_end_in_one_line(tmp_pa
     code, _, err = fgloc(capsys, "calibrate", str(_need(EXIF) / "*.jpg"), "--pattern", "9x6", "--square", "0.025",
                          "--out", tmp_path / "exif.yaml")
     assert code == 1 and not (tmp_path / "exif.yaml").exists()
+
+
+def test_every_log_and_trajectory_through_import_reference(tmp_path, capsys):
+    """Into a flight of the real photo sequence (EXIF times in a stated zone): no real log
+    holds an RTK fix, no real trajectory shares the photos' clock; each says so in one line."""
+    src = tmp_path / "photos"
+    src.mkdir()
+    for n in SEQUENCE:
+        shutil.copy(_need(EXIF / n), src / n)
+    root = tmp_path / "flight"
+    code, _, _ = fgloc(capsys, "import-images", src, "--out", root, "--times", "exif", "--utc-offset", "-03:00",
+                       "--no-progress")
+    assert code == 0 and "time_origin_unix" in (root / "flight.yaml").read_text()
+    _flight_files(capsys, root, t_end=600.0)
+    for f in [MAVLINK / n for n in LOGS] + [TRAJ / n for n in _names(TRAJ, "*.txt") + _names(TRAJ, "*.csv")]:
+        code, _, err = fgloc(capsys, "import-reference", f, "--flight", root, "--origin", "-35.36,149.16,580",
+                             "--o-la", "-0.3", "--out", tmp_path / "gt.csv")
+        assert code == 1 and f.name in _error(err), err
+        assert not (tmp_path / "gt.csv").exists()

@@ -63,10 +63,18 @@ def test_rtklib_track_with_lever_arm_back_into_L(flight, tmp_path, capsys):
     t_unix = np.round((T0 + tr.t) * 1000) / 1000                # .pos resolution: 1 ms
     pos = _pos_file(tmp_path / "rover.pos", t_unix, _to_lla(ant, tr.o_la), q)
     out = tmp_path / "gt.csv"
-    assert main(["import-reference", str(pos), "--flight", str(root),
-                 f"--origin={math.degrees(ORIGIN[0])!r},{math.degrees(ORIGIN[1])!r},{float(ORIGIN[2])!r}", "--o-la", repr(float(tr.o_la)),
-                 "--lever-arm", ",".join(repr(float(v)) for v in lever), "--out", str(out)]) == 0
-    assert "3 of" in capsys.readouterr().out
+    # a southern latitude as its own argument: a value, not an option
+    origin = ["--origin", f"{math.degrees(ORIGIN[0])!r},{math.degrees(ORIGIN[1])!r},{float(ORIGIN[2])!r}"]
+    assert origin[1].startswith("-")
+    assert main(["import-reference", str(pos), "--flight", str(root), *origin, "--o-la", repr(float(tr.o_la)),
+                 "--lever-arm", ",".join(repr(float(v)) for v in lever), "--out", str(tmp_path / "dropped.csv")]) == 0
+    said = capsys.readouterr().out
+    assert f"dropped 3 of {len(tr.t)} rows without an RTK fixed solution: 3 float (2)" in said
+    dropped = read_groundtruth(tmp_path / "dropped.csv")
+    assert len(dropped.t) == len(tr.t) - 3
+    assert main(["import-reference", str(pos), "--flight", str(root), *origin, "--o-la", repr(float(tr.o_la)),
+                 "--lever-arm", ",".join(repr(float(v)) for v in lever), "--out", str(out), "--keep-unfixed"]) == 0
+    assert f"3 of {len(tr.t)} rows without an RTK fixed solution kept" in capsys.readouterr().out
     gt = read_groundtruth(out)                                   # the spec's reader takes it
     inside = np.isin(np.round(gt.t, 3), np.round(t_unix - T0, 3))
     assert inside.all()
@@ -78,8 +86,69 @@ def test_rtklib_track_with_lever_arm_back_into_L(flight, tmp_path, capsys):
     assert text[0] == "t,x,y,z,fixed,quality"
     fixed = np.array([int(l.split(",")[4]) for l in text[1:]])
     assert (fixed == 0).sum() == int(np.isin(i, [3, 4, 10]).sum())
-    _, only = import_reference(pos, root, ORIGIN, tr.o_la, lever_arm_B=lever, fixed_only=True, out=tmp_path / "f.csv")
+    _, only = import_reference(pos, root, ORIGIN, tr.o_la, lever_arm_B=lever, out=tmp_path / "f.csv")
     assert only.fixed.all() and len(only.t) == len(gt.t) - (fixed == 0).sum()
+    np.testing.assert_allclose(only.p_L, dropped.p_L, atol=1e-9)
+
+
+def test_a_reference_that_does_not_fit_the_flight_is_refused(flight, tmp_path, capsys):
+    res, root = flight
+    tr = res.truth
+    lla = _to_lla(tr.p_L, tr.o_la)
+    t_unix = np.round((T0 + tr.t) * 1000) / 1000
+    far = ORIGIN + [math.radians(0.5), 0.0, 0.0]                 # 55 km north of the data
+    pos = _pos_file(tmp_path / "rover.pos", t_unix, lla, np.ones(len(tr.t), int))
+    out = tmp_path / "gt.csv"
+    with pytest.raises(FglocError, match=r"rover.pos: the reference lies 5\d.\d km from L's origin"):
+        import_reference(pos, root, far, tr.o_la, out=out)
+    years = _pos_file(tmp_path / "old.pos", t_unix - 3 * 365.25 * 86400, lla, np.ones(len(tr.t), int))
+    assert main(["import-reference", str(years), "--flight", str(root), "--origin",
+                 ",".join(repr(float(v)) for v in (math.degrees(ORIGIN[0]), math.degrees(ORIGIN[1]), ORIGIN[2])),
+                 "--o-la", repr(float(tr.o_la)), "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "old.pos" in err and "3.0 years before the flight's frames" in err
+    assert not out.exists()                                      # nothing written
+
+
+def test_dataflash_fix_types_are_named_when_no_row_is_fixed(tmp_path):
+    w = DataFlashWriter()
+    w.define("GPS", "QBBIHfffLLf", "TimeUS,I,Status,GMS,GWk,Spd,GCrs,VZ,Lat,Lng,Alt")
+    for k, status in enumerate((1, 1, 3, 5)):
+        w.write("GPS", 1_000_000 * (k + 1), 0, status, 300_000_000 + 200 * k, 2350, 0.0, 0.0, 0.0, -33.93, 18.86, 120.0)
+    log = w.save(tmp_path / "nofix.bin")
+    from fgloc.reference import reference_in_L
+    with pytest.raises(FglocError, match=r"nofix.bin GPS: no RTK fixed solution among its 4 rows "
+                                         r"\(2 no fix \(1\), 1 3D fix \(3\), 1 RTK float \(5\)\)"):
+        reference_in_L(read_log_gps(log), ORIGIN, 0.0, T0)
+
+
+@pytest.mark.parametrize("fmt", ["tum", "csv"])
+def test_poses_in_L_as_tum_or_csv_back_as_groundtruth(flight, tmp_path, capsys, fmt):
+    from fgloc.frames import matrix_to_quat
+    res, root = flight
+    tr = res.truth
+    q = matrix_to_quat(tr.R_L_B)
+    if fmt == "tum":                                             # evo's layout, Unix times
+        src = tmp_path / "ref.tum"
+        src.write_text("".join(" ".join(repr(float(v)) for v in (T0 + t, *p, *a)) + "\n"
+                               for t, p, a in zip(tr.t, tr.p_L, q)))
+    else:                                                        # groundtruth.csv's layout, camera clock
+        src = tmp_path / "ref.csv"
+        src.write_text("t,x,y,z\n" + "".join(",".join(repr(float(v)) for v in (t, *p)) + "\n"
+                                               for t, p in zip(tr.t, tr.p_L)))
+    out = tmp_path / "gt.csv"
+    assert main(["import-reference", str(src), "--flight", str(root), "--out", str(out)]) == 0
+    assert f"{len(tr.t)} rows" in capsys.readouterr().out
+    gt = read_groundtruth(out)
+    np.testing.assert_allclose(gt.t, tr.t, atol=1e-6)            # T0 + t in a double: microseconds
+    np.testing.assert_allclose(gt.p_L, tr.p_L, atol=1e-12)
+    assert (gt.q_L_B is not None) == (fmt == "tum")
+    # a lever arm moves each pose along its own orientation
+    if fmt == "tum":
+        lever = np.array([0.0, 0.0, 0.2])
+        assert main(["import-reference", str(src), "--flight", str(root), "--out", str(out),
+                     "--lever-arm", "0,0,0.2"]) == 0
+        np.testing.assert_allclose(read_groundtruth(out).p_L, tr.p_L - tr.R_L_B @ lever, atol=1e-9)
 
 
 def test_dataflash_gps_rtk_status(tmp_path):
@@ -98,8 +167,11 @@ def test_dataflash_gps_rtk_status(tmp_path):
     gps_epoch = calendar.timegm((1980, 1, 6, 0, 0, 0, 0, 0, 0))
     np.testing.assert_allclose(track.t_unix, gps_epoch + week * 604800 + (ms0 + 200 * np.arange(4)) / 1000 - 18)
     from fgloc.reference import reference_in_L
-    ref = reference_in_L(track, ORIGIN, 0.2, T0)
-    np.testing.assert_allclose(ref.p_L, p_L, atol=0.02)             # Lat/Lng logged to 1e-7 degrees
+    ref = reference_in_L(track, ORIGIN, 0.2, T0)                     # the RTK float row dropped
+    np.testing.assert_allclose(ref.p_L, p_L[[0, 1, 3]], atol=0.02)  # Lat/Lng logged to 1e-7 degrees
+    assert "dropped 1 of 4 rows without an RTK fixed solution: 1 RTK float (5)" in ref.notes
+    kept = reference_in_L(track, ORIGIN, 0.2, T0, fixed_only=False)
+    np.testing.assert_allclose(kept.p_L, p_L, atol=0.02)
     assert not read_log_gps(log, instance=1).fixed.any()
 
 

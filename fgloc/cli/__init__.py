@@ -20,6 +20,7 @@ import importlib
 import json
 import os
 import pkgutil
+import re
 import sys
 
 from fgloc import __version__
@@ -52,8 +53,23 @@ def emit_json(summary) -> None:
     print(json.dumps(json_safe(summary), indent=2, allow_nan=False))
 
 
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse that reads a value starting with a minus sign and a digit as a value, not an
+    option, wherever it stands: ``--origin -35.36,149.16,580`` (a southern latitude),
+    ``--o-la -0.3``, ``--utc-offset -05:00``, ``--lever-arm -0.1,0,0.2``.  (argparse itself
+    takes only a lone ``-35.36`` as a number.)  Every sub-command's parser is one too."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_VALUE
+
+
+#: A token that is a value: a minus sign, then a number, a list of numbers or a clock time.
+NEGATIVE_VALUE = re.compile(r"^-\.?\d[\d.,:eE+\-]*$")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="fgloc",
         description="Localise a multi-rotor from a downward camera, printed landmarks and telemetry.",
     )
