@@ -128,3 +128,22 @@ def test_smooth_and_ukf_print_what_detection_did(tmp_path, capsys):
     assert (f"{n - 1} of {n} frames used (0 from the cache), 1 skipped (1 unreadable); "
             f"{len(det.frame) - n_gone} detections") in lines[0]
     assert f"unknown ids: {gone} x{n_gone};" in lines[0]
+
+
+def test_no_calibration_writes_its_own_folder_and_the_report_finds_both(foreign, capsys):
+    import shutil
+    root, _ = foreign
+    out = root / "out"
+    shutil.rmtree(out, ignore_errors=True)
+    assert main(["smooth", str(root), "--no-progress", "--no-plots"]) == 0
+    calibrated = (out / "smoother-batch" / "trajectory.csv").read_text()
+    assert main(["smooth", str(root), "--no-progress", "--no-plots", "--no-calibration"]) == 0
+    assert "smoother-batch-nocal: 25 frames" in capsys.readouterr().out
+    assert (out / "smoother-batch" / "trajectory.csv").read_text() == calibrated      # left alone
+    nocal = json.loads((out / "smoother-batch-nocal" / "summary.json").read_text())
+    assert nocal["estimator"] == "smoother-batch-nocal" and nocal["calibration_enabled"] is False
+    assert json.loads((out / "smoother-batch" / "summary.json").read_text())["calibration_enabled"] is True
+    assert main(["report", str(root), "--no-progress", "--no-ukf", "--smoother"]) == 0
+    # the noise-free flight gives both the same trajectory: shown once, under both names
+    html = (out / "report" / "report.html").read_text()
+    assert "smoother-batch-nocal" in html

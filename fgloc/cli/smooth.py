@@ -28,7 +28,8 @@ def register(subparsers) -> None:
                    help="landmark noise model (default: measurement.model of the config)")
     p.add_argument("--no-calibration", action="store_true",
                    help="do not calibrate the flight's constants (time offset, velocity latency, camera "
-                   "misalignment, landmark positions, rolling shutter): the declared values are taken as true")
+                   "misalignment, landmark positions, rolling shutter): the declared values are taken as true; "
+                   "writes FLIGHT/out/smoother-<mode>-nocal/ (the calibrated run's folder is left alone)")
     p.add_argument("--estimate-readout", action="store_true",
                    help="refine the rolling shutter's readout_time of camera.yaml as well")
     p.add_argument("--calibration", type=Path, default=None, metavar="SUMMARY",
@@ -39,11 +40,17 @@ def register(subparsers) -> None:
     p.add_argument("--config", default=None, metavar="FILE",
                    help="YAML file with a 'smoother:' section (default: bundled configs/smoother.yaml)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="output folder (default FLIGHT/out/smoother-<mode>/)")
+                   help="output folder (default FLIGHT/out/smoother-<mode>/, with --no-calibration "
+                        "FLIGHT/out/smoother-<mode>-nocal/)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
     add_json_flag(p)
     p.set_defaults(func=run)
+
+
+#: Appended to the estimator's name (and so its output folder, ``FLIGHT/out/smoother-batch-nocal/``)
+#: by ``--no-calibration``.
+NO_CALIBRATION_SUFFIX = "-nocal"
 
 
 def run(args) -> int:
@@ -78,9 +85,12 @@ def run(args) -> int:
     if args.lag is not None and not args.lag > 0:
         raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")
     say = result_printer(args)                       # results: stdout, or stderr under --json
-    done = run_on_flight(args.flight,
-                         lambda flight: smooth(flight, cfg, mode=args.mode, lag=args.lag,
-                                               progress=not args.no_progress, calibration=start),
+    def estimate(flight):
+        traj = smooth(flight, cfg, mode=args.mode, lag=args.lag, progress=not args.no_progress, calibration=start)
+        # keyed by what produced it: the uncalibrated smoother's outputs never replace the calibrated ones
+        return dataclasses.replace(traj, estimator=traj.estimator + NO_CALIBRATION_SUFFIX) if args.no_calibration else traj
+
+    done = run_on_flight(args.flight, estimate,
                          out_dir=args.out, progress=not args.no_progress, plots=not args.no_plots,
                          on_detect=lambda report: status(f"smooth: {report.one_line()}"))
     traj, acc, out = done.trajectory, done.accuracy, done.out_dir
