@@ -16,9 +16,10 @@
 - **Kalibr camchain** (``cam0: {camera_model: pinhole, intrinsics: [fu, fv, pu, pv],
   distortion_model: radtan | equidistant, distortion_coeffs, resolution, T_cam_imu,
   timeshift_cam_imu}``).  ``T_cam_imu`` maps IMU-frame points into the camera:
-  ``p_C = T_cam_imu p_IMU``; the IMU frame is taken to be the autopilot's body frame, FRD
-  (how ArduPilot and PX4 report their IMU) unless ``imu_frame="flu"``, and the spec's body B
-  is FLU, so ``v_B = R_FRD_FLU^T (R_imu_cam v_C + t_imu_cam)``.  ``timeshift_cam_imu``
+  ``p_C = T_cam_imu p_IMU``; the IMU frame is read as ROS's REP-103 body frame (x forward,
+  y left, z up: the spec's body B, FLU), what Kalibr and ROS IMU drivers use, unless
+  ``imu_frame="frd"`` (an autopilot's own FRD body, ``v_B = R_FRD_FLU^T (R_imu_cam v_C +
+  t_imu_cam)``).  :func:`look_direction` says which way the result looks.  ``timeshift_cam_imu``
   (``t_imu = t_cam + shift``) is exactly flight.yaml's ``time_offset``.
 """
 from __future__ import annotations
@@ -295,7 +296,7 @@ def _imu_to_body(imu_frame: str) -> np.ndarray:
     raise ValueError(f"imu_frame: expected 'frd' or 'flu', got {imu_frame!r}")
 
 
-def read_kalibr(path, camera: str = "cam0", imu_frame: str = "frd") -> CameraImport:
+def read_kalibr(path, camera: str = "cam0", imu_frame: str = "flu") -> CameraImport:
     """A Kalibr camchain (pinhole-radtan or pinhole-equidistant) -> :class:`CameraImport`."""
     path = Path(path)
     d = _load_yaml(path)
@@ -340,7 +341,7 @@ def read_kalibr(path, camera: str = "cam0", imu_frame: str = "frd") -> CameraImp
     return CameraImport(cam, shift, has, tuple(notes))
 
 
-def kalibr_text(camera: Camera, time_offset: float = 0.0, imu_frame: str = "frd", name: str = "cam0") -> str:
+def kalibr_text(camera: Camera, time_offset: float = 0.0, imu_frame: str = "flu", name: str = "cam0") -> str:
     """camera.yaml -> a Kalibr camchain with one camera."""
     K = np.asarray(camera.K, float)
     if abs(K[0, 1]) > 0:
@@ -368,9 +369,17 @@ def kalibr_text(camera: Camera, time_offset: float = 0.0, imu_frame: str = "frd"
     return yaml.safe_dump(d, sort_keys=False, default_flow_style=None)
 
 
+def look_direction(camera: Camera) -> tuple[np.ndarray, float]:
+    """The optical axis (camera z) in the body frame B (FLU, spec section 1) and its angle
+    from straight down, degrees: (axis (3,), angle); a downward camera is near 0, one that
+    looks up beyond 90."""
+    axis = np.asarray(camera.R_body_camera, float)[:, 2]
+    return axis, float(np.degrees(np.arccos(np.clip(-axis[2], -1.0, 1.0))))
+
+
 # --------------------------------------------------------------------------- entry points
 def import_camera(path, fmt: str | None = None, mounting: Camera | None = None, kalibr_camera: str = "cam0",
-                  imu_frame: str = "frd") -> CameraImport:
+                  imu_frame: str = "flu") -> CameraImport:
     """Read another tool's calibration file (``fmt`` None: recognised from its contents).
     ``mounting``: a camera whose R_body_camera / t_body_camera replace the file's (or the
     thesis mounting, when the file has none)."""
@@ -397,7 +406,7 @@ def import_camera(path, fmt: str | None = None, mounting: Camera | None = None, 
     return replace(res, notes=tuple(notes))
 
 
-def export_camera(camera: Camera, fmt: str, path, time_offset: float = 0.0, imu_frame: str = "frd") -> Path:
+def export_camera(camera: Camera, fmt: str, path, time_offset: float = 0.0, imu_frame: str = "flu") -> Path:
     """Write camera.yaml's content as ``fmt`` (ros, opencv, kalibr) to ``path``, atomically."""
     if fmt == "ros":
         return write_text(path, ros_text(camera))

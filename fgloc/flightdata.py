@@ -30,6 +30,8 @@ class Camera:
     distortion_model: str = "plumb_bob"  # plumb_bob (k1, k2, p1, p2[, k3..]) or equidistant (k1..k4)
     readout_time: float = 0.0            # s from row 0 to the last row (0: global shutter)
     exposure_time: float | None = None   # s, for motion blur; None when not known
+    intrinsics_sigma: np.ndarray | None = None  # (4 + len(dist),) 1 sigma of fx, fy, cx, cy, then each dist
+                                                 # coefficient (spec v3): the calibration's own; None: unknown
 
     def row_time(self, v) -> np.ndarray:
         """Seconds after the frame stamp at which pixel row ``v`` (pixels from the top) was

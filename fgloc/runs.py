@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+import numpy as np
+
 from fgloc.atomic import atomic_folder, write_text
 from fgloc.errors import FglocError
 from fgloc.evaluation.table import THESIS_TABLE_6_2, accuracy, format_table
@@ -121,12 +123,45 @@ def _fingerprint_or_none(flight) -> str | None:
         return None
 
 
+#: The lens an estimator refined, as a camera.yaml (beside its summary.json).
+REFINED_CAMERA = "camera_refined.yaml"
+
+
+def refined_camera(camera, calibration: dict | None):
+    """camera.yaml's :class:`~fgloc.flightdata.Camera` with the lens a run refined
+    (``calibration`` of its summary.json: ``intrinsics`` and their posterior
+    ``intrinsics_sigma``; a refined ``readout_time`` too), or None when the run refined no
+    lens.  Coefficients the run held keep camera.yaml's value and sigma (0 when it has none)."""
+    from fgloc.camera import INTRINSICS, with_intrinsics
+
+    cal = calibration or {}
+    lens, post = cal.get("intrinsics"), cal.get("intrinsics_sigma")
+    if not isinstance(lens, dict) or not isinstance(post, dict):
+        return None
+    refined = with_intrinsics(camera, [float(lens[k]) for k in INTRINSICS])
+    n = len(np.ravel(camera.dist))
+    sigma = (np.zeros(4 + n) if camera.intrinsics_sigma is None
+             else np.array(camera.intrinsics_sigma, float))
+    sigma[:4] = [float(post[k]) for k in INTRINSICS[:4]]
+    m = min(4, n)
+    sigma[4:4 + m] = [float(post[k]) for k in INTRINSICS[4:4 + m]]
+    out = dataclasses.replace(camera, K=refined.K, dist=refined.dist[:n], intrinsics_sigma=sigma)
+    if isinstance(cal.get("readout_time"), (int, float)) and "readout_time_sigma" in cal:
+        out = dataclasses.replace(out, readout_time=float(cal["readout_time"]))
+    return out
+
+
 def _write_run_files(flight, trajectory, folder: Path, fingerprint: str | None):
+    from fgloc.flight import write_camera
+
     acc = accuracy(trajectory, flight.groundtruth) if flight.groundtruth is not None else None
     summary = estimator_summary(trajectory, flight, acc)
     if fingerprint is not None:
         summary["input_fingerprint"] = fingerprint
     write_estimator_outputs(trajectory, folder, summary)
+    camera = refined_camera(flight.camera, (getattr(trajectory, "info", None) or {}).get("calibration"))
+    if camera is not None:
+        write_camera(camera, Path(folder) / REFINED_CAMERA)
     return summary, acc
 
 

@@ -138,7 +138,7 @@ def test_kalibr_camchain_mounting_and_timeshift(tmp_path):
         "distortion_model": "equidistant", "distortion_coeffs": [-0.0025, 0.0106, -0.0089, 0.0029],
         "resolution": [752, 480], "T_cam_imu": T, "timeshift_cam_imu": -0.0167, "rostopic": "/cam0/image_raw",
         "cam_overlaps": []}}))
-    res = import_camera(p)
+    res = import_camera(p, imu_frame="frd")
     cam = res.camera
     assert cam.distortion_model == "equidistant" and res.time_offset == -0.0167
     np.testing.assert_allclose(cam.K, [[461.6, 0, 363.0], [0, 460.3, 248.1], [0, 0, 1]])
@@ -148,6 +148,27 @@ def test_kalibr_camchain_mounting_and_timeshift(tmp_path):
     p_frd = R.T @ (v_C - t)
     p_flu = p_frd * [1, -1, -1]
     np.testing.assert_allclose(cam.R_body_camera @ v_C + cam.t_body_camera, p_flu, atol=1e-12)
+    # by default the IMU frame is ROS's REP-103 (x forward, y left, z up): B itself
+    rep = import_camera(p).camera
+    np.testing.assert_allclose(rep.R_body_camera @ v_C + rep.t_body_camera, p_frd, atol=1e-12)
+
+
+def test_kalibr_import_says_which_way_the_camera_looks(tmp_path, capsys):
+    """A downward camera in a REP-103 IMU frame (camera z = -z_IMU): read as REP-103 it looks
+    down; read as FRD it looks up, and the import warns."""
+    p = tmp_path / "camchain.yaml"
+    T = [[0.0, 1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    p.write_text(yaml.safe_dump({"cam0": {
+        "camera_model": "pinhole", "intrinsics": [461.6, 460.3, 363.0, 248.1], "distortion_model": "radtan",
+        "distortion_coeffs": [0.0, 0.0, 0.0, 0.0], "resolution": [752, 480], "T_cam_imu": T}}))
+    assert main(["camera", "import", str(p), "--out", str(tmp_path / "down.yaml")]) == 0
+    out, err = capsys.readouterr()
+    assert "0.0 deg from straight down" in out and "warning" not in err
+    np.testing.assert_allclose(read_camera(tmp_path / "down.yaml").R_body_camera[:, 2], [0, 0, -1], atol=1e-12)
+    assert main(["camera", "import", str(p), "--out", str(tmp_path / "up.yaml"), "--imu-frame", "frd"]) == 0
+    out, err = capsys.readouterr()
+    assert "180.0 deg from straight down" in out
+    assert "warning" in err and "looks up" in err and "--imu-frame flu" in err
 
 
 def test_cli_import_export_and_bad_files(tmp_path, capsys):

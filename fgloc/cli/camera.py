@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fgloc.cli import status
+
 _FORMATS = ("ros", "opencv", "kalibr")
 
 
@@ -22,21 +24,23 @@ def register(subparsers) -> None:
     im.add_argument("--mounting", type=Path, default=None,
                     help="camera.yaml whose R_body_camera / t_body_camera to use (default: the file's, else the thesis's)")
     im.add_argument("--kalibr-camera", default="cam0", help="which camera of a camchain (default cam0)")
-    im.add_argument("--imu-frame", choices=("frd", "flu"), default="frd",
-                    help="axes of Kalibr's IMU frame (default frd: the autopilot's body frame)")
+    im.add_argument("--imu-frame", choices=("frd", "flu"), default="flu",
+                    help="axes of Kalibr's IMU frame (default flu: ROS REP-103, x forward, y left, z up; "
+                         "frd: an autopilot's own body frame)")
     im.set_defaults(func=run_import)
     ex = sub.add_parser("export", help="camera.yaml -> another tool's calibration file")
     ex.add_argument("camera", type=Path, help="camera.yaml")
     ex.add_argument("--format", choices=_FORMATS, required=True)
     ex.add_argument("--out", type=Path, required=True, help="file to write")
     ex.add_argument("--time-offset", type=float, default=0.0, help="Kalibr timeshift_cam_imu to write, s (default 0)")
-    ex.add_argument("--imu-frame", choices=("frd", "flu"), default="frd", help="axes of Kalibr's IMU frame")
+    ex.add_argument("--imu-frame", choices=("frd", "flu"), default="flu",
+                    help="axes of Kalibr's IMU frame (default flu: ROS REP-103; frd: an autopilot's)")
     ex.set_defaults(func=run_export)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
 def run_import(args) -> int:
-    from fgloc.camera_formats import import_camera
+    from fgloc.camera_formats import import_camera, look_direction
     from fgloc.flight import read_camera, write_camera
 
     mounting = read_camera(args.mounting) if args.mounting else None
@@ -47,6 +51,14 @@ def run_import(args) -> int:
           f"fx {cam.K[0, 0]:.3f} fy {cam.K[1, 1]:.3f}")
     for line in res.notes:
         print(f"  {line}")
+    axis, down = look_direction(cam)
+    print(f"  camera looks along [{axis[0]:+.3f}, {axis[1]:+.3f}, {axis[2]:+.3f}] in the body (FLU), "
+          f"{down:.1f} deg from straight down")
+    if axis[2] > 0:
+        status(f"camera import: warning: {args.out}: the camera looks up ({down:.1f} deg from straight down)"
+               + (f"; was the IMU frame {'FRD' if args.imu_frame == 'flu' else 'FLU'}? (--imu-frame "
+                  f"{'frd' if args.imu_frame == 'flu' else 'flu'})" if res.has_mounting and args.mounting is None
+                  else ""))
     if res.time_offset is not None:
         print(f"  timeshift_cam_imu {res.time_offset:.6f} s means flight.yaml time_offset: {res.time_offset!r}")
     return 0

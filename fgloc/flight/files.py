@@ -84,7 +84,8 @@ _ANGLE_TOL = 1e-6              # rad, slack on the angle ranges below (rounding 
 
 # --------------------------------------------------------------------------- camera.yaml
 CAMERA_KEYS = ("image_size", "K", "dist", "R_body_camera", "t_body_camera", "pixel_sigma",
-               "distortion_model", "readout_time", "exposure_time")
+               "distortion_model", "readout_time", "exposure_time", "intrinsics_sigma")
+INTRINSICS_SIGMA_KEYS = ("K", "dist")
 #: camera.yaml ``distortion_model`` (spec v2) -> the distortion vector lengths it accepts.
 DISTORTION_MODELS = {"plumb_bob": DIST_LENGTHS, "equidistant": (4,)}
 
@@ -145,8 +146,18 @@ def read_camera(path) -> Camera:
         raise y.error(("exposure_time",), f"expected seconds >= 0, got {exposure!r}")
     if exposure is not None:
         exposure = y.number(exposure, ("exposure_time",), hi=PLAUSIBLE["shutter"], unit="s")
+    lens_sigma = None
+    if d.get("intrinsics_sigma") is not None:
+        m = y.mapping(d["intrinsics_sigma"], ("intrinsics_sigma",), INTRINSICS_SIGMA_KEYS, INTRINSICS_SIGMA_KEYS)
+        s_K = y.vector(m["K"], ("intrinsics_sigma", "K"), 4, PLAUSIBLE["image_side"], "px")
+        s_d = y.vector(m["dist"], ("intrinsics_sigma", "dist"), sorted({len(d["dist"]), len(dist)}),
+                       PLAUSIBLE["distortion"])
+        for key, v in (("K", s_K), ("dist", s_d)):
+            if (v < 0).any():
+                raise y.error(("intrinsics_sigma", key), f"expected 1-sigmas >= 0, got {_show(m[key])}")
+        lens_sigma = np.r_[s_K, s_d, np.zeros(len(dist) - len(s_d))]    # k3 padded with dist: held, sigma 0
     return Camera(image_size=size, K=K, dist=dist, R_body_camera=R, t_body_camera=t, pixel_sigma=sigma,
-                  distortion_model=model, readout_time=readout, exposure_time=exposure)
+                  distortion_model=model, readout_time=readout, exposure_time=exposure, intrinsics_sigma=lens_sigma)
 
 
 def write_camera(camera: Camera, path) -> Path:
@@ -171,6 +182,15 @@ def write_camera(camera: Camera, path) -> Path:
         text += f"readout_time: {_yfloat(camera.readout_time)}\n"
     if camera.exposure_time is not None:
         text += f"exposure_time: {_yfloat(camera.exposure_time)}\n"
+    if camera.intrinsics_sigma is not None:
+        s = np.ravel(np.asarray(camera.intrinsics_sigma, float))
+        n = len(np.ravel(camera.dist))
+        if len(s) != 4 + n or not np.all(np.isfinite(s)) or (s < 0).any():
+            raise ValueError(f"Camera.intrinsics_sigma: expected {4 + n} finite 1-sigmas >= 0 (fx, fy, cx, cy, "
+                             f"then one per dist coefficient), got {s.tolist()}")
+        text += (f"intrinsics_sigma:                 # 1 sigma of the lens (spec v3)\n"
+                 f"  K: {_yvec(s[:4])}         # fx, fy, cx, cy in pixels\n"
+                 f"  dist: {_yvec(s[4:])}\n")
     return write_text(path, text)
 
 

@@ -339,7 +339,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
     if var.intrinsics:
         k0 = camera_model.intrinsics_vector(cam)
         values.insert(LENS, k0)
-        prior("intrinsics", LENS, k0, cal.intrinsics.prior_sigma, pinnable=False)
+        prior("intrinsics", LENS, k0, lens_prior_sigma(cam, cal.intrinsics.prior_sigma), pinnable=False)
     if var.readout:
         values.insert(READOUT, np.array([readout0]))
         prior("readout_time", READOUT, [readout0], [rs.readout_prior_sigma])
@@ -504,6 +504,21 @@ def _rpy(R_ned_frd):
     from fgloc.frames import matrix_to_euler_zyx
     roll, pitch, yaw = matrix_to_euler_zyx(R_ned_frd)
     return roll, pitch, yaw
+
+
+def lens_prior_sigma(camera, configured) -> np.ndarray:
+    """(8,) the lens prior's 1-sigma of :data:`fgloc.camera.INTRINSICS`: camera.yaml's
+    ``intrinsics_sigma`` (the calibration's own, spec v3) when it has one, else the config's
+    ``calibration.intrinsics.prior_sigma``.  A coefficient the calibration held (sigma 0, e.g.
+    a fixed tangential term) keeps a thousandth of the configured sigma: held, not infinitely
+    certain."""
+    configured = np.asarray(configured, float)
+    own = getattr(camera, "intrinsics_sigma", None)
+    if own is None:
+        return configured
+    own = np.asarray(own, float).ravel()[:len(configured)]
+    own = np.r_[own, configured[len(own):]]
+    return np.maximum(own, 1e-3 * configured)
 
 
 def _carried_sigmas(start: dict) -> dict[str, np.ndarray]:

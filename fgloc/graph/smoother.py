@@ -411,6 +411,7 @@ def _calibration(prob: Problem, values, marginal, pinned: dict | None = None) ->
         out["intrinsics"] = dict(zip(INTRINSICS, (float(v) for v in k)))
         out["intrinsics_change"] = dict(zip(INTRINSICS, (float(v) for v in k - k0)))
         out["intrinsics_sigma"] = dict(zip(INTRINSICS, (float(v) for v in sig(LENS))))
+        out["intrinsics_prior_sigma"] = dict(zip(INTRINSICS, (float(v) for v in prob.constants["intrinsics"].sigma)))
     if var.landmark_keys:
         out["landmark_offsets"] = {str(i): [float(v) for v in values.atPoint3(key) - prob.initial.atPoint3(key)]
                                    for i, key in var.landmark_keys.items()}

@@ -115,6 +115,25 @@ def board_points(pattern: tuple[int, int], square: float) -> np.ndarray:
     return obj
 
 
+#: How many of the views that show the board are searched for a larger one.
+LARGER_BOARD_VIEWS = 3
+
+
+def larger_board(paths, pattern: tuple[int, int]) -> tuple[tuple[int, int], Path] | None:
+    """The first ``pattern`` grown by one inner corner in either dimension that
+    ``cv2.findChessboardCorners`` also finds in one of ``paths`` (views where ``pattern``
+    was found), with that view; None when the board is no larger than ``pattern``."""
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+    for path in paths:
+        gray, _ = _read_gray(Path(path))
+        if gray is None:
+            continue
+        for bigger in ((pattern[0] + 1, pattern[1]), (pattern[0], pattern[1] + 1)):
+            if cv2.findChessboardCorners(gray, bigger, flags=flags)[0]:
+                return bigger, Path(path)
+    return None
+
+
 def find_board(gray: np.ndarray, pattern: tuple[int, int]) -> np.ndarray | None:
     """(n, 2) float32 sub-pixel inner corners of a ``pattern`` board in ``gray``, or None."""
     flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
@@ -195,6 +214,13 @@ def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float =
             f"calibration needs at least {MIN_VIEWS} images showing the {pattern[0]}x{pattern[1]} board; "
             f"got {len(used)} of {len(paths)} ({len(not_found)} without the board, {len(skipped)} unreadable "
             f"or of another size)")
+    larger = larger_board(used[:LARGER_BOARD_VIEWS], pattern)
+    if larger is not None:
+        bigger, where = larger
+        raise VisionError(
+            f"{where}: the photos hold a larger board than --pattern {pattern[0]}x{pattern[1]} (a "
+            f"{bigger[0]}x{bigger[1]} board of inner corners is found too): OpenCV would fit a sub-board of it, "
+            f"with a deceptively low RMS; give --pattern {bigger[0]}x{bigger[1]}")
     intrinsics_sigma = None
     if model == "equidistant":
         flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
@@ -214,9 +240,12 @@ def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float =
         dist = np.asarray(dist, float).ravel()[:5].copy()
         std_in = np.asarray(std_in, float).ravel()          # fx fy cx cy k1 k2 p1 p2 k3 ...
         intrinsics_sigma = tuple(float(v) for v in std_in[:8])
+    # camera.yaml carries what the flight's uncertainty rests on: the corner noise (the RMS
+    # reprojection error) and, where OpenCV gives it, the lens's own 1-sigma (spec v3)
+    lens_sigma = None if intrinsics_sigma is None else np.asarray(std_in[:4 + len(dist)], float)
     camera = Camera(image_size=(int(size[0]), int(size[1])), K=np.asarray(K, float), dist=dist,
                     R_body_camera=np.asarray(R_body_camera, float), t_body_camera=np.asarray(t_body_camera, float),
-                    distortion_model=model)
+                    distortion_model=model, pixel_sigma=float(rms), intrinsics_sigma=lens_sigma)
     views, corners, residuals = [], [], []
     for path, ip, rv, tv in zip(used, image_points, rvecs, tvecs):
         R, _ = cv2.Rodrigues(np.asarray(rv, float))
@@ -246,7 +275,7 @@ def report_lines(result: CalibrationResult) -> list[str]:
         + " ".join(f"{v:.6g}" for v in c.dist),
     ]
     if result.intrinsics_sigma is not None:
-        lines.append("1-sigma fx fy cx cy k1 k2 p1 p2 (the smoother's calibration.intrinsics.prior_sigma): "
+        lines.append("1-sigma fx fy cx cy k1 k2 p1 p2 (camera.yaml intrinsics_sigma: the smoother's lens prior): "
                      + ", ".join(f"{v:.4g}" for v in result.intrinsics_sigma))
     lines += [
         "per-view RMS reprojection error (px):",
