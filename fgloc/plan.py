@@ -402,7 +402,8 @@ def plan_landmarks(landmarks: LandmarkMap, altitude: float, camera: Camera | Non
     k = cfg.min_visible
     lines = [f"layout: {len(landmarks.landmarks)} landmarks; camera {camera.image_size[0]}x{camera.image_size[1]} px, "
              f"footprint {sug.footprint[0]:.2f} m across x {sug.footprint[1]:.2f} m along track at {altitude:g} m",
-             f"coverage at {altitude:g} m, heading {math.degrees(cov.yaw):.0f} deg: >= {k} landmarks fully in view over "
+             f"coverage at {altitude:g} m, heading {math.degrees(cov.yaw):.0f} deg from X_L (body x, counter-clockwise "
+             f"about Z_L): >= {k} landmarks fully in view over "
              f"{100 * cov.share_layout:.1f} % of the layout's extent ({cov.area_m2:.2f} m^2); at most "
              f"{int(cov.counts.max())} at once"]
     if cov.path is not None:

@@ -633,6 +633,17 @@ def _vec3(v: Any, scale: float, digits: int = 3) -> str:
     return "[" + ", ".join(f"{c:+.{digits}f}" for c in x) + "]"
 
 
+def _deg(v):
+    return None if not isinstance(v, (int, float)) else math.degrees(float(v))
+
+
+def _num(v: Any, digits: int, sign: bool = False) -> str:
+    """A number to ``digits`` significant digits (``+`` shown with ``sign``), or – ."""
+    if not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(float(v)):
+        return "–"
+    return f"{float(v):{'+' if sign else ''}.{digits}g}"
+
+
 def calibration_html(cal: dict[str, Any]) -> str:
     """The ``calibration`` mapping of a summary.json (spec section 5) as a table and, for
     ``landmark_offsets``, a per-id table; angles in degrees, times in milliseconds."""
@@ -653,16 +664,44 @@ def calibration_html(cal: dict[str, Any]) -> str:
         rows.append(["rolling-shutter readout time", f"{1e3 * float(cal['readout_time']):.3f} ms"
                      + (f" ± {1e3 * float(sig):.3f} ms" if isinstance(sig, (int, float)) else "")])
         done |= {"readout_time", "readout_time_sigma"}
+    if "velocity_latency" in cal:
+        sig = cal.get("velocity_latency_sigma")
+        rows.append(["velocity latency", f"{1e3 * float(cal['velocity_latency']):+.2f} ms"
+                     + (f" ± {1e3 * float(sig):.2f} ms" if isinstance(sig, (int, float)) else "")])
+        done |= {"velocity_latency", "velocity_latency_sigma"}
+    lens_keys = {"intrinsics", "intrinsics_sigma", "intrinsics_change", "intrinsics_prior_sigma"}
+    yaw_keys = {"landmark_yaw_offsets", "landmark_yaw_offsets_sigma"}
+    done |= lens_keys | yaw_keys | {"landmark_offsets_sigma"}
     for key, val in cal.items():
         if key not in done and key != "landmark_offsets":
             rows.append([key.replace("_", " "), _esc(_plain(val))])
     parts = [_table(None, rows)] if rows else []
+    lens = cal.get("intrinsics")
+    if isinstance(lens, dict) and lens:
+        lrows = []
+        for k, v in lens.items():
+            cells = [_esc(k), _num(v, 6)]
+            for src in ("intrinsics_sigma", "intrinsics_change", "intrinsics_prior_sigma"):
+                other = cal.get(src) if isinstance(cal.get(src), dict) else {}
+                cells.append(_num(other.get(k), 4, sign=src == "intrinsics_change"))
+            lrows.append(cells)
+        parts.append("<p>Lens: the refined intrinsics (pixels; distortion coefficients unitless), their "
+                     "posterior 1σ, the change from camera.yaml and the prior's 1σ.</p>"
+                     + _table(["intrinsic", "value", "1σ", "change", "prior 1σ"], lrows))
+    yaws = cal.get("landmark_yaw_offsets")
+    if isinstance(yaws, dict) and yaws:
+        ysig = cal.get("landmark_yaw_offsets_sigma") if isinstance(cal.get("landmark_yaw_offsets_sigma"), dict) else {}
+        yrows = [[_esc(str(lid)), _num(_deg(yaws[lid]), 4, sign=True), _num(_deg(ysig.get(lid)), 4)]
+                 for lid in sorted(yaws, key=lambda x: int(x) if str(x).lstrip("-").isdigit() else str(x))]
+        parts.append("<p>Landmark yaw offsets: estimated yaw minus landmarks.yaml's, degrees.</p>"
+                     + _table(["landmark", "Δyaw [deg]", "1σ [deg]"], yrows))
     offs = cal.get("landmark_offsets")
+    osig = cal.get("landmark_offsets_sigma") if isinstance(cal.get("landmark_offsets_sigma"), dict) else {}
     if isinstance(offs, dict) and offs:
         lrows = []
         for lid in sorted(offs, key=lambda x: int(x) if str(x).lstrip("-").isdigit() else str(x)):
             v = offs[lid]
-            off, sig = (v.get("offset"), v.get("sigma")) if isinstance(v, dict) else (v, None)
+            off, sig = (v.get("offset"), v.get("sigma")) if isinstance(v, dict) else (v, osig.get(lid))
             try:
                 o = [1e3 * float(c) for c in off]
             except (TypeError, ValueError):
@@ -762,7 +801,7 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
         parts.append("<p>No estimator reported calibration results (summary.json has no <code>calibration</code>).</p>")
     warn = [(n, w) for n, a in analyses.items() for w in ((a.run.trajectory.info or {}).get("warnings") or [])]
     if warn:
-        parts.append("<h2>Warnings</h2><ul>" + "".join(f'<li class="skip"><b>{_esc(n)}</b>: {_esc(_plain(w))}</li>'
+        parts.append("<h2>Warnings</h2><ul>" + "".join(f'<li class="skip"><b>{_esc(n)}</b>: {_esc(str(w))}</li>'
                                                         for n, w in warn) + "</ul>")
 
     # ---- the flight
@@ -796,7 +835,7 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
     if truth and isinstance(truth.get("o_la"), (int, float)):
         parts.append(f"<p>Simulation truth: O_LA = {math.degrees(float(truth['o_la'])):.3f} deg (truth.yaml).</p>")
     if skipped:
-        parts.append("<p>Skipped:</p><ul>" + "".join(f'<li class="skip"><b>{_esc(k_)}</b>: {_esc(_plain(v))}</li>'
+        parts.append("<p>Skipped:</p><ul>" + "".join(f'<li class="skip"><b>{_esc(k_)}</b>: {_esc(str(v))}</li>'
                                                        for k_, v in skipped.items()) + "</ul>")
     if has_gt:
         parts.append("<h3>Accuracy: every estimator against the thesis (Tables 6.2 and 7.1)</h3>")
@@ -872,7 +911,7 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
         parts.append(f"<p>mean ± sd over runs; ANEES: average position NEES over runs and frames; its "
                      f"{100 * mc['confidence']:g}% band for {mc['runs']} runs is [{b[0]:.2f}, {b[1]:.2f}].</p>")
         if mc["skipped"]:
-            parts.append("<ul>" + "".join(f'<li class="skip">{_esc(k_)}: {_esc(_plain(v))}</li>' for k_, v in mc["skipped"].items()) + "</ul>")
+            parts.append("<ul>" + "".join(f'<li class="skip">{_esc(k_)}: {_esc(str(v))}</li>' for k_, v in mc["skipped"].items()) + "</ul>")
     body = "\n".join(parts)
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\" />"
             f"<title>fgloc report: {_esc(name)}</title><style>{CSS}</style></head>\n<body>\n{body}\n"

@@ -295,6 +295,34 @@ def _reuse(flight_dir: Path, name: str):
     return dataclasses.replace(tr, estimator=name, info={**(tr.info or {}), **info})
 
 
+def _same_smoother_output(flight, flight_dir: Path, name: str, smoother_config):
+    """(folder, Trajectory) of ``fgloc smooth``'s own current output (``FLIGHT/out/smoother-<mode>/``)
+    when it is what the report's ``name`` (``smoother-<mode>-<model>``) would compute: the
+    bundled config, that measurement model, the calibration on, the readout and landmarks
+    refined only as the bundled config does; else None."""
+    if smoother_config is not None or not name.startswith("smoother-"):
+        return None
+    mode, _, model = name[len("smoother-"):].rpartition("-")
+    folder = flight_dir / "out" / f"smoother-{mode}"
+    try:
+        tr = _reuse(flight_dir, folder.name)
+        from fgloc.graph import load_smoother_config
+        cfg = load_smoother_config()
+    except (FglocError, ImportError):
+        return None
+    info = (tr.info if tr is not None else None) or {}
+    if tr is None or not info.get("calibration_enabled") or info.get("measurement_model") != model:
+        return None
+    cal = info.get("calibration") or {}
+    readout = "readout_time_sigma" in cal
+    refine = (cfg.refinement.enabled is True
+              or (cfg.refinement.enabled == "auto" and flight.landmarks.placement_sigma is not None))
+    if readout != bool(cfg.calibration.rolling_shutter.estimate_readout and info.get("rolling_shutter_modelled")) \
+            or bool(info.get("landmarks_refined")) != refine:
+        return None
+    return folder, tr
+
+
 def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], estimators_dir: Path, rerun: bool = False,
                        progress: bool = True, ukf_config: str | Path | None = None,
                        smoother_config: str | Path | None = None,
@@ -317,6 +345,12 @@ def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], es
                 runs[name] = EstimatorRun(name, tr, str(flight_dir / "out" / name))
                 echo(f"report: reusing {flight_dir / 'out' / name}/")
                 continue
+        same = (_same_smoother_output(flight, flight_dir, name, smoother_config)
+                if not rerun and flight_dir is not None else None)
+        if same is not None:
+            runs[name] = EstimatorRun(name, dataclasses.replace(same[1], estimator=name), str(same[0]))
+            echo(f"report: reusing {same[0]}/ for {name} (the same smoother, model and calibration)")
+            continue
         try:
             runner = make_runner(name, ukf_config, smoother_config)
             echo(f"report: running {name} ...")

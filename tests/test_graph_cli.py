@@ -147,3 +147,24 @@ def test_no_calibration_writes_its_own_folder_and_the_report_finds_both(foreign,
     # the noise-free flight gives both the same trajectory: shown once, under both names
     html = (out / "report" / "report.html").read_text()
     assert "smoother-batch-nocal" in html
+
+
+def test_report_reuses_fgloc_smooths_run_says_so_and_keeps_whole_warnings(foreign, capsys):
+    root, _ = foreign
+    out = root / "out"
+    assert main(["smooth", str(root), "--no-progress", "--no-plots"]) == 0
+    summary_path = out / "smoother-batch" / "summary.json"
+    summary = json.loads(summary_path.read_text())
+    long = ("camera_misalignment about camera z is not observable in this flight: it stays at its prior, and so "
+            "does every figure that rests on it, which this sentence goes on to say in full")
+    assert len(long) > 120
+    summary["warnings"] = [long]
+    summary_path.write_text(json.dumps(summary))
+    model = summary["measurement_model"]
+    capsys.readouterr()
+    assert main(["report", str(root), "--no-progress", "--no-ukf", "--smoother", "batch", "--modes", model,
+                 "--out", str(out / "r")]) == 0
+    err = capsys.readouterr().err
+    assert f"reusing {out / 'smoother-batch'}/ for smoother-batch-{model}" in err
+    assert "running" not in err
+    assert long in (out / "r" / "report.html").read_text()

@@ -206,11 +206,12 @@ def _shade_blind(ax, t: np.ndarray, seen: np.ndarray) -> None:
 
 
 def plot_axis_errors(ev, k: float = 3.0, t0: float | None = None, colour: str = "tab:red",
-                     unit: str = "m", fit_to_landmarks: bool = False) -> Figure:
+                     unit: str = "mm", fit_to_landmarks: bool = True) -> Figure:
     """Thesis Fig. 7.5 (a)-(c): per-axis error (est - ref) with grey k-sigma bands; frames
     without landmarks shaded.  ``ev`` is a :class:`~fgloc.evaluation.metrics.TrajectoryEvaluation`.
-    ``unit``: "m" or "mm"; ``fit_to_landmarks``: y-limits fitted to the frames with landmarks
-    in view (the stretches without them may leave the axes)."""
+    ``unit``: "mm" (default) or "m"; ``fit_to_landmarks`` (default): y-limits fitted to the
+    frames with landmarks in view, so the millimetres there show (the unobserved climb and
+    landing may leave the axes)."""
     return plot_errors_compared([(ev.estimator, colour, ev)], k, t0, unit, fit_to_landmarks,
                                 title=f"{ev.estimator}: position error with {k:g}-sigma bands (shaded: no landmark in view)")
 

@@ -155,5 +155,6 @@ def crossing(x: Sequence[float], mean: np.ndarray, ci95: np.ndarray, threshold: 
     with np.errstate(invalid="ignore"):
         upper = mean + np.nan_to_num(np.asarray(ci95, float), nan=0.0)
     value, status = _crossing_one(x, mean, threshold, goal)
-    cons, _ = _crossing_one(x, upper, threshold, goal)
+    # no interval (one seed): no conservative bound either, rather than the mean under its name
+    cons = _crossing_one(x, upper, threshold, goal)[0] if np.isfinite(np.asarray(ci95, float)).any() else None
     return Crossing(value=value, conservative=cons, status=status, tested=tuple(float(v) for v in x))

@@ -25,6 +25,18 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+#: Ten colours (matplotlib's tab10), then each again with the next line style and marker:
+#: every line of a plot tells apart from the others up to 40 lines.
+_LINE_STYLES = ("-", "--", ":", "-.")
+_MARKERS = ("o", "s", "^", "D")
+
+
+def line_style(i: int) -> dict:
+    """Colour, line style and marker of the ``i``-th line (distinct for i < 40)."""
+    k = (i // 10) % len(_LINE_STYLES)
+    return {"color": f"C{i % 10}", "linestyle": _LINE_STYLES[k], "marker": _MARKERS[k]}
+
+
 def plot_metric(cells, x: str, metric: str, path: str | Path, thresholds: Sequence[float] = ()) -> Path | None:
     """``metric`` (mean over seeds, 95 % CI error bars) against swept parameter ``x``; one
     line per estimator and combination of the other swept values.  None when no cell has
@@ -44,14 +56,14 @@ def plot_metric(cells, x: str, metric: str, path: str | Path, thresholds: Sequen
     numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in xs_all)
     cats = sorted({str(v) for v in xs_all}) if not numeric else None
     positive = []
-    for gid, (xs, mean, ci) in curves.items():
+    for j, (gid, (xs, mean, ci)) in enumerate(curves.items()):
         xv = (np.array(xs, float) * prm.display_scale) if numeric else np.array([cats.index(str(v)) for v in xs], float)
         name = gid[0] + "".join(f", {k}={parameter(k).display(v)}" for k, v in gid[1:] if v is not None)
         ok = np.isfinite(mean)
         if not ok.any():
             continue
-        ax.errorbar(xv[ok], mean[ok] * scale, yerr=np.nan_to_num(ci[ok]) * scale, marker="o", ms=4, capsize=3,
-                    label=name)
+        ax.errorbar(xv[ok], mean[ok] * scale, yerr=np.nan_to_num(ci[ok]) * scale, ms=4, capsize=3, label=name,
+                    **line_style(j))
         positive.extend((mean[ok] * scale)[mean[ok] > 0])
     for i, th in enumerate(sorted(set(thresholds))):
         ax.axhline(th * scale, color="k", ls=("--", ":", "-.")[i % 3], lw=1, label=f"threshold {th * scale:g} {unit}")
@@ -63,7 +75,9 @@ def plot_metric(cells, x: str, metric: str, path: str | Path, thresholds: Sequen
     ax.set_ylabel(f"{label}" + (f" [{unit}]" if unit else ""))
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title(f"{label} vs {prm.label or x} (mean, 95 % CI over seeds)", fontsize=9)
+    with_ci = any(np.isfinite(ci).any() for _, _, ci in curves.values())
+    ax.set_title(f"{label} vs {prm.label or x} " + ("(mean, 95 % CI over seeds)" if with_ci else "(one seed)"),
+                 fontsize=9)
     return _save(fig, Path(path))
 
 
@@ -96,6 +110,6 @@ def plot_coverage(coverage, path: str | Path, min_visible: int = 3) -> Path:
     fig.colorbar(im, ax=ax, label="landmarks fully in view", ticks=range(top))
     ax.set_xlabel("X_L [m]")
     ax.set_ylabel("Y_L [m]")
-    ax.set_title(f"coverage at {coverage.altitude:g} m, heading {np.degrees(coverage.yaw):.0f} deg "
+    ax.set_title(f"coverage at {coverage.altitude:g} m, heading {np.degrees(coverage.yaw):.0f} deg from X_L "
                  f"(white: >= {min_visible} in view)", fontsize=9)
     return _save(fig, Path(path))

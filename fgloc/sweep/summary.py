@@ -115,8 +115,9 @@ def summary_markdown(plan: SweepPlan, rows: Sequence[dict], cells: Sequence[Cell
              f"{'' if not n_fail else f'; {n_fail} runs failed (see results.csv)'}. "
              f"Swept: {', '.join(parameter(n).label or n for n in plan.swept) or 'nothing'}; "
              f"fixed: {', '.join(f'{k} = {parameter(k).display(v)}' for k, v in cfg.fixed.items()) or 'none'}. "
-             f"Position errors over the frames with landmarks in view (the thesis's rule); mean over seeds "
-             f"± 95 % confidence half-width.", ""]
+             f"Position errors over the frames with landmarks in view (the thesis's rule); "
+             + ("mean over seeds ± 95 % confidence half-width." if cfg.seeds > 1 else
+                "one seed: its value, no confidence interval (sweep more seeds for one)."), ""]
     if answers:
         lines += ["## Headline answers", ""]
         for a in answers:
