@@ -35,6 +35,8 @@ from fgloc.flightdata import repeated_id_rows
 #: Files an estimator writes into its output folder (spec section 4) and the figures beside
 #: them; a folder holding anything else is not replaced by a run (it is not an output folder).
 OUTPUT_SUFFIXES = (".tum", ".csv", ".json", ".png", ".pdf", ".txt", ".md")
+#: The lens an estimator refined, as a camera.yaml (beside its summary.json): an output too.
+REFINED_CAMERA = "camera_refined.yaml"
 
 
 # --------------------------------------------------------------------------- fingerprints
@@ -84,7 +86,8 @@ def _replaceable(out: Path) -> None:
     entries = list(out.iterdir())
     if not entries:
         return
-    others = [e.name for e in entries if not (e.is_file() and e.suffix.lower() in OUTPUT_SUFFIXES)]
+    others = [e.name for e in entries
+              if not (e.is_file() and (e.suffix.lower() in OUTPUT_SUFFIXES or e.name == REFINED_CAMERA))]
     if not (out / "summary.json").is_file() or others:
         what = f" ({others[0]})" if others else " (no summary.json)"
         raise FglocError(f"{out}: holds files that are not an estimator's outputs{what}; a run replaces "
@@ -121,10 +124,6 @@ def _fingerprint_or_none(flight) -> str | None:
         return input_fingerprint(root)
     except (FglocError, OSError):
         return None
-
-
-#: The lens an estimator refined, as a camera.yaml (beside its summary.json).
-REFINED_CAMERA = "camera_refined.yaml"
 
 
 def refined_camera(camera, calibration: dict | None):

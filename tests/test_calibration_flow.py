@@ -107,6 +107,7 @@ def test_the_smoother_takes_camera_yamls_lens_sigma_and_writes_the_refined_lens(
     original = read_camera(real_flight / "camera.yaml")
     np.testing.assert_array_equal(refined.R_body_camera, original.R_body_camera)
     assert refined.image_size == original.image_size
+    assert main(["smooth", str(real_flight), "--no-progress", "--no-plots"]) == 0    # its own folder: replaced
 
     # camera.yaml with the calibration's own sigma, far tighter than the config's: it is the prior
     tight = configured / 50.0

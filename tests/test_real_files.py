@@ -46,7 +46,7 @@ def _alarm(signum, frame):
     raise _Timeout()
 
 
-def fgloc(capsys, *argv, timeout: float = TIMEOUT_S) -> tuple[int, str, str]:
+def cli(capsys, *argv, timeout: float = TIMEOUT_S) -> tuple[int, str, str]:
     """Run ``fgloc ARGV`` in-process; (exit status, stdout, stderr).  A traceback or a hang
     fails the test; a failure must end in one ``fgloc: error:`` line."""
     argv = [str(a) for a in argv]
@@ -96,7 +96,7 @@ def _camera(path: Path, width: int = 640, height: int = 480) -> None:
 def _flight_files(capsys, root: Path, t_end: float, width: int = 640, height: int = 480) -> None:
     _camera(root / "camera.yaml", width, height)
     _telemetry(root / "telemetry.csv", t_end)
-    code, _, _ = fgloc(capsys, "landmarks", "layout", "--thesis", "--out", root / "landmarks.yaml")
+    code, _, _ = cli(capsys, "landmarks", "layout", "--thesis", "--out", root / "landmarks.yaml")
     assert code == 0
 
 
@@ -117,16 +117,16 @@ def test_calibration_photos_as_a_flight_end_in_one_line(tmp_path, capsys):
     (root / "frames.csv").write_text("frame,t,file\n" + "".join(f"{i},{0.2 * i:.1f},{n}\n"
                                                                for i, n in enumerate(names)))
     _flight_files(capsys, root, t_end=0.2 * len(names) + 1.0)
-    code, out, _ = fgloc(capsys, "check", root)
+    code, out, _ = cli(capsys, "check", root)
     assert code == 0 and f"{len(names)}" in out
     for argv in ESTIMATE:
-        code, _, err = fgloc(capsys, argv[0], root, *argv[1:])
+        code, _, err = cli(capsys, argv[0], root, *argv[1:])
         if argv[0] == "detect":
             assert code == 0, err
             assert (root / "detections.csv").read_text().count("\n") == 1     # the header only
         else:
             assert code == 1 and "landmark" in _error(err), err
-    code, _, err = fgloc(capsys, "report", root, "--no-progress")
+    code, _, err = cli(capsys, "report", root, "--no-progress")
     assert code in (0, 1)
 
 
@@ -137,13 +137,13 @@ def test_exif_sequence_imported_and_run_ends_in_one_line(tmp_path, capsys):
     for n in SEQUENCE:
         shutil.copy(_need(EXIF / n), src / n)
     root = tmp_path / "flight"
-    code, _, _ = fgloc(capsys, "import-images", src, "--out", root, "--times", "exif", "--no-progress")
+    code, _, _ = cli(capsys, "import-images", src, "--out", root, "--times", "exif", "--no-progress")
     assert code == 0
     _flight_files(capsys, root, t_end=600.0)
-    code, _, _ = fgloc(capsys, "check", root)
+    code, _, _ = cli(capsys, "check", root)
     assert code == 0
     for argv in ESTIMATE:
-        code, _, err = fgloc(capsys, argv[0], root, *argv[1:])
+        code, _, err = cli(capsys, argv[0], root, *argv[1:])
         assert code == (0 if argv[0] == "detect" else 1), err
 
 
@@ -153,7 +153,7 @@ def test_every_exif_jpeg_through_import_check_and_detect(tmp_path, capsys, name)
     src.mkdir()
     shutil.copy(_need(EXIF / name), src / name)
     root = tmp_path / "flight"
-    code, _, err = fgloc(capsys, "import-images", src, "--out", root, "--times", "exif", "--no-progress")
+    code, _, err = cli(capsys, "import-images", src, "--out", root, "--times", "exif", "--no-progress")
     if name == "corrupted.jpg":                   # a damaged file is refused, named, nothing left behind
         assert code == 1 and not (root / "images").exists()
     if code:
@@ -161,10 +161,10 @@ def test_every_exif_jpeg_through_import_check_and_detect(tmp_path, capsys, name)
         assert not (root / "images").exists()
         return
     _flight_files(capsys, root, t_end=10.0)
-    code, _, err = fgloc(capsys, "check", root)
+    code, _, err = cli(capsys, "check", root)
     if code:
         assert name in _error(err)                # a real photo's size is not 640x480: named
-    code, _, err = fgloc(capsys, "detect", root, "--workers", "1", "--no-progress")
+    code, _, err = cli(capsys, "detect", root, "--workers", "1", "--no-progress")
     if code:
         assert "images" in _error(err)
 
@@ -177,9 +177,9 @@ def test_every_exif_jpeg_cut_in_half_is_named(tmp_path, capsys, name):
     (root / "images" / name).write_bytes(data[: len(data) // 2])
     (root / "frames.csv").write_text(f"frame,t,file\n0,0.0,{name}\n")
     _flight_files(capsys, root, t_end=10.0)
-    code, _, err = fgloc(capsys, "check", root)
+    code, _, err = cli(capsys, "check", root)
     assert code == 1 and name in _error(err)
-    code, _, err = fgloc(capsys, "detect", root, "--workers", "1", "--no-progress")
+    code, _, err = cli(capsys, "detect", root, "--workers", "1", "--no-progress")
     assert code == 1
 
 
@@ -191,13 +191,13 @@ LOGS = _names(MAVLINK, "*.[bBt][iIl][nNo]*")
 def test_every_log_and_ten_cuts_of_it_import_or_end_in_one_line(tmp_path, capsys, name):
     log = _need(MAVLINK / name)
     data = log.read_bytes()
-    code, _, err = fgloc(capsys, "import-telemetry", log, "--out", tmp_path / "whole.csv")
+    code, _, err = cli(capsys, "import-telemetry", log, "--out", tmp_path / "whole.csv")
     assert code == 0, err
     rng = np.random.default_rng(18)
     for k, cut in enumerate(sorted(rng.integers(1, len(data), 10))):
         part = tmp_path / f"cut{k}{log.suffix}"
         part.write_bytes(data[:cut])
-        code, _, err = fgloc(capsys, "import-telemetry", part, "--out", tmp_path / f"cut{k}.csv")
+        code, _, err = cli(capsys, "import-telemetry", part, "--out", tmp_path / f"cut{k}.csv")
         if code:
             assert part.name in _error(err)
 
@@ -206,20 +206,20 @@ def test_every_log_and_ten_cuts_of_it_import_or_end_in_one_line(tmp_path, capsys
 def test_real_trajectories_evaluate(capsys):
     for ref, est in (("freiburg1_xyz-groundtruth.txt", "freiburg1_xyz-rgbdslam.txt"),
                      ("V102_groundtruth.csv", "V102.txt")):
-        code, out, err = fgloc(capsys, "evaluate", _need(TRAJ / ref), TRAJ / est, "--align", "se3")
+        code, out, err = cli(capsys, "evaluate", _need(TRAJ / ref), TRAJ / est, "--align", "se3")
         assert code == 0 and "rmse" in out, err
     # a reference against itself cut short: still a result, never a crash
-    code, _, err = fgloc(capsys, "evaluate", TRAJ / "V102.txt", TRAJ / "freiburg1_xyz-rgbdslam.txt")
+    code, _, err = cli(capsys, "evaluate", TRAJ / "V102.txt", TRAJ / "freiburg1_xyz-rgbdslam.txt")
     assert code == 1 and "freiburg1_xyz-rgbdslam.txt" in _error(err)
 
 
 # --------------------------------------------------------------------------- calibration photos
 def test_calibration_photos_calibrate_and_the_exif_photos_end_in_one_line(tmp_path, capsys):
     _need(CALIB)
-    code, _, err = fgloc(capsys, "calibrate", str(CALIB / "left*.jpg"), "--pattern", "9x6", "--square", "0.025",
+    code, _, err = cli(capsys, "calibrate", str(CALIB / "left*.jpg"), "--pattern", "9x6", "--square", "0.025",
                          "--out", tmp_path / "camera.yaml")
     assert code == 0, err
-    code, _, err = fgloc(capsys, "calibrate", str(_need(EXIF) / "*.jpg"), "--pattern", "9x6", "--square", "0.025",
+    code, _, err = cli(capsys, "calibrate", str(_need(EXIF) / "*.jpg"), "--pattern", "9x6", "--square", "0.025",
                          "--out", tmp_path / "exif.yaml")
     assert code == 1 and not (tmp_path / "exif.yaml").exists()
 
@@ -232,12 +232,12 @@ def test_every_log_and_trajectory_through_import_reference(tmp_path, capsys):
     for n in SEQUENCE:
         shutil.copy(_need(EXIF / n), src / n)
     root = tmp_path / "flight"
-    code, _, _ = fgloc(capsys, "import-images", src, "--out", root, "--times", "exif", "--utc-offset", "-03:00",
+    code, _, _ = cli(capsys, "import-images", src, "--out", root, "--times", "exif", "--utc-offset", "-03:00",
                        "--no-progress")
     assert code == 0 and "time_origin_unix" in (root / "flight.yaml").read_text()
     _flight_files(capsys, root, t_end=600.0)
     for f in [MAVLINK / n for n in LOGS] + [TRAJ / n for n in _names(TRAJ, "*.txt") + _names(TRAJ, "*.csv")]:
-        code, _, err = fgloc(capsys, "import-reference", f, "--flight", root, "--origin", "-35.36,149.16,580",
+        code, _, err = cli(capsys, "import-reference", f, "--flight", root, "--origin", "-35.36,149.16,580",
                              "--o-la", "-0.3", "--out", tmp_path / "gt.csv")
         assert code == 1 and f.name in _error(err), err
         assert not (tmp_path / "gt.csv").exists()
