@@ -50,6 +50,15 @@ def test_readme_example_runs(tmp_path, monkeypatch, capsys):
     assert 1000 * np.sqrt(np.mean(err[vis] ** 2)) == pytest.approx(head[1], abs=0.006)
     assert 1000 * np.sqrt(np.mean(err ** 2)) == pytest.approx(every[1], abs=0.006)
     assert 1000 * ev.summary["headline"]["rmse_3d_with_landmarks"] == pytest.approx(head[1], abs=0.006)
+    # the README shows what the example prints: the same counts, the figures to 0.05 mm
+    text = README.read_text(encoding="utf-8")
+    shown = [re.match(pattern, line) for line in text[text.index("<!-- /api-example -->"):].splitlines()[:8]]
+    shown = [m for m in shown if m]
+    assert [m.group(1) for m in shown] == [m.group(1) for m in found]
+    for a, b in zip(shown, found):
+        assert (a.group(2), a.group(4)) == (b.group(2), b.group(4))
+        assert float(a.group(3)) == pytest.approx(float(b.group(3)), abs=0.05)
+        assert float(a.group(5)) == pytest.approx(float(b.group(5)), abs=0.05)
 
 
 def test_import_fgloc_is_light():
