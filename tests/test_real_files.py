@@ -187,6 +187,7 @@ def test_every_exif_jpeg_cut_in_half_is_named(tmp_path, capsys, name):
 LOGS = _names(MAVLINK, "*.[bBt][iIl][nNo]*")
 
 
+@pytest.mark.slow                                  # eleven imports of each log: seconds per log
 @pytest.mark.parametrize("name", LOGS or ["(no mavlink data)"])
 def test_every_log_and_ten_cuts_of_it_import_or_end_in_one_line(tmp_path, capsys, name):
     log = _need(MAVLINK / name)
