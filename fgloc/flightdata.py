@@ -31,6 +31,8 @@ class Camera:
     readout_time: float = 0.0            # s from row 0 to the last row (0: global shutter)
     exposure_time: float | None = None   # s, for motion blur; None when not known
     mounting_sigma: float | None = None  # rad per axis (v3): how well R_body_camera is known
+    intrinsics_sigma: np.ndarray | None = None  # (4 + len(dist),) 1 sigma of fx, fy, cx, cy, then each dist
+                                                 # coefficient (spec v3): the calibration's own; None: unknown
 
     def row_time(self, v) -> np.ndarray:
         """Seconds after the frame stamp at which pixel row ``v`` (pixels from the top) was

@@ -679,6 +679,17 @@ def _vec3(v: Any, scale: float, digits: int = 3) -> str:
     return "[" + ", ".join(f"{c:+.{digits}f}" for c in x) + "]"
 
 
+def _deg(v):
+    return None if not isinstance(v, (int, float)) else math.degrees(float(v))
+
+
+def _num(v: Any, digits: int, sign: bool = False) -> str:
+    """A number to ``digits`` significant digits (``+`` shown with ``sign``), or – ."""
+    if not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(float(v)):
+        return "–"
+    return f"{float(v):{'+' if sign else ''}.{digits}g}"
+
+
 def calibration_html(cal: dict[str, Any]) -> str:
     """The ``calibration`` mapping of a summary.json (spec section 5) as a table and, for
     ``landmark_offsets``, a per-id table; angles in degrees, times in milliseconds."""
@@ -699,16 +710,44 @@ def calibration_html(cal: dict[str, Any]) -> str:
         rows.append(["rolling-shutter readout time", f"{1e3 * float(cal['readout_time']):.3f} ms"
                      + (f" ± {1e3 * float(sig):.3f} ms" if isinstance(sig, (int, float)) else "")])
         done |= {"readout_time", "readout_time_sigma"}
+    if "velocity_latency" in cal:
+        sig = cal.get("velocity_latency_sigma")
+        rows.append(["velocity latency", f"{1e3 * float(cal['velocity_latency']):+.2f} ms"
+                     + (f" ± {1e3 * float(sig):.2f} ms" if isinstance(sig, (int, float)) else "")])
+        done |= {"velocity_latency", "velocity_latency_sigma"}
+    lens_keys = {"intrinsics", "intrinsics_sigma", "intrinsics_change", "intrinsics_prior_sigma"}
+    yaw_keys = {"landmark_yaw_offsets", "landmark_yaw_offsets_sigma"}
+    done |= lens_keys | yaw_keys | {"landmark_offsets_sigma"}
     for key, val in cal.items():
         if key not in done and key != "landmark_offsets":
             rows.append([key.replace("_", " "), _esc(_plain(val))])
     parts = [_table(None, rows)] if rows else []
+    lens = cal.get("intrinsics")
+    if isinstance(lens, dict) and lens:
+        lrows = []
+        for k, v in lens.items():
+            cells = [_esc(k), _num(v, 6)]
+            for src in ("intrinsics_sigma", "intrinsics_change", "intrinsics_prior_sigma"):
+                other = cal.get(src) if isinstance(cal.get(src), dict) else {}
+                cells.append(_num(other.get(k), 4, sign=src == "intrinsics_change"))
+            lrows.append(cells)
+        parts.append("<p>Lens: the refined intrinsics (pixels; distortion coefficients unitless), their "
+                     "posterior 1σ, the change from camera.yaml and the prior's 1σ.</p>"
+                     + _table(["intrinsic", "value", "1σ", "change", "prior 1σ"], lrows))
+    yaws = cal.get("landmark_yaw_offsets")
+    if isinstance(yaws, dict) and yaws:
+        ysig = cal.get("landmark_yaw_offsets_sigma") if isinstance(cal.get("landmark_yaw_offsets_sigma"), dict) else {}
+        yrows = [[_esc(str(lid)), _num(_deg(yaws[lid]), 4, sign=True), _num(_deg(ysig.get(lid)), 4)]
+                 for lid in sorted(yaws, key=lambda x: int(x) if str(x).lstrip("-").isdigit() else str(x))]
+        parts.append("<p>Landmark yaw offsets: estimated yaw minus landmarks.yaml's, degrees.</p>"
+                     + _table(["landmark", "Δyaw [deg]", "1σ [deg]"], yrows))
     offs = cal.get("landmark_offsets")
+    osig = cal.get("landmark_offsets_sigma") if isinstance(cal.get("landmark_offsets_sigma"), dict) else {}
     if isinstance(offs, dict) and offs:
         lrows = []
         for lid in sorted(offs, key=lambda x: int(x) if str(x).lstrip("-").isdigit() else str(x)):
             v = offs[lid]
-            off, sig = (v.get("offset"), v.get("sigma")) if isinstance(v, dict) else (v, None)
+            off, sig = (v.get("offset"), v.get("sigma")) if isinstance(v, dict) else (v, osig.get(lid))
             try:
                 o = [1e3 * float(c) for c in off]
             except (TypeError, ValueError):
@@ -762,6 +801,10 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
                 lines.append(f"{_esc(n)} runs with thesis defects switched on: {_esc(', '.join(map(str, named)))}.")
         if has_gt:
             for n in pair:
+                ev = analyses[n].evaluation
+                if ev is not None:
+                    lines.append(f"<b>{_esc(_name_cell(n, aliases))}</b>: {_esc(ev.headline)}.")
+            for n in pair:
                 r = analyses[n].row
                 if "x_cm" in r:
                     lines.append(f"{_esc(_name_cell(n, aliases))} against groundtruth: mean |error| "
@@ -804,7 +847,7 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
         parts.append("<p>No estimator reported calibration results (summary.json has no <code>calibration</code>).</p>")
     warn = [(n, w) for n, a in analyses.items() for w in ((a.run.trajectory.info or {}).get("warnings") or [])]
     if warn:
-        parts.append("<h2>Warnings</h2><ul>" + "".join(f'<li class="skip"><b>{_esc(n)}</b>: {_esc(_plain(w))}</li>'
+        parts.append("<h2>Warnings</h2><ul>" + "".join(f'<li class="skip"><b>{_esc(n)}</b>: {_esc(str(w))}</li>'
                                                         for n, w in warn) + "</ul>")
 
     # ---- the flight
@@ -838,12 +881,13 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
     if truth and isinstance(truth.get("o_la"), (int, float)):
         parts.append(f"<p>Simulation truth: O_LA = {math.degrees(float(truth['o_la'])):.3f} deg (truth.yaml).</p>")
     if skipped:
-        parts.append("<p>Skipped:</p><ul>" + "".join(f'<li class="skip"><b>{_esc(k_)}</b>: {_esc(_plain(v))}</li>'
+        parts.append("<p>Skipped:</p><ul>" + "".join(f'<li class="skip"><b>{_esc(k_)}</b>: {_esc(str(v))}</li>'
                                                        for k_, v in skipped.items()) + "</ul>")
     if has_gt:
         parts.append("<h3>Accuracy: every estimator against the thesis (Tables 6.2 and 7.1)</h3>")
         hdr = ["estimator", "X [cm]", "Y [cm]", "Z [cm]", "SD X [cm]", "SD Y [cm]", "SD Z [cm]", "yaw [deg]",
-               "pitch [deg]", "roll [deg]", "APE RMSE [cm]", "APE RMSE seen [cm]", "in 3σ X/Y/Z", "NEES"]
+               "pitch [deg]", "roll [deg]", "3-D RMSE, landmarks in view [mm]", "3-D RMSE, all frames [mm]",
+               "in 3σ X/Y/Z", "NEES"]
         rows, cls = [], []
         for tname, t in (("thesis Table 6.2 (simulation)", THESIS_TABLE_6_2), ("thesis Table 7.1 (flight tests)", THESIS_TABLE_7_1)):
             rows.append([tname] + [_fmt(t.get(c), 2) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
@@ -855,13 +899,14 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
                 continue
             rows.append([_name_cell(n, aliases)] + [_fmt(r.get(c), 3) for c in ("x_cm", "y_cm", "z_cm", "sd_x_cm", "sd_y_cm", "sd_z_cm")]
                         + [_fmt(r.get(c), 3) for c in ("yaw_deg", "pitch_deg", "roll_deg")]
-                        + [_fmt(r.get("ape_rmse_cm"), 2), _fmt(r.get("ape_rmse_with_landmarks_cm"), 3),
+                        + [_fmt(10 * r["ape_rmse_with_landmarks_cm"], 2), _fmt(10 * r["ape_rmse_cm"], 2),
                            "/".join(_fmt(r.get(f"inside_3sigma_{ax}"), 2) for ax in "xyz"), _fmt(r.get("nees_mean"), 2)])
             cls.append("")
         parts.append(_table(hdr, rows, cls))
         parts.append("<p>X/Y/Z: mean absolute error per L axis over the frames with landmarks in view (the thesis's "
                      "rule, Table 6.2); SD: mean 1-sigma over those frames; yaw/pitch/roll: mean absolute Z-Y-X Euler "
-                     "error of R_L_B; APE RMSE over all frames, and (seen) over the frames with landmarks; in 3σ: "
+                     "error of R_L_B; 3-D RMSE over the frames with landmarks in view (the headline every command "
+                     "prints), and beside it over all frames (the climb and landing included); in 3σ: "
                      "share of those frames whose error is inside ±3 sigma (0.997 for a consistent Gaussian); NEES: "
                      "mean position NEES (3 for a consistent estimator).</p>")
     parts.append("<h3>Figures</h3>")
@@ -920,7 +965,7 @@ def render_html(flight, flight_dir: Path, analyses: dict[str, EstimatorAnalysis]
         parts.append(f"<p>mean ± sd over runs; ANEES: average position NEES over runs and frames; its "
                      f"{100 * mc['confidence']:g}% band for {mc['runs']} runs is [{b[0]:.2f}, {b[1]:.2f}].</p>")
         if mc["skipped"]:
-            parts.append("<ul>" + "".join(f'<li class="skip">{_esc(k_)}: {_esc(_plain(v))}</li>' for k_, v in mc["skipped"].items()) + "</ul>")
+            parts.append("<ul>" + "".join(f'<li class="skip">{_esc(k_)}: {_esc(str(v))}</li>' for k_, v in mc["skipped"].items()) + "</ul>")
     body = "\n".join(parts)
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\" />"
             f"<title>fgloc report: {_esc(name)}</title><style>{CSS}</style></head>\n<body>\n{body}\n"

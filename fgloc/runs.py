@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+import numpy as np
+
 from fgloc.atomic import atomic_folder, write_text
 from fgloc.errors import FglocError
 from fgloc.evaluation.table import THESIS_TABLE_6_2, accuracy, format_table
@@ -33,6 +35,8 @@ from fgloc.flightdata import repeated_id_rows
 #: Files an estimator writes into its output folder (spec section 4) and the figures beside
 #: them; a folder holding anything else is not replaced by a run (it is not an output folder).
 OUTPUT_SUFFIXES = (".tum", ".csv", ".json", ".png", ".pdf", ".txt", ".md")
+#: The lens an estimator refined, as a camera.yaml (beside its summary.json): an output too.
+REFINED_CAMERA = "camera_refined.yaml"
 
 
 # --------------------------------------------------------------------------- fingerprints
@@ -82,7 +86,8 @@ def _replaceable(out: Path) -> None:
     entries = list(out.iterdir())
     if not entries:
         return
-    others = [e.name for e in entries if not (e.is_file() and e.suffix.lower() in OUTPUT_SUFFIXES)]
+    others = [e.name for e in entries
+              if not (e.is_file() and (e.suffix.lower() in OUTPUT_SUFFIXES or e.name == REFINED_CAMERA))]
     if not (out / "summary.json").is_file() or others:
         what = f" ({others[0]})" if others else " (no summary.json)"
         raise FglocError(f"{out}: holds files that are not an estimator's outputs{what}; a run replaces "
@@ -121,12 +126,41 @@ def _fingerprint_or_none(flight) -> str | None:
         return None
 
 
+def refined_camera(camera, calibration: dict | None):
+    """camera.yaml's :class:`~fgloc.flightdata.Camera` with the lens a run refined
+    (``calibration`` of its summary.json: ``intrinsics`` and their posterior
+    ``intrinsics_sigma``; a refined ``readout_time`` too), or None when the run refined no
+    lens.  Coefficients the run held keep camera.yaml's value and sigma (0 when it has none)."""
+    from fgloc.camera import INTRINSICS, with_intrinsics
+
+    cal = calibration or {}
+    lens, post = cal.get("intrinsics"), cal.get("intrinsics_sigma")
+    if not isinstance(lens, dict) or not isinstance(post, dict):
+        return None
+    refined = with_intrinsics(camera, [float(lens[k]) for k in INTRINSICS])
+    n = len(np.ravel(camera.dist))
+    sigma = (np.zeros(4 + n) if camera.intrinsics_sigma is None
+             else np.array(camera.intrinsics_sigma, float))
+    sigma[:4] = [float(post[k]) for k in INTRINSICS[:4]]
+    m = min(4, n)
+    sigma[4:4 + m] = [float(post[k]) for k in INTRINSICS[4:4 + m]]
+    out = dataclasses.replace(camera, K=refined.K, dist=refined.dist[:n], intrinsics_sigma=sigma)
+    if isinstance(cal.get("readout_time"), (int, float)) and "readout_time_sigma" in cal:
+        out = dataclasses.replace(out, readout_time=float(cal["readout_time"]))
+    return out
+
+
 def _write_run_files(flight, trajectory, folder: Path, fingerprint: str | None):
+    from fgloc.flight import write_camera
+
     acc = accuracy(trajectory, flight.groundtruth) if flight.groundtruth is not None else None
     summary = estimator_summary(trajectory, flight, acc)
     if fingerprint is not None:
         summary["input_fingerprint"] = fingerprint
     write_estimator_outputs(trajectory, folder, summary)
+    camera = refined_camera(flight.camera, (getattr(trajectory, "info", None) or {}).get("calibration"))
+    if camera is not None:
+        write_camera(camera, Path(folder) / REFINED_CAMERA)
     return summary, acc
 
 
@@ -260,6 +294,34 @@ def _reuse(flight_dir: Path, name: str):
     return dataclasses.replace(tr, estimator=name, info={**(tr.info or {}), **info})
 
 
+def _same_smoother_output(flight, flight_dir: Path, name: str, smoother_config):
+    """(folder, Trajectory) of ``fgloc smooth``'s own current output (``FLIGHT/out/smoother-<mode>/``)
+    when it is what the report's ``name`` (``smoother-<mode>-<model>``) would compute: the
+    bundled config, that measurement model, the calibration on, the readout and landmarks
+    refined only as the bundled config does; else None."""
+    if smoother_config is not None or not name.startswith("smoother-"):
+        return None
+    mode, _, model = name[len("smoother-"):].rpartition("-")
+    folder = flight_dir / "out" / f"smoother-{mode}"
+    try:
+        tr = _reuse(flight_dir, folder.name)
+        from fgloc.graph import load_smoother_config
+        cfg = load_smoother_config()
+    except (FglocError, ImportError):
+        return None
+    info = (tr.info if tr is not None else None) or {}
+    if tr is None or not info.get("calibration_enabled") or info.get("measurement_model") != model:
+        return None
+    cal = info.get("calibration") or {}
+    readout = "readout_time_sigma" in cal
+    refine = (cfg.refinement.enabled is True
+              or (cfg.refinement.enabled == "auto" and flight.landmarks.placement_sigma is not None))
+    if readout != bool(cfg.calibration.rolling_shutter.estimate_readout and info.get("rolling_shutter_modelled")) \
+            or bool(info.get("landmarks_refined")) != refine:
+        return None
+    return folder, tr
+
+
 def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], estimators_dir: Path, rerun: bool = False,
                        progress: bool = True, ukf_config: str | Path | None = None,
                        smoother_config: str | Path | None = None,
@@ -282,6 +344,12 @@ def collect_estimators(flight, flight_dir: Path | None, names: Sequence[str], es
                 runs[name] = EstimatorRun(name, tr, str(flight_dir / "out" / name))
                 echo(f"report: reusing {flight_dir / 'out' / name}/")
                 continue
+        same = (_same_smoother_output(flight, flight_dir, name, smoother_config)
+                if not rerun and flight_dir is not None else None)
+        if same is not None:
+            runs[name] = EstimatorRun(name, dataclasses.replace(same[1], estimator=name), str(same[0]))
+            echo(f"report: reusing {same[0]}/ for {name} (the same smoother, model and calibration)")
+            continue
         try:
             runner = make_runner(name, ukf_config, smoother_config)
             echo(f"report: running {name} ...")
