@@ -34,7 +34,7 @@ from fgloc.graph import noise as N
 from fgloc.graph.config import SmootherConfig
 from fgloc.graph.evaluator import AttitudeRows, FactorSet, LandmarkRows, Variables, VelocityRows
 from fgloc.graph.initialise import InitialEstimate, initialise, reidentify
-from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, L, X, Y
+from fgloc.graph.keys import SINGLE, GraphKeys
 from fgloc.measurements import frame_times, group_by_frame
 from fgloc.models import MeasurementNoise, rae_jacobian
 from fgloc.stats import chi2_ppf
@@ -70,18 +70,19 @@ class CalibrationPrior:
     mean: np.ndarray
     sigma: np.ndarray
     pinnable: bool = True
+    rotation: bool = False
 
     def factor(self, pinned=None):
         """The prior factor; components in ``pinned`` (bool mask) held at the mean."""
         sig = self.sigma if pinned is None else np.where(pinned, self.sigma * PIN_SCALE, self.sigma)
         noise = gtsam.noiseModel.Diagonal.Sigmas(sig)
-        if self.key == MISALIGNMENT:
+        if self.rotation:
             return gtsam.PriorFactorRot3(self.key, gtsam.Rot3.Expmap(self.mean), noise)
         return gtsam.PriorFactorVector(self.key, self.mean, noise)
 
     def reset(self, values, pinned) -> None:
         """Put the pinned components of this constant in ``values`` back at the mean."""
-        if self.key == MISALIGNMENT:
+        if self.rotation:
             cur = gtsam.Rot3.Logmap(values.atRot3(self.key))
             values.update(self.key, gtsam.Rot3.Expmap(np.where(pinned, self.mean, cur)))
         else:
@@ -169,11 +170,13 @@ def _calibration_start(flight, config, per_det, track, t_all, frames_all, src, s
 
 
 def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress: bool = False,
-                  start: dict | None = None) -> Problem:
+                  start: dict | None = None, keys: GraphKeys = SINGLE) -> Problem:
     """Turn ``flight`` into a :class:`Problem` (see module doc).
 
     ``start``: calibration results of an earlier run (summary.json ``calibration``) to start
-    from instead of searching (the fixed-lag smoother holds them).  Bad input: no landmark ever seen -> :class:`EstimationError`;
+    from instead of searching (the fixed-lag smoother holds them).  ``keys``: the variables' keys
+    (:class:`fgloc.graph.keys.GraphKeys`; a graph of several flights gives each its own and
+    shares the site's and drone's).  Bad input: no landmark ever seen -> :class:`EstimationError`;
     frames outside the telemetry span are left out and counted (``frames_outside_telemetry``);
     detections of ids missing from landmarks.yaml are skipped and counted
     (``unknown_id_detections``, ``unknown_ids``); a telemetry gap longer than
@@ -296,7 +299,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
 
     values = gtsam.Values()
     for k in range(n):
-        values.insert(X(k), gtsam.Pose3(gtsam.Rot3(init.R_L_B[k]), init.p_L[k]))
+        values.insert(keys.pose(k), gtsam.Pose3(gtsam.Rot3(init.R_L_B[k]), init.p_L[k]))
     ola_sigma = config.o_la.prior_sigma if init.o_la_source != "none" else config.o_la.unobserved_prior_sigma
     o_la0 = init.o_la
     held_ola = None
@@ -305,55 +308,55 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         # sigma of the run that estimated both
         o_la0, held_ola = float(start["landmark_alignment_angle"]), float(start["landmark_alignment_sigma"])
         ola_sigma = held_ola * PIN_SCALE
-    values.insert(OLA, np.array([o_la0]))
-    priors = [F.scalar_prior_factor(OLA, o_la0, ola_sigma)]
+    values.insert(keys.ola, np.array([o_la0]))
+    priors = [F.scalar_prior_factor(keys.ola, o_la0, ola_sigma)]
     constants: dict[str, CalibrationPrior] = {}
     pinned: dict[str, np.ndarray] = {}
 
-    def prior(name, key, mean, sigma, pinnable=True):
+    def prior(name, key, mean, sigma, pinnable=True, rotation=False):
         """The constant's prior: the configured one, or the earlier run's posterior it carries."""
         if name in carried:
             sigma, pinnable = carried[name], False
             mask = np.asarray((start.get("calibration_pinned") or {}).get(name, np.zeros(len(sigma), bool)), bool)
             if mask.any():
                 pinned[name] = mask
-        constants[name] = CalibrationPrior(key, np.asarray(mean, float), np.asarray(sigma, float), pinnable)
+        constants[name] = CalibrationPrior(key, np.asarray(mean, float), np.asarray(sigma, float), pinnable, rotation)
 
     if var.offset:
-        values.insert(OFFSET, np.array([offset0]))
+        values.insert(keys.offset, np.array([offset0]))
         if coarse is not None and coarse.attitude_cue is None:
             # the camera saw too little rotation to time it against the autopilot: the graph's own
             # curvature in T then comes from the telemetry's noise, not from the flight.  Held at
             # flight.yaml's value, with the spread of the range searched (uniform) as its sigma
-            prior("time_offset", OFFSET, [offset0], [cal.time_offset.search_range / np.sqrt(3.0)])
+            prior("time_offset", keys.offset, [offset0], [cal.time_offset.search_range / np.sqrt(3.0)])
             pinned["time_offset"] = np.array([True])
         else:
-            prior("time_offset", OFFSET, [offset0], [cal.time_offset.prior_sigma])
+            prior("time_offset", keys.offset, [offset0], [cal.time_offset.prior_sigma])
     if var.latency:
-        values.insert(LATENCY, np.array([latency0]))
-        prior("velocity_latency", LATENCY, [latency0], [cal.velocity_latency.prior_sigma])
+        values.insert(keys.latency, np.array([latency0]))
+        prior("velocity_latency", keys.latency, [latency0], [cal.velocity_latency.prior_sigma])
     if var.misalignment:
         m0 = np.asarray((start or {}).get("camera_misalignment", np.zeros(3)), float)
-        values.insert(MISALIGNMENT, gtsam.Rot3.Expmap(m0))
-        prior("camera_misalignment", MISALIGNMENT, m0, np.full(3, cal.misalignment.prior_sigma))
+        values.insert(keys.misalignment, gtsam.Rot3.Expmap(m0))
+        prior("camera_misalignment", keys.misalignment, m0, np.full(3, cal.misalignment.prior_sigma), rotation=True)
     if var.intrinsics:
         k0 = camera_model.intrinsics_vector(cam)
-        values.insert(LENS, k0)
-        prior("intrinsics", LENS, k0, cal.intrinsics.prior_sigma, pinnable=False)
+        values.insert(keys.lens, k0)
+        prior("intrinsics", keys.lens, k0, cal.intrinsics.prior_sigma, pinnable=False)
     if var.readout:
-        values.insert(READOUT, np.array([readout0]))
-        prior("readout_time", READOUT, [readout0], [rs.readout_prior_sigma])
+        values.insert(keys.readout, np.array([readout0]))
+        prior("readout_time", keys.readout, [readout0], [rs.readout_prior_sigma])
     seen_ids = sorted({int(i) for i in det_id})
     if refine:
         for i in seen_ids:
-            var.landmark_keys[i] = L(i)
+            var.landmark_keys[i] = keys.landmark(i)
             p0 = np.asarray(lm_by_id[i].position, float)
-            values.insert(L(i), p0)
-            priors.append(gtsam.PriorFactorPoint3(L(i), p0, gtsam.noiseModel.Isotropic.Sigma(3, placement)))
+            values.insert(keys.landmark(i), p0)
+            priors.append(gtsam.PriorFactorPoint3(keys.landmark(i), p0, gtsam.noiseModel.Isotropic.Sigma(3, placement)))
             if _measurement_model(meas_cfg, flight) == "corners":        # the sheet's yaw turns its corners
-                var.yaw_keys[i] = Y(i)
-                values.insert(Y(i), np.array([lm_by_id[i].yaw]))
-                priors.append(F.scalar_prior_factor(Y(i), lm_by_id[i].yaw, config.refinement.yaw_sigma))
+                var.yaw_keys[i] = keys.yaw(i)
+                values.insert(keys.yaw(i), np.array([lm_by_id[i].yaw]))
+                priors.append(F.scalar_prior_factor(keys.yaw(i), lm_by_id[i].yaw, config.refinement.yaw_sigma))
 
     # ---- factor rows
     W = cal.time_offset.rate_window
@@ -402,7 +405,7 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                            offsets_L=offsets, z=z, rolling_shutter=shutter,
                            yaw0=C.landmark_yaws(det_id, lm_by_id) + (_start_yaws(start, det_id) if held else 0.0),
                            points_own=corners_own)
-    fs = FactorSet(var, track, att_rows, vel_rows, lm_rows, cam.R_body_camera, cam.t_body_camera, corner_lens)
+    fs = FactorSet(var, track, att_rows, vel_rows, lm_rows, cam.R_body_camera, cam.t_body_camera, corner_lens, keys)
 
     # ---- motion factors
     motion: list[list] = [[] for _ in range(n)]

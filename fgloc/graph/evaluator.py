@@ -20,7 +20,7 @@ import numpy as np
 from fgloc.frames import rot_z, so3_exp
 from fgloc import camera as camera_model
 from fgloc.graph import factors as F
-from fgloc.graph.keys import LATENCY, LENS, MISALIGNMENT, OFFSET, OLA, READOUT, X
+from fgloc.graph.keys import SINGLE, GraphKeys
 
 
 @dataclass
@@ -102,8 +102,9 @@ class FactorSet:
     """
 
     def __init__(self, variables: Variables, track, attitude: AttitudeRows, velocity: VelocityRows,
-                 landmarks: LandmarkRows, R_bc, t_bc, camera=None):
+                 landmarks: LandmarkRows, R_bc, t_bc, camera=None, keys: GraphKeys = SINGLE):
         self.var = variables
+        self.keys = keys
         self.track = track
         self.att = attitude
         self.vel = velocity
@@ -131,16 +132,17 @@ class FactorSet:
     # ------------------------------------------------------------------ reading the variables
     def _scalars(self, values):
         v = self.var
-        o = float(values.atVector(OLA)[0])
-        T = float(values.atVector(OFFSET)[0]) if v.offset else v.offset0
-        lat = float(values.atVector(LATENCY)[0]) if v.latency else 0.0
-        Mis = values.atRot3(MISALIGNMENT).matrix() if v.misalignment else v.misalignment0
-        ro = float(values.atVector(READOUT)[0]) if v.readout else v.readout0
+        ks = self.keys
+        o = float(values.atVector(ks.ola)[0])
+        T = float(values.atVector(ks.offset)[0]) if v.offset else v.offset0
+        lat = float(values.atVector(ks.latency)[0]) if v.latency else 0.0
+        Mis = values.atRot3(ks.misalignment).matrix() if v.misalignment else v.misalignment0
+        ro = float(values.atVector(ks.readout)[0]) if v.readout else v.readout0
         return o, T, lat, Mis, ro
 
     def _camera(self, values):
         if self.var.intrinsics:
-            return camera_model.with_intrinsics(self.camera, values.atVector(LENS))
+            return camera_model.with_intrinsics(self.camera, values.atVector(self.keys.lens))
         return self.camera
 
     def _offsets(self, values, rows):
@@ -249,7 +251,7 @@ class FactorSet:
 
     # ------------------------------------------------------------------ one factor at a time
     def _pose(self, values, k):
-        pose = values.atPose3(X(int(k)))
+        pose = values.atPose3(self.keys.pose(k))
         return pose.rotation().matrix()[None], pose.translation()[None]
 
     def _attitude_row(self, values, i):
@@ -278,7 +280,8 @@ class FactorSet:
 
     # ------------------------------------------------------------------ the CustomFactors
     def attitude_factor(self, i: int, noise):
-        keys = [X(int(self.att.k[i])), OLA] + ([OFFSET] if self.var.offset else [])
+        ks = self.keys
+        keys = [ks.pose(self.att.k[i]), ks.ola] + ([ks.offset] if self.var.offset else [])
 
         def error_func(this, values, H):
             if self.holds(values):
@@ -295,8 +298,9 @@ class FactorSet:
 
     def velocity_factor(self, i: int, noise):
         shifted = self.var.offset or self.var.latency
-        keys = [X(int(self.vel.prev[i])), X(int(self.vel.cur[i])), OLA]
-        keys += ([OFFSET] if self.var.offset else []) + ([LATENCY] if self.var.latency else [])
+        ks = self.keys
+        keys = [ks.pose(self.vel.prev[i]), ks.pose(self.vel.cur[i]), ks.ola]
+        keys += ([ks.offset] if self.var.offset else []) + ([ks.latency] if self.var.latency else [])
 
         def error_func(this, values, H):
             if self.holds(values):
@@ -319,12 +323,13 @@ class FactorSet:
     def landmark_keys(self, i: int) -> list[tuple[int, tuple[str, ...]]]:
         """(key, Jacobian slots summed into it) of landmark factor i, keys unique."""
         lm = self.lm
-        slots: dict[int, list[str]] = {X(int(lm.k[i])): ["pose"]}
+        ks = self.keys
+        slots: dict[int, list[str]] = {ks.pose(lm.k[i]): ["pose"]}
         if lm.rolling_shutter:
             for name, j in zip(F.NEIGHBOUR_SLOTS, lm.n[i]):
-                slots.setdefault(X(int(j)), []).append(name)
+                slots.setdefault(ks.pose(j), []).append(name)
         if self.var.misalignment:
-            slots[MISALIGNMENT] = ["misalignment"]
+            slots[ks.misalignment] = ["misalignment"]
         key = self.var.landmark_keys.get(int(lm.landmark_id[i]))
         if key is not None:
             slots[key] = ["landmark"]
@@ -332,9 +337,9 @@ class FactorSet:
         if key is not None:
             slots[key] = ["landmark_yaw"]
         if self.var.readout:
-            slots[READOUT] = ["readout"]
+            slots[ks.readout] = ["readout"]
         if self.var.intrinsics:
-            slots[LENS] = ["intrinsics"]
+            slots[ks.lens] = ["intrinsics"]
         return [(key, tuple(v)) for key, v in slots.items()]
 
     def landmark_factor(self, i: int, noise):

@@ -12,9 +12,11 @@
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from gtsam.symbol_shorthand import D, K, L, M, O, S, T, X, Y
 
-__all__ = ["X", "L", "Y", "O", "T", "OLA", "OFFSET", "LATENCY", "MISALIGNMENT", "READOUT", "LENS"]
+__all__ = ["X", "L", "Y", "O", "T", "OLA", "OFFSET", "LATENCY", "MISALIGNMENT", "READOUT", "LENS", "GraphKeys", "SINGLE"]
 
 #: The single O_LA variable.
 OLA = O(0)
@@ -28,3 +30,64 @@ MISALIGNMENT = M(0)
 READOUT = S(0)
 #: The lens intrinsics variable.
 LENS = K(0)
+
+
+#: Key-index stride between flights (poses X(flight * FLIGHT_STRIDE + k)) and between sites
+#: (landmarks L(site * SITE_STRIDE + id)) of a graph holding several flights.
+FLIGHT_STRIDE = 10**9
+SITE_STRIDE = 10**6
+
+
+@dataclass(frozen=True)
+class GraphKeys:
+    """The keys of one flight's variables in a graph that may hold several flights.
+
+    ``flight`` namespaces the flight's own variables (poses, O_LA, time offset, latency,
+    misalignment); ``site`` the landmark map's (``L``, ``Y``: flights over one site share
+    them); ``drone`` the camera's (lens ``K``, readout ``S``: flights of one drone share
+    them).  All zero (the default) gives the single-flight keys above."""
+
+    flight: int = 0
+    site: int = 0
+    drone: int = 0
+
+    def pose(self, k: int) -> int:
+        return X(self.flight * FLIGHT_STRIDE + int(k))
+
+    @property
+    def ola(self) -> int:
+        return O(self.flight)
+
+    @property
+    def offset(self) -> int:
+        return T(self.flight)
+
+    @property
+    def latency(self) -> int:
+        return D(self.flight)
+
+    @property
+    def misalignment(self) -> int:
+        return M(self.flight)
+
+    @property
+    def readout(self) -> int:
+        return S(self.drone)
+
+    @property
+    def lens(self) -> int:
+        return K(self.drone)
+
+    def landmark(self, landmark_id: int) -> int:
+        return L(self.site * SITE_STRIDE + int(landmark_id))
+
+    def yaw(self, landmark_id: int) -> int:
+        return Y(self.site * SITE_STRIDE + int(landmark_id))
+
+    def shared(self) -> tuple[int, ...]:
+        """The drone's keys (the landmark keys depend on the ids seen)."""
+        return (self.lens, self.readout)
+
+
+#: The single-flight keys.
+SINGLE = GraphKeys()

@@ -53,7 +53,8 @@ class TrajectoryConfig:
 
     kind : ``snake`` (climb, then a weave along +Y_L over the layout, heading following the
         velocity), ``lawnmower`` (parallel legs along Y_L, fixed heading), ``hover`` (climb
-        and hold over the layout centre with a small circular drift).
+        and hold over the layout centre with a small circular drift), ``cross`` (a leg along
+        Y_L and a leg along X_L through the layout's centre, fixed heading).
     altitude : cruise height of the body origin above the landmark plane, metres.
     speed : cruise ground speed, m/s.  amplitude / wavelength : the snake's lateral weave
         (metres), in along-track metres.  start_altitude : height at t = 0 (on the ground
@@ -64,7 +65,7 @@ class TrajectoryConfig:
         hover_radius : hover duration (s) and drift radius (m).
     """
 
-    kind: Literal["snake", "lawnmower", "hover"] = "snake"
+    kind: Literal["snake", "lawnmower", "hover", "cross"] = "snake"
     altitude: float = 3.0
     start_altitude: float = 0.3
     speed: float = 0.5

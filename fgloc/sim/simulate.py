@@ -114,7 +114,27 @@ def check_world(world: World, config: SimConfig, where: str | None = None) -> No
                               f"at frame_rate {config.frame_rate:g} Hz)")
 
 
-def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progress: bool = False) -> SimResult:
+@dataclass(frozen=True)
+class SharedTruth:
+    """What several simulated flights share (one site, one drone): the true landmark map
+    (positions and yaws), the mount error (3,) rad and the true lens K_true (3, 3), dist_true.
+    A flight simulated with one draws everything else (attitude bias, noise) from its seed."""
+
+    landmarks: LandmarkMap
+    mount_error: np.ndarray
+    K_true: np.ndarray
+    dist_true: np.ndarray
+
+
+def shared_truth(result: "SimResult") -> SharedTruth:
+    """The site and drone of a simulated flight, for more flights of them."""
+    tr = result.truth
+    return SharedTruth(landmarks=tr.landmarks, mount_error=np.asarray(tr.calibration["mount_error"], float),
+                       K_true=np.asarray(tr.camera.K, float), dist_true=np.asarray(tr.camera.dist, float))
+
+
+def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progress: bool = False,
+             shared: SharedTruth | None = None) -> SimResult:
     """Simulate one flight in ``world`` (None: the ideal world, today's simulator exactly).
 
     Random streams are independent children of ``np.random.default_rng(seed)``: the
@@ -123,6 +143,8 @@ def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progr
     noise unchanged, and switching one world source off leaves the others' draws unchanged.
     The world's clock offset adds to ``config.time_offset``; its placement sigmas, when set,
     replace the layout's; its pixel sigma, when set, replaces ``detection.pixel_sigma``.
+    ``shared``: the true map, mount and lens of an earlier flight of the same site and drone
+    (:func:`shared_truth`) instead of this seed's draws of them.
     """
     world = World() if world is None else world
     check_world(world, config)
@@ -140,6 +162,9 @@ def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progr
     camera = replace(make_camera(cam_cfg), pixel_sigma=declared if declared > 0 else None,
                      readout_time=world.readout_time, exposure_time=world.exposure_time)
     draw = draw_world(world, camera.K, camera.dist, rngs, pixel_scale=cam_cfg.resolution_scale)
+    if shared is not None:
+        draw = replace(draw, mount_error=np.asarray(shared.mount_error, float),
+                       K_true=np.asarray(shared.K_true, float), dist_true=np.asarray(shared.dist_true, float))
     camera_true = camera
     if np.any(draw.K_true != camera.K) or np.any(draw.dist_true != camera.dist) or np.any(draw.mount_error):
         camera_true = replace(camera, K=draw.K_true, dist=draw.dist_true,
@@ -150,6 +175,8 @@ def simulate(config: SimConfig, seed: int = 0, world: World | None = None, progr
                                   config.layout.placement_yaw_sigma, rng_place)
     else:
         true_map = nominal
+    if shared is not None:
+        true_map = shared.landmarks
     path = make_path(config.trajectory, nominal)
 
     def pose_at(t):

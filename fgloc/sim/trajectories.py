@@ -253,7 +253,34 @@ def hover_path(cfg, landmarks) -> Path:
                 heading_dir=(0.0, 1.0), kind="hover")
 
 
-_KINDS = {"snake": snake_path, "lawnmower": lawnmower_path, "hover": hover_path}
+def cross_path(cfg, landmarks) -> Path:
+    """A cross scan: climb at the layout's near end, one leg along +Y_L through its centre
+    (``cfg.margin`` before and past the sheets), a move to the layout's side at mid-length,
+    then one leg along +X_L through the centre (``cfg.margin`` either side of the sheets);
+    every move a C3 smoothstep at rest at both ends, peak speed ``cfg.speed``, fixed heading
+    along +Y_L."""
+    lo, hi = layout_extent(landmarks)
+    c = 0.5 * (lo + hi)
+    y_a, y_b = lo[1] - cfg.margin, hi[1] + cfg.margin
+    x_a, x_b = lo[0] - cfg.margin, hi[0] + cfg.margin
+    T1 = 2.1875 * (y_b - y_a) / cfg.speed              # max S' = 2.1875 at s = 1/2
+    d2 = float(np.hypot(x_a - c[0], y_b - c[1]))
+    T2 = max(cfg.accel_time, 2.1875 * d2 / cfg.speed)
+    T3 = 2.1875 * (x_b - x_a) / cfg.speed
+    t1 = cfg.climb_time
+    t2, t3 = t1 + T1, t1 + T1 + T2
+
+    def jets(t):
+        y = const_jet(t, y_a) + step_jet(t, t1, T1, y_b - y_a) + step_jet(t, t2, T2, c[1] - y_b)
+        x = const_jet(t, c[0]) + step_jet(t, t2, T2, x_a - c[0]) + step_jet(t, t3, T3, x_b - x_a)
+        z = const_jet(t, cfg.start_altitude) + step_jet(t, 0.0, cfg.climb_time, cfg.altitude - cfg.start_altitude)
+        return _stack_axes(x, y, z)
+
+    return Path(jets=jets, duration=float(t3 + T3 + cfg.tail_time), heading_mode="fixed",
+                heading_dir=(0.0, 1.0), kind="cross")
+
+
+_KINDS = {"snake": snake_path, "lawnmower": lawnmower_path, "hover": hover_path, "cross": cross_path}
 
 
 def make_path(cfg, landmarks) -> Path:
