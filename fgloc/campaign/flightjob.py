@@ -370,3 +370,107 @@ def setup_job(spec: FlightSpec) -> dict:
     m = model_of(spec)
     return {"shared_keys": list(m.shared_keys), "priors": m.shared_priors,
             "local_dim": int(sum(m.start.dims()[k] for k in m.local_keys))}
+
+
+def rest_factors(keys: list[int], dims: list[int], H: np.ndarray) -> list:
+    """GTSAM factors carrying the information ``H`` (over ``keys`` of ``dims``) that the rest
+    of the campaign holds on this flight's shared variables: one HessianFactor per key
+    (its diagonal block) and per pair (the off-diagonal block), zero information vector
+    (only covariances are read from them)."""
+    offs = np.concatenate([[0], np.cumsum(dims)]).astype(int)
+    out = []
+    for i, ki in enumerate(keys):
+        si = slice(offs[i], offs[i + 1])
+        out.append(gtsam.HessianFactor(ki, H[si, si], np.zeros(dims[i]), 0.0))
+        for j in range(i + 1, len(keys)):
+            sj = slice(offs[j], offs[j + 1])
+            if np.any(H[si, sj]):
+                out.append(gtsam.HessianFactor(ki, keys[j], np.zeros((dims[i], dims[i])), H[si, sj],
+                                               np.zeros(dims[i]), np.zeros((dims[j], dims[j])),
+                                               np.zeros(dims[j]), 0.0))
+    return out
+
+
+def output_job(spec: FlightSpec, point: str, shared: dict, H_rest: np.ndarray, out_dir: str,
+               extra: dict | None = None) -> dict:
+    """Write the flight's campaign outputs (spec section 4, in ``out_dir``): its poses at the
+    campaign's solution, their covariances from the joint posterior (its own graph linearised
+    there plus ``H_rest``, the information the rest of the campaign and the priors hold on its
+    shared variables) and its own calibration with sigmas.  Returns its accuracy figures."""
+    from fgloc.flight import read_flight
+    from fgloc.graph.smoother import _pose_outputs
+    from fgloc.runs import write_run
+    from fgloc.trajectory import Trajectory
+
+    model = model_of(spec)
+    saved = load_point(spec, point)
+    local = arrays_to_values(_local_arrays(saved), model.local_keys)
+    values = gtsam.Values(local)
+    insert_shared(values, {k: shared[k] for k in model.shared_keys})
+    prob, ks = model.prob, spec.keys
+    with _Prepared(prob, values):
+        lin = model.graph.linearize(values)
+    dims = values.dims()
+    gfg = gtsam.GaussianFactorGraph()
+    gfg.push_back(lin)
+    for f in rest_factors(model.shared_keys, [int(dims[k]) for k in model.shared_keys], H_rest):
+        gfg.push_back(f)
+    zero = gtsam.VectorValues()
+    for k in values.keys():
+        zero.insert(k, np.zeros(dims[k]))
+    marg = gtsam.Marginals(gfg, zero)
+    n = len(prob.t)
+    R = np.empty((n, 3, 3))
+    p = np.empty((n, 3))
+    pos_cov = np.empty((n, 3, 3))
+    att = np.empty((n, 3))
+    for k in range(n):
+        pose = values.atPose3(ks.pose(k))
+        R[k], p[k] = pose.rotation().matrix(), pose.translation()
+        pos_cov[k], att[k] = _pose_outputs(R[k], marg.marginalCovariance(ks.pose(k)))
+    var = prob.variables
+
+    def sig(key, name):
+        s = np.sqrt(np.clip(np.diag(marg.marginalCovariance(key)), 0, None))
+        mask = spec.pinned.get(name)
+        c = prob.constants.get(name)
+        return np.where(np.asarray(mask, bool), c.sigma, s) if mask is not None and c is not None else s
+
+    cal = {}
+    if var.offset:
+        cal["time_offset"] = float(values.atVector(ks.offset)[0])
+        cal["time_offset_sigma"] = float(sig(ks.offset, "time_offset")[0])
+    if var.latency:
+        cal["velocity_latency"] = float(values.atVector(ks.latency)[0])
+        cal["velocity_latency_sigma"] = float(sig(ks.latency, "velocity_latency")[0])
+    if var.misalignment:
+        cal["camera_misalignment"] = [float(v) for v in gtsam.Rot3.Logmap(values.atRot3(ks.misalignment))]
+        cal["camera_misalignment_sigma"] = [float(v) for v in sig(ks.misalignment, "camera_misalignment")]
+    cal.update((extra or {}).get("shared_calibration", {}))
+    info = dict(prob.info)
+    info.update({"calibration": cal, "campaign": (extra or {}).get("campaign"),
+                 "final_error": float(saved["cost"]), "warnings": list(prob.warnings)})
+    lv = np.array([len(lfs) for lfs in prob.landmarks], int)
+    o_la = float(values.atVector(ks.ola)[0])
+    tr = Trajectory(t=prob.t.copy(), p_L=p, R_L_B=R, position_cov=pos_cov, attitude_sigma=att, o_la=o_la,
+                    o_la_sigma=float(np.sqrt(marg.marginalCovariance(ks.ola)[0, 0])), landmarks_in_view=lv,
+                    estimator="smoother-campaign", info=info)
+    flight = read_flight(spec.folder)
+    write_run(flight, tr, out_dir)
+    from fgloc.campaign.solve import _rmse
+    return {"position_rmse": _rmse(tr, flight), "calibration": cal, "o_la": o_la,
+            "nees": _nees(tr, flight)}
+
+
+def _nees(tr, flight) -> float | None:
+    """Mean position NEES (3 dof) against groundtruth.csv over the frames with landmarks."""
+    gt = flight.groundtruth
+    if gt is None:
+        return None
+    idx = np.searchsorted(gt.t, tr.t)
+    ok = (idx < len(gt.t)) & (np.asarray(tr.landmarks_in_view) > 0)
+    ok[ok] &= np.abs(gt.t[idx[ok]] - tr.t[ok]) < 1e-6
+    if not ok.any():
+        return None
+    d = tr.p_L[ok] - gt.p_L[idx[ok]]
+    return float(np.mean(np.einsum("ni,nij,nj->n", d, np.linalg.inv(tr.position_cov[ok]), d)))

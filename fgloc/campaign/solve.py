@@ -319,23 +319,17 @@ def campaign_salt(campaign: Campaign, config: SmootherConfig, specs: list[Flight
     return h.hexdigest()[:16]
 
 
-def solve_campaign(campaign: Campaign, config: SmootherConfig | None = None, workers: int | None = None,
-                   scheduler=None, progress: bool = False, stop_after_jobs: int | None = None,
-                   out_dir: Path | None = None):
-    """Solo solves, the joint solve, and the layout: (result, solos, executor backend, workers)."""
-    cfg = config if config is not None else load_smoother_config()
-    out = Path(out_dir) if out_dir is not None else campaign.root / OUT_DIR
-    with Executor(workers, scheduler) as ex:
-        t0 = time.perf_counter()
-        solos = ex.map(solo_job, [(f.name, str(f.folder), cfg, str(out / "solo" / f.name)) for f in campaign.flights])
-        solo_wall = time.perf_counter() - t0
-        specs = flight_specs(campaign, cfg, solos, out / "points")
-        setups = ex.map(setup_job, [(s,) for s in specs])
-        layout = shared_layout(specs, setups, campaign)
-        salt = campaign_salt(campaign, cfg, specs)
-        result = joint_solve(specs, layout, ex, cfg, salt, progress, stop_after_jobs)
-        result.solo_wall_s = solo_wall
-        return result, solos, ex.backend, ex.workers
+def prepare(campaign: Campaign, config: SmootherConfig, executor: Executor, out: Path):
+    """Every flight solved alone (on ``executor``), their specs and the shared layout:
+    (solos, specs, layout, salt, seconds the solo solves took on the executor)."""
+    t0 = time.perf_counter()
+    solos = executor.map(solo_job, [(f.name, str(f.folder), config, str(out / "solo" / f.name))
+                                    for f in campaign.flights])
+    solo_wall = time.perf_counter() - t0
+    specs = flight_specs(campaign, config, solos, out / "points")
+    setups = executor.map(setup_job, [(s,) for s in specs])
+    layout = shared_layout(specs, setups, campaign)
+    return solos, specs, layout, campaign_salt(campaign, config, specs), solo_wall
 
 
 def joint_graph(specs: list[FlightSpec], layout: SharedLayout):

@@ -27,6 +27,12 @@ def register(subparsers) -> None:
                    help="also render images/ of every frame (fgloc.vision.render, slow at full resolution)")
     p.add_argument("--render-config", default=None,
                    help="YAML with a 'render:' section for --images (default: the bundled render.yaml)")
+    p.add_argument("--campaign", type=int, default=None, metavar="N",
+                   help="simulate N flights of one drone over one site into OUT/flight_00.. and OUT/campaign.yaml "
+                        "(one true map, lens and mount; per flight its own attitude bias, clock offset and a "
+                        "trajectory kind cycling snake, lawnmower, cross, hover; --seed seeds the campaign)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="seconds of flight to record (default: the trajectory's own length)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
 
@@ -40,7 +46,20 @@ def run(args) -> int:
     if not 0 <= args.seed < 2**63:
         raise FglocError(f"--seed: expected an integer in [0, 2**63), got {args.seed}")
 
+    if args.duration is not None and not args.duration > 0:
+        raise FglocError(f"--duration: expected a positive number of seconds, got {args.duration}")
+    if args.campaign is not None:
+        if args.images:
+            raise FglocError("--images: not with --campaign (render each flight with fgloc simulate)")
+        from fgloc.campaign.simulate import simulate_campaign
+        results = simulate_campaign(args.out, args.campaign, seed=args.seed, config=args.config, world=args.world,
+                                    duration=args.duration, progress=not args.no_progress)
+        kinds = ", ".join(r.truth.path.kind for r in results)
+        print(f"simulated a campaign of {len(results)} flights ({kinds}; world {args.world}) -> {args.out}")
+        return 0
     config = load_sim_config(args.config)
+    if args.duration is not None:
+        config = config.replace(duration=float(args.duration))
     world = load_world(args.world)
     check_world(world, config, f"{world_path(args.world)}: world")
     render_config = None
