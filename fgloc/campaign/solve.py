@@ -353,3 +353,12 @@ def joint_graph(specs: list[FlightSpec], layout: SharedLayout):
             graph.add(gtsam.PriorFactorVector(key, mean, noise))
         values.insert(key, mean.copy())
     return graph, values
+
+
+def local_solution(spec: FlightSpec, point: str) -> gtsam.Values:
+    """A flight's own variables at a linearisation point (from its file)."""
+    from fgloc.campaign.flightjob import _local_arrays, arrays_to_values, load_point, model_of
+    saved = load_point(spec, point)
+    if saved is None:
+        raise KeyError(f"{spec.name}: no linearisation at point {point}")
+    return arrays_to_values(_local_arrays(saved), model_of(spec).local_keys)

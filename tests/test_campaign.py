@@ -1,0 +1,264 @@
+"""Campaigns: campaign.yaml read strictly, the joint MAP over the shared map and lens against
+one GTSAM graph of every flight, the same on a Dask cluster, resumed after an interruption,
+each flight's outputs, refined site and drone files, and a flight that disagrees."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gtsam
+import numpy as np
+import pytest
+
+from fgloc.campaign import load_campaign
+from fgloc.campaign.config import campaign_text
+from fgloc.campaign.executor import Executor
+from fgloc.campaign.solve import OUT_DIR, joint_graph, joint_solve, local_solution, prepare
+from fgloc.campaign.simulate import simulate_campaign
+from fgloc.errors import ConfigError
+from fgloc.graph.config import load_smoother_config
+
+#: Short flights: the climb and ~15 s over the sheets.
+DURATION = 22.0
+
+
+def tight_config():
+    cfg = load_smoother_config()
+    return dataclasses.replace(cfg, optimizer=dataclasses.replace(
+        cfg.optimizer, relative_error_tol=1e-12, absolute_error_tol=1e-12, max_iterations=60))
+
+
+@pytest.fixture(scope="module")
+def campaign_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("campaign")
+    simulate_campaign(root, 3, seed=2, duration=DURATION)
+    return root
+
+
+def _fresh_copy(src: Path, dst: Path) -> Path:
+    """The campaign's flights and campaign.yaml without any outputs."""
+    import shutil
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("out", "summary.json"))
+    return dst
+
+
+# --------------------------------------------------------------------------- campaign.yaml
+def _write(root: Path, text: str) -> Path:
+    (root / "campaign.yaml").write_text(text)
+    return root
+
+
+def test_campaign_yaml_names_its_flights_sites_and_drones(tmp_path):
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+    _write(tmp_path, campaign_text(["a", "b"], name="day1", site="field", drone="quad"))
+    c = load_campaign(tmp_path)
+    assert c.name == "day1" and c.sites == ("field",) and c.drones == ("quad",)
+    assert [f.name for f in c.flights] == ["a", "b"] and [f.index for f in c.flights] == [0, 1]
+    assert all(f.site == "field" and f.drone == "quad" for f in c.flights)
+
+
+@pytest.mark.parametrize("text, words", [
+    ("campaign:\n  flights:\n    - {folder: a}\n  colour: red\n", ("line 4", "unknown key 'colour'")),
+    ("campaign:\n  flights:\n    - {folder: a, sight: s}\n", ("line 3", "unknown key 'sight'")),
+    ("campaign:\n  flights:\n    - {folder: a}\n    - {folder: gone}\n", ("line 4", "flights[1].folder", "gone")),
+    ("campaign:\n  sites: {s: {}}\n  flights:\n    - {folder: a, site: t}\n", ("flights[0].site", "'t'")),
+    ("campaign:\n  flights:\n    - {folder: a}\n    - {folder: a}\n", ("flights[1].folder", "twice")),
+    ("campaign:\n  flights: []\n", ("names no flight",)),
+    ("flights:\n  - {folder: a}\n", ("unknown key 'flights'",)),
+])
+def test_campaign_yaml_errors_are_one_line_naming_file_and_key(tmp_path, text, words):
+    (tmp_path / "a").mkdir()
+    _write(tmp_path, text)
+    with pytest.raises(ConfigError) as exc:
+        load_campaign(tmp_path)
+    msg = str(exc.value)
+    assert "\n" not in msg and msg.startswith(str(tmp_path / "campaign.yaml"))
+    for w in words:
+        assert w in msg, msg
+
+
+def test_cli_missing_flight_is_one_line_and_writes_nothing(tmp_path):
+    (tmp_path / "a").mkdir()
+    _write(tmp_path, "campaign:\n  flights:\n    - {folder: a}\n    - {folder: b}\n")
+    r = subprocess.run([sys.executable, "-m", "fgloc", "campaign", str(tmp_path), "--no-progress"],
+                       capture_output=True, text=True)
+    assert r.returncode == 1
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "flights[1].folder" in lines[0] and "'b'" in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "campaign.yaml"]
+
+
+# --------------------------------------------------------------------------- the simulator
+def test_simulated_campaign_shares_map_lens_and_mount_but_not_bias_or_clock(campaign_dir):
+    import yaml
+    truths = [yaml.safe_load((campaign_dir / f"flight_{i:02d}" / "truth.yaml").read_text()) for i in range(3)]
+    assert [t["trajectory"] for t in truths] == ["snake", "lawnmower", "cross"]
+    for t in truths[1:]:
+        assert t["landmarks_true"] == truths[0]["landmarks_true"]
+        assert t["camera_true"] == truths[0]["camera_true"]
+        assert t["calibration"]["mount_error"] == truths[0]["calibration"]["mount_error"]
+        assert t["calibration"]["attitude_bias"] != truths[0]["calibration"]["attitude_bias"]
+        assert t["time_offset"] != truths[0]["time_offset"]
+    c = load_campaign(campaign_dir)
+    assert len(c.flights) == 3
+
+
+def test_cross_scan_crosses_the_layout_both_ways():
+    from fgloc.sim import load_sim_config
+    from fgloc.sim.layouts import layout_extent, make_layout
+    from fgloc.sim.trajectories import make_path
+
+    cfg = load_sim_config("thesis_sim.yaml").replace(trajectory__kind="cross")
+    lm = make_layout(cfg.layout)
+    path = make_path(cfg.trajectory, lm)
+    t = np.linspace(0.0, path.duration, 4000)
+    st = path.state(t)
+    lo, hi = layout_extent(lm)
+    m = cfg.trajectory.margin
+    assert st.p_L[:, 1].min() == pytest.approx(lo[1] - m, abs=1e-6)
+    assert st.p_L[:, 1].max() == pytest.approx(hi[1] + m, abs=1e-6)
+    assert st.p_L[:, 0].min() == pytest.approx(lo[0] - m, abs=1e-6)
+    assert st.p_L[:, 0].max() == pytest.approx(hi[0] + m, abs=1e-6)
+    speed = np.linalg.norm(st.v_L[:, :2], axis=1)
+    assert speed.max() <= cfg.trajectory.speed * (1 + 1e-6)
+    v_num = np.gradient(st.p_L, t, axis=0)          # the jets' velocity is the path's derivative
+    assert np.abs(v_num[5:-5] - st.v_L[5:-5]).max() < 1e-3
+
+
+# --------------------------------------------------------------------------- the joint MAP
+@pytest.mark.slow
+def test_joint_solve_equals_one_gtsam_graph_of_every_flight(campaign_dir, tmp_path):
+    root = _fresh_copy(campaign_dir, tmp_path / "c")
+    c = load_campaign(root)
+    cfg = tight_config()
+    with Executor(workers=1) as ex:
+        solos, specs, layout, salt, _ = prepare(c, cfg, ex, root / OUT_DIR)
+        res = joint_solve(specs, layout, ex, cfg, salt)
+    assert res.stop == "converged"
+    graph, start = joint_graph(specs, layout)
+    p = gtsam.LevenbergMarquardtParams()
+    p.setRelativeErrorTol(1e-12)
+    p.setAbsoluteErrorTol(1e-12)
+    p.setMaxIterations(100)
+    sol = gtsam.LevenbergMarquardtOptimizer(graph, start, p).optimize()
+    assert res.cost == pytest.approx(graph.error(sol), rel=1e-9)
+    for key in layout.keys:
+        mine = res.shared[layout.slice(key)]
+        ref = sol.atPoint3(key) if chr(gtsam.Symbol(key).chr()) == "l" else sol.atVector(key)
+        np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-8 * max(1.0, np.abs(ref).max()))
+    worst = 0.0
+    for spec in specs:
+        local = local_solution(spec, res.point)
+        n = sum(1 for k in local.keys() if chr(gtsam.Symbol(k).chr()) == "x")
+        for k in range(n):
+            d = local.atPose3(spec.keys.pose(k)).translation() - sol.atPose3(spec.keys.pose(k)).translation()
+            worst = max(worst, float(np.abs(d).max()))
+        assert float(local.atVector(spec.keys.ola)[0]) == pytest.approx(float(sol.atVector(spec.keys.ola)[0]),
+                                                                         abs=1e-9)
+    assert worst <= 1e-6
+    # the campaign really moved the shared variables away from the priors' means
+    assert np.abs(res.shared - layout.mean).max() > 1e-4
+
+
+@pytest.mark.slow
+def test_dask_cluster_gives_the_same_solution(campaign_dir, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cfg = tight_config()
+    out = {}
+    for name in ("serial", "dask"):
+        root = _fresh_copy(campaign_dir, tmp_path / name)
+        c = load_campaign(root)
+        if name == "serial":
+            ex = Executor(workers=1)
+        else:
+            cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                               dashboard_address=None)
+            client = distributed.Client(cluster)
+            ex = Executor(scheduler=client)
+        try:
+            solos, specs, layout, salt, _ = prepare(c, cfg, ex, root / OUT_DIR)
+            out[name] = joint_solve(specs, layout, ex, cfg, salt)
+            assert ex.backend == name
+        finally:
+            ex.close()
+            if name == "dask":
+                client.close()
+                cluster.close()
+    np.testing.assert_allclose(out["dask"].shared, out["serial"].shared, rtol=0, atol=1e-9)
+    assert out["dask"].cost == pytest.approx(out["serial"].cost, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_interrupted_campaign_resumes_without_relinearising(campaign_dir, tmp_path):
+    cfg = tight_config()
+    whole = _fresh_copy(campaign_dir, tmp_path / "whole")
+    with Executor(workers=1) as ex:
+        c = load_campaign(whole)
+        _, specs, layout, salt, _ = prepare(c, cfg, ex, whole / OUT_DIR)
+        ref = joint_solve(specs, layout, ex, cfg, salt)
+    root = _fresh_copy(campaign_dir, tmp_path / "cut")
+    c = load_campaign(root)
+    with Executor(workers=1) as ex:
+        _, specs, layout, salt, _ = prepare(c, cfg, ex, root / OUT_DIR)
+        with pytest.raises(KeyboardInterrupt):
+            joint_solve(specs, layout, ex, cfg, salt, stop_after_jobs=7)
+        files_before = sorted(p.name for p in (root / OUT_DIR / "points").rglob("*.npz"))
+        assert 7 <= len(files_before) < ref.computed
+        again = joint_solve(specs, layout, ex, cfg, salt)
+    assert again.reused >= 7
+    assert again.computed + 7 <= ref.computed + 2            # at most the jobs in flight at the cut redone
+    assert again.computed + len(files_before) == ref.computed
+    np.testing.assert_allclose(again.shared, ref.shared, rtol=0, atol=1e-12)
+    assert sorted(p.name for p in (root / OUT_DIR / "points").rglob("*.npz")) == \
+        sorted(p.name for p in (whole / OUT_DIR / "points").rglob("*.npz"))
+
+
+# --------------------------------------------------------------------------- outputs and reuse
+@pytest.mark.slow
+def test_campaign_outputs_per_flight_summary_and_refined_files(campaign_dir, tmp_path):
+    from fgloc.campaign.run import run_campaign
+    from fgloc.flight import read_camera, read_landmarks, read_trajectory_csv
+
+    root = _fresh_copy(campaign_dir, tmp_path / "c")
+    done = run_campaign(load_campaign(root), load_smoother_config(), workers=1)
+    s = json.loads((root / "summary.json").read_text())
+    assert s["flights"] == 3 and len(s["per_flight"]) == 3
+    lens = s["drones"]["drone"]
+    import yaml
+    truth = yaml.safe_load((root / "flight_00" / "truth.yaml").read_text())
+    K_true = np.array(truth["camera_true"]["K"])
+    for name, true in (("fx", K_true[0, 0]), ("fy", K_true[1, 1]), ("cx", K_true[0, 2]), ("cy", K_true[1, 2])):
+        assert abs(lens["intrinsics"][name] - true) < 4 * lens["intrinsics_sigma"][name] + 1e-9, name
+    for i in range(3):
+        tr = read_trajectory_csv(root / f"flight_{i:02d}" / "out" / "campaign" / "trajectory.csv")
+        fs = json.loads((root / f"flight_{i:02d}" / "out" / "campaign" / "summary.json").read_text())
+        assert fs["estimator"] == "smoother-campaign" and "time_offset" in fs["calibration"]
+        assert np.all(np.isfinite(tr.position_sigma)) and np.all(tr.position_sigma > 0)
+    for row in s["per_flight"]:
+        assert row["campaign_position_rmse"] is not None and row["campaign_position_rmse"] < 0.05
+        assert not row["disagrees"]
+    lm = read_landmarks(root / OUT_DIR / "site" / "landmarks.yaml")
+    cam = read_camera(root / OUT_DIR / "drone" / "camera.yaml")
+    assert cam.K[0, 0] == pytest.approx(lens["intrinsics"]["fx"], abs=1e-9)
+    pos = s["sites"]["site"]["landmark_positions"]
+    for l in lm.landmarks:
+        if str(l.id) in pos:
+            np.testing.assert_allclose(l.position, pos[str(l.id)], atol=1e-12)
+    assert done.summary["linearisations_computed"] > 0
+    assert (root / OUT_DIR / "plots" / "rmse_solo_vs_campaign.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_a_flight_whose_sheets_moved_is_named(tmp_path):
+    from fgloc.campaign.run import run_campaign
+    root = tmp_path / "moved"
+    simulate_campaign(root, 3, seed=4, duration=DURATION, kinds=("snake", "snake", "snake"),
+                      moved={2: {4: (0.03, -0.02), 6: (-0.025, 0.02)}})
+    done = run_campaign(load_campaign(root), load_smoother_config(), workers=1)
+    flags = [r["disagrees"] for r in done.summary["per_flight"]]
+    assert flags == [False, False, True], done.summary["per_flight"]
+    assert any("flight_02" in w for w in done.summary["warnings"])
