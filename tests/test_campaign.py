@@ -34,7 +34,9 @@ def tight_config():
 @pytest.fixture(scope="module")
 def campaign_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("campaign")
-    simulate_campaign(root, 3, seed=2, duration=DURATION)
+    simulate_campaign(root, 4, seed=2, duration=DURATION)
+    # the fourth flight comes later: not in the campaign (it reuses the campaign's map and lens)
+    (root / "campaign.yaml").write_text(campaign_text([f"flight_{i:02d}" for i in range(3)]))
     return root
 
 
@@ -262,3 +264,38 @@ def test_a_flight_whose_sheets_moved_is_named(tmp_path):
     flags = [r["disagrees"] for r in done.summary["per_flight"]]
     assert flags == [False, False, True], done.summary["per_flight"]
     assert any("flight_02" in w for w in done.summary["warnings"])
+
+
+@pytest.mark.slow
+def test_a_later_flight_takes_the_campaigns_map_and_lens_as_its_prior(campaign_dir, tmp_path):
+    from fgloc.campaign.run import run_campaign
+    from fgloc.camera import INTRINSICS
+    from fgloc.flight import read_flight
+    from fgloc.graph.build import build_problem
+
+    root = _fresh_copy(campaign_dir, tmp_path / "c")
+    done = run_campaign(load_campaign(root), load_smoother_config(), workers=1)
+    cal = done.summary["calibration"]
+    cfg = load_smoother_config()
+    later = read_flight(root / "flight_03")
+    prob = build_problem(later, cfg, prior_from=cal)
+    lens = prob.constants["intrinsics"]
+    np.testing.assert_allclose(lens.mean, [cal["intrinsics"][k] for k in INTRINSICS], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(lens.sigma, [cal["intrinsics_sigma"][k] for k in INTRINSICS], rtol=0, atol=1e-15)
+    for i, key in prob.variables.landmark_keys.items():
+        declared = later.landmarks.by_id()[i].position
+        np.testing.assert_allclose(prob.initial.atPoint3(key), declared + np.asarray(cal["landmark_offsets"][str(i)]),
+                                   atol=1e-12)
+    out = root / "flight_03" / "out" / "reuse"
+    r = subprocess.run([sys.executable, "-m", "fgloc", "smooth", str(root / "flight_03"), "--calibration",
+                        str(root / "summary.json"), "--out", str(out), "--no-progress", "--no-plots"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["priors_from"] == "campaign"
+    for k in ("fx", "fy", "cx", "cy"):            # the flight adds information to the campaign's prior
+        assert s["calibration"]["intrinsics_sigma"][k] <= cal["intrinsics_sigma"][k] * (1 + 1e-9)
+    # landmark offsets are still reported from landmarks.yaml
+    some = next(iter(s["calibration"]["landmark_offsets"]))
+    assert np.linalg.norm(np.subtract(s["calibration"]["landmark_offsets"][some],
+                                      cal["landmark_offsets"][some])) < 0.01

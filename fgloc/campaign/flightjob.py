@@ -458,8 +458,8 @@ def output_job(spec: FlightSpec, point: str, shared: dict, H_rest: np.ndarray, o
     flight = read_flight(spec.folder)
     write_run(flight, tr, out_dir)
     from fgloc.campaign.solve import _rmse
-    return {"position_rmse": _rmse(tr, flight), "calibration": cal, "o_la": o_la,
-            "nees": _nees(tr, flight)}
+    return {"position_rmse": _rmse(tr, flight), "calibration": cal, "o_la": o_la, "o_la_sigma": tr.o_la_sigma,
+            "nees": _nees(tr, flight), "frames": len(tr), "frames_with_landmarks": int(np.sum(lv > 0))}
 
 
 def _nees(tr, flight) -> float | None:

@@ -219,6 +219,7 @@ def run_campaign(campaign: Campaign, config: SmootherConfig | None = None, worke
         row = {"flight": f.name, "site": f.site, "drone": f.drone,
                "solo_position_rmse": solo.get("position_rmse"), "campaign_position_rmse": o["position_rmse"],
                "campaign_nees": o["nees"], "solo_solve_s": solo.get("solve_s"),
+               "o_la": o["o_la"], "o_la_sigma": o["o_la_sigma"],
                "solo_time_offset": solo["calibration"].get("time_offset"),
                "campaign_time_offset": o["calibration"].get("time_offset"),
                "campaign_camera_misalignment": o["calibration"].get("camera_misalignment"),
@@ -233,7 +234,12 @@ def run_campaign(campaign: Campaign, config: SmootherConfig | None = None, worke
     calibration = dict(sites[first_site])
     calibration.update(drones[first_drone])
     summary = {
-        "estimator": "smoother-campaign", "campaign": campaign.name, "flights": len(campaign.flights),
+        "estimator": "smoother-campaign",
+        # spec section 4's keys over the campaign (O_LA is each flight's own: per_flight)
+        "landmark_alignment_angle": None, "landmark_alignment_sigma": None,
+        "frames": int(sum(o["frames"] for o in outputs)),
+        "frames_with_landmarks": int(sum(o["frames_with_landmarks"] for o in outputs)),
+        "campaign": campaign.name, "flights": len(campaign.flights),
         "calibration": calibration, "sites": sites, "drones": drones, "per_flight": rows,
         "iterations": result.iterations, "trials": result.trials, "lm_stop": result.stop,
         "final_error": result.cost, "shared_dimension": layout.size,

@@ -33,7 +33,8 @@ def register(subparsers) -> None:
                    help="refine the rolling shutter's readout_time of camera.yaml as well")
     p.add_argument("--calibration", type=Path, default=None, metavar="SUMMARY",
                    help="start from the calibration of an earlier run (its summary.json), e.g. a batch run "
-                   "before --mode fixed-lag")
+                   "before --mode fixed-lag; a campaign's summary.json (fgloc campaign) gives the site's map and "
+                   "the drone's lens with their sigmas as this flight's priors")
     p.add_argument("--refine-landmarks", action="store_true",
                    help="treat landmark positions as variables even without a placement_sigma in landmarks.yaml")
     p.add_argument("--config", default=None, metavar="FILE",
@@ -65,7 +66,7 @@ def run(args) -> int:
         cfg = dataclasses.replace(cfg, refinement=dataclasses.replace(cfg.refinement, enabled=True))
     if args.lag is not None and args.mode != "fixed-lag":
         raise FglocError(f"--lag: only with --mode fixed-lag (the {args.mode} smoother has no window)")
-    start = None
+    start = priors = None
     if args.calibration is not None:
         from fgloc.flight import read_summary
         earlier = read_summary(args.calibration)
@@ -74,13 +75,20 @@ def run(args) -> int:
             raise FglocError(f"{args.calibration}: no 'calibration' mapping (write it with fgloc smooth)")
         start = dict(start, **{k: earlier[k] for k in ("landmark_alignment_angle", "landmark_alignment_sigma")
                                if k in earlier})
+        if earlier.get("estimator") == "smoother-campaign":
+            # a campaign's map and lens: this flight's priors (its own offset and mount are its own)
+            if args.mode != "batch":
+                raise FglocError(f"{args.calibration}: a campaign's calibration is a prior of the batch smoother "
+                                 "(run --mode batch with it first, then --mode fixed-lag --calibration of that run)")
+            priors, start = start, None
 
     if args.lag is not None and not args.lag > 0:
         raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")
     say = result_printer(args)                       # results: stdout, or stderr under --json
     done = run_on_flight(args.flight,
                          lambda flight: smooth(flight, cfg, mode=args.mode, lag=args.lag,
-                                               progress=not args.no_progress, calibration=start),
+                                               progress=not args.no_progress, calibration=start,
+                                               priors=priors),
                          out_dir=args.out, progress=not args.no_progress, plots=not args.no_plots,
                          on_detect=lambda report: status(f"smooth: {report.one_line()}"))
     traj, acc, out = done.trajectory, done.accuracy, done.out_dir

@@ -170,13 +170,16 @@ def _calibration_start(flight, config, per_det, track, t_all, frames_all, src, s
 
 
 def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress: bool = False,
-                  start: dict | None = None, keys: GraphKeys = SINGLE) -> Problem:
+                  start: dict | None = None, keys: GraphKeys = SINGLE, prior_from: dict | None = None) -> Problem:
     """Turn ``flight`` into a :class:`Problem` (see module doc).
 
     ``start``: calibration results of an earlier run (summary.json ``calibration``) to start
     from instead of searching (the fixed-lag smoother holds them).  ``keys``: the variables' keys
     (:class:`fgloc.graph.keys.GraphKeys`; a graph of several flights gives each its own and
-    shares the site's and drone's).  Bad input: no landmark ever seen -> :class:`EstimationError`;
+    shares the site's and drone's).  ``prior_from``: a campaign's posterior (the ``calibration``
+    of ``fgloc campaign``'s summary.json; batch mode): the lens, readout and landmark positions
+    and yaws it estimated, with their sigmas, are their priors here instead of camera.yaml's
+    and landmarks.yaml's (each marginally: the campaign's correlations are not carried).  Bad input: no landmark ever seen -> :class:`EstimationError`;
     frames outside the telemetry span are left out and counted (``frames_outside_telemetry``);
     detections of ids missing from landmarks.yaml are skipped and counted
     (``unknown_id_detections``, ``unknown_ids``); a telemetry gap longer than
@@ -263,6 +266,9 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
                     misalignment0=so3_exp(m0) if cal.enabled else np.eye(3))
     if held:
         refine = False                                   # the map as the earlier run refined it
+    post = prior_from if (prior_from and mode == "batch" and cal.enabled) else {}
+    if post.get("landmark_offsets_sigma"):
+        refine = True                                    # the site's map as a campaign refined it
     plumb_bob = cam.distortion_model == "plumb_bob"
     var.intrinsics = (cal.enabled and cal.intrinsics.estimate and _measurement_model(meas_cfg, flight) == "corners"
                       and plumb_bob and (not held or "intrinsics" in carried))
@@ -340,23 +346,41 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         values.insert(keys.misalignment, gtsam.Rot3.Expmap(m0))
         prior("camera_misalignment", keys.misalignment, m0, np.full(3, cal.misalignment.prior_sigma), rotation=True)
     if var.intrinsics:
-        k0 = camera_model.intrinsics_vector(cam)
+        k0, k_sigma = camera_model.intrinsics_vector(cam), cal.intrinsics.prior_sigma
+        if post.get("intrinsics") and post.get("intrinsics_sigma"):
+            k0 = np.array([float(post["intrinsics"][k]) for k in camera_model.INTRINSICS])
+            k_sigma = np.array([float(post["intrinsics_sigma"][k]) for k in camera_model.INTRINSICS])
         values.insert(keys.lens, k0)
-        prior("intrinsics", keys.lens, k0, cal.intrinsics.prior_sigma, pinnable=False)
+        prior("intrinsics", keys.lens, k0, k_sigma, pinnable=False)
     if var.readout:
+        r_sigma = rs.readout_prior_sigma
+        if post.get("readout_time") is not None and post.get("readout_time_sigma"):
+            readout0, r_sigma = float(post["readout_time"]), float(post["readout_time_sigma"])
         values.insert(keys.readout, np.array([readout0]))
-        prior("readout_time", keys.readout, [readout0], [rs.readout_prior_sigma])
+        prior("readout_time", keys.readout, [readout0], [r_sigma])
     seen_ids = sorted({int(i) for i in det_id})
     if refine:
+        offs, offs_sig = post.get("landmark_offsets") or {}, post.get("landmark_offsets_sigma") or {}
+        yoffs, yoffs_sig = post.get("landmark_yaw_offsets") or {}, post.get("landmark_yaw_offsets_sigma") or {}
+        prior_offsets, prior_yaw_offsets = {}, {}
         for i in seen_ids:
             var.landmark_keys[i] = keys.landmark(i)
             p0 = np.asarray(lm_by_id[i].position, float)
+            noise = gtsam.noiseModel.Isotropic.Sigma(3, placement)
+            if str(i) in offs and str(i) in offs_sig:
+                prior_offsets[str(i)] = np.asarray(offs[str(i)], float)
+                p0 = p0 + prior_offsets[str(i)]
+                noise = gtsam.noiseModel.Diagonal.Sigmas(np.maximum(np.asarray(offs_sig[str(i)], float), 1e-9))
             values.insert(keys.landmark(i), p0)
-            priors.append(gtsam.PriorFactorPoint3(keys.landmark(i), p0, gtsam.noiseModel.Isotropic.Sigma(3, placement)))
+            priors.append(gtsam.PriorFactorPoint3(keys.landmark(i), p0, noise))
             if _measurement_model(meas_cfg, flight) == "corners":        # the sheet's yaw turns its corners
                 var.yaw_keys[i] = keys.yaw(i)
-                values.insert(keys.yaw(i), np.array([lm_by_id[i].yaw]))
-                priors.append(F.scalar_prior_factor(keys.yaw(i), lm_by_id[i].yaw, config.refinement.yaw_sigma))
+                y0, y_sig = lm_by_id[i].yaw, config.refinement.yaw_sigma
+                if str(i) in yoffs and str(i) in yoffs_sig:
+                    prior_yaw_offsets[str(i)] = float(yoffs[str(i)])
+                    y0, y_sig = y0 + float(yoffs[str(i)]), max(float(yoffs_sig[str(i)]), 1e-12)
+                values.insert(keys.yaw(i), np.array([y0]))
+                priors.append(F.scalar_prior_factor(keys.yaw(i), y0, y_sig))
 
     # ---- factor rows
     W = cal.time_offset.rate_window
@@ -494,6 +518,12 @@ def build_problem(flight, config: SmootherConfig, mode: str = "batch", progress:
         "build_s": time.perf_counter() - t_start,
         "o_la_held_sigma": held_ola,
     }
+    if refine and post:
+        # the priors' means as landmarks.yaml + the campaign's offsets: reported offsets stay from landmarks.yaml
+        info["landmark_prior_offsets"] = {k: [float(x) for x in v] for k, v in prior_offsets.items()}
+        info["landmark_prior_yaw_offsets"] = dict(prior_yaw_offsets)
+    if post:
+        info["priors_from"] = "campaign"
     if coarse is not None:
         info["time_offset_coarse"] = {"offset": coarse.offset, "attitude_cue": coarse.attitude_cue,
                                       "velocity_cue": coarse.velocity_cue, "frames": coarse.frames}

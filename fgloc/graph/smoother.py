@@ -411,13 +411,17 @@ def _calibration(prob: Problem, values, marginal, pinned: dict | None = None) ->
         out["intrinsics"] = dict(zip(INTRINSICS, (float(v) for v in k)))
         out["intrinsics_change"] = dict(zip(INTRINSICS, (float(v) for v in k - k0)))
         out["intrinsics_sigma"] = dict(zip(INTRINSICS, (float(v) for v in sig(LENS))))
+    base = prob.info.get("landmark_prior_offsets") or {}          # priors from a campaign's map
+    ybase = prob.info.get("landmark_prior_yaw_offsets") or {}
     if var.landmark_keys:
-        out["landmark_offsets"] = {str(i): [float(v) for v in values.atPoint3(key) - prob.initial.atPoint3(key)]
+        out["landmark_offsets"] = {str(i): [float(v) for v in values.atPoint3(key) - prob.initial.atPoint3(key)
+                                            + np.asarray(base.get(str(i), np.zeros(3)), float)]
                                    for i, key in var.landmark_keys.items()}
         out["landmark_offsets_sigma"] = {str(i): [float(v) for v in sig(key)]
                                          for i, key in var.landmark_keys.items()}
     if var.yaw_keys:
-        out["landmark_yaw_offsets"] = {str(i): float(values.atVector(key)[0] - prob.initial.atVector(key)[0])
+        out["landmark_yaw_offsets"] = {str(i): float(values.atVector(key)[0] - prob.initial.atVector(key)[0]
+                                                     + float(ybase.get(str(i), 0.0)))
                                        for i, key in var.yaw_keys.items()}
         out["landmark_yaw_offsets_sigma"] = {str(i): float(sig(key)[0]) for i, key in var.yaw_keys.items()}
     return out
@@ -677,7 +681,7 @@ def _gate_before_insert(lf: LandmarkFactor, prob: Problem, values, cfg: Smoother
 
 
 def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", lag: float | None = None,
-           progress: bool = True, calibration: dict | None = None) -> Trajectory:
+           progress: bool = True, calibration: dict | None = None, priors: dict | None = None) -> Trajectory:
     """Estimate the flight's trajectory with the factor-graph smoother.
 
     Parameters
@@ -692,6 +696,8 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
         latency, misalignment, readout, landmarks) instead of searching; the fixed-lag
         smoother holds those constants at its values, and without it (calibration on) runs
         the batch smoother first to find them
+    priors : a campaign's posterior (``fgloc campaign``'s summary.json ``calibration``): the
+        lens, readout and landmarks start from it with its sigmas as their priors (batch)
 
     Returns
     -------
@@ -727,7 +733,7 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     gc_was_enabled = gc.isenabled()
     gc.disable()
     try:
-        prob = build_problem(flight, cfg, mode, progress, start=calibration)
+        prob = build_problem(flight, cfg, mode, progress, start=calibration, prior_from=priors)
         if mode == "batch":
             R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress)
         else:
