@@ -23,6 +23,8 @@ from fgloc.graph.config import load_smoother_config
 
 #: Short flights: the climb and ~15 s over the sheets.
 DURATION = 22.0
+#: Sheets moved before one flight: id -> (dx, dy) m.
+MOVED = {4: (0.03, -0.02), 6: (-0.025, 0.02)}
 
 
 def tight_config():
@@ -34,10 +36,30 @@ def tight_config():
 @pytest.fixture(scope="module")
 def campaign_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("campaign")
-    simulate_campaign(root, 4, seed=2, duration=DURATION)
-    # the fourth flight comes later: not in the campaign (it reuses the campaign's map and lens)
+    simulate_campaign(root, 5, seed=2, duration=DURATION, moved={4: MOVED})
+    # the fourth flight comes later: not in the campaign (it reuses the campaign's map and lens);
+    # in the fifth two sheets have moved
     (root / "campaign.yaml").write_text(campaign_text([f"flight_{i:02d}" for i in range(3)]))
     return root
+
+
+@pytest.fixture(scope="module")
+def solved(campaign_dir, tmp_path_factory):
+    """The campaign solved to a tight tolerance in this process: (root, specs, layout, result)."""
+    root = _fresh_copy(campaign_dir, tmp_path_factory.mktemp("solved") / "c")
+    cfg = tight_config()
+    with Executor(workers=1) as ex:
+        _, specs, layout, salt, _ = prepare(load_campaign(root), cfg, ex, root / OUT_DIR)
+        res = joint_solve(specs, layout, ex, cfg, salt)
+    return root, specs, layout, res
+
+
+@pytest.fixture(scope="module")
+def ran(campaign_dir, tmp_path_factory):
+    """``fgloc campaign``'s whole run (default config, one process): (root, CampaignRun)."""
+    from fgloc.campaign.run import run_campaign
+    root = _fresh_copy(campaign_dir, tmp_path_factory.mktemp("ran") / "c")
+    return root, run_campaign(load_campaign(root), load_smoother_config(), workers=1)
 
 
 def _fresh_copy(src: Path, dst: Path) -> Path:
@@ -133,13 +155,8 @@ def test_cross_scan_crosses_the_layout_both_ways():
 
 # --------------------------------------------------------------------------- the joint MAP
 @pytest.mark.slow
-def test_joint_solve_equals_one_gtsam_graph_of_every_flight(campaign_dir, tmp_path):
-    root = _fresh_copy(campaign_dir, tmp_path / "c")
-    c = load_campaign(root)
-    cfg = tight_config()
-    with Executor(workers=1) as ex:
-        solos, specs, layout, salt, _ = prepare(c, cfg, ex, root / OUT_DIR)
-        res = joint_solve(specs, layout, ex, cfg, salt)
+def test_joint_solve_equals_one_gtsam_graph_of_every_flight(solved):
+    root, specs, layout, res = solved
     assert res.stop == "converged"
     graph, start = joint_graph(specs, layout)
     p = gtsam.LevenbergMarquardtParams()
@@ -167,41 +184,29 @@ def test_joint_solve_equals_one_gtsam_graph_of_every_flight(campaign_dir, tmp_pa
 
 
 @pytest.mark.slow
-def test_dask_cluster_gives_the_same_solution(campaign_dir, tmp_path):
+def test_dask_cluster_gives_the_same_solution(campaign_dir, solved, tmp_path):
     distributed = pytest.importorskip("distributed")
+    ref = solved[3]
     cfg = tight_config()
-    out = {}
-    for name in ("serial", "dask"):
-        root = _fresh_copy(campaign_dir, tmp_path / name)
-        c = load_campaign(root)
-        if name == "serial":
-            ex = Executor(workers=1)
-        else:
-            cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                               dashboard_address=None)
-            client = distributed.Client(cluster)
-            ex = Executor(scheduler=client)
-        try:
-            solos, specs, layout, salt, _ = prepare(c, cfg, ex, root / OUT_DIR)
-            out[name] = joint_solve(specs, layout, ex, cfg, salt)
-            assert ex.backend == name
-        finally:
-            ex.close()
-            if name == "dask":
-                client.close()
-                cluster.close()
-    np.testing.assert_allclose(out["dask"].shared, out["serial"].shared, rtol=0, atol=1e-9)
-    assert out["dask"].cost == pytest.approx(out["serial"].cost, rel=1e-12)
+    root = _fresh_copy(campaign_dir, tmp_path / "dask")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None)
+    client = distributed.Client(cluster)
+    try:
+        with Executor(scheduler=client) as ex:
+            assert ex.backend == "dask" and ex.workers == 2
+            _, specs, layout, salt, _ = prepare(load_campaign(root), cfg, ex, root / OUT_DIR)
+            res = joint_solve(specs, layout, ex, cfg, salt)
+    finally:
+        client.close()
+        cluster.close()
+    np.testing.assert_allclose(res.shared, ref.shared, rtol=0, atol=1e-9)
+    assert res.cost == pytest.approx(ref.cost, rel=1e-12)
 
 
 @pytest.mark.slow
-def test_interrupted_campaign_resumes_without_relinearising(campaign_dir, tmp_path):
+def test_interrupted_campaign_resumes_without_relinearising(campaign_dir, solved, tmp_path):
+    whole, ref = solved[0], solved[3]
     cfg = tight_config()
-    whole = _fresh_copy(campaign_dir, tmp_path / "whole")
-    with Executor(workers=1) as ex:
-        c = load_campaign(whole)
-        _, specs, layout, salt, _ = prepare(c, cfg, ex, whole / OUT_DIR)
-        ref = joint_solve(specs, layout, ex, cfg, salt)
     root = _fresh_copy(campaign_dir, tmp_path / "cut")
     c = load_campaign(root)
     with Executor(workers=1) as ex:
@@ -212,8 +217,7 @@ def test_interrupted_campaign_resumes_without_relinearising(campaign_dir, tmp_pa
         assert 7 <= len(files_before) < ref.computed
         again = joint_solve(specs, layout, ex, cfg, salt)
     assert again.reused >= 7
-    assert again.computed + 7 <= ref.computed + 2            # at most the jobs in flight at the cut redone
-    assert again.computed + len(files_before) == ref.computed
+    assert again.computed + len(files_before) == ref.computed      # no point linearised twice
     np.testing.assert_allclose(again.shared, ref.shared, rtol=0, atol=1e-12)
     assert sorted(p.name for p in (root / OUT_DIR / "points").rglob("*.npz")) == \
         sorted(p.name for p in (whole / OUT_DIR / "points").rglob("*.npz"))
@@ -221,12 +225,10 @@ def test_interrupted_campaign_resumes_without_relinearising(campaign_dir, tmp_pa
 
 # --------------------------------------------------------------------------- outputs and reuse
 @pytest.mark.slow
-def test_campaign_outputs_per_flight_summary_and_refined_files(campaign_dir, tmp_path):
-    from fgloc.campaign.run import run_campaign
+def test_campaign_outputs_per_flight_summary_and_refined_files(ran):
     from fgloc.flight import read_camera, read_landmarks, read_trajectory_csv
 
-    root = _fresh_copy(campaign_dir, tmp_path / "c")
-    done = run_campaign(load_campaign(root), load_smoother_config(), workers=1)
+    root, done = ran
     s = json.loads((root / "summary.json").read_text())
     assert s["flights"] == 3 and len(s["per_flight"]) == 3
     lens = s["drones"]["drone"]
@@ -255,26 +257,33 @@ def test_campaign_outputs_per_flight_summary_and_refined_files(campaign_dir, tmp
 
 
 @pytest.mark.slow
-def test_a_flight_whose_sheets_moved_is_named(tmp_path):
+def test_a_flight_whose_sheets_moved_is_named(campaign_dir, ran, tmp_path):
+    import shutil
+
     from fgloc.campaign.run import run_campaign
     root = tmp_path / "moved"
-    simulate_campaign(root, 3, seed=4, duration=DURATION, kinds=("snake", "snake", "snake"),
-                      moved={2: {4: (0.03, -0.02), 6: (-0.025, 0.02)}})
+    names = ["flight_00", "flight_01", "flight_04"]
+    for name in names:
+        shutil.copytree(campaign_dir / name, root / name, ignore=shutil.ignore_patterns("out"))
+    for name in names[:2]:                        # the same flights and config: their solo solves are reused
+        shutil.copytree(ran[0] / OUT_DIR / "solo" / name, root / OUT_DIR / "solo" / name)
+    (root / "campaign.yaml").write_text(campaign_text(names))
     done = run_campaign(load_campaign(root), load_smoother_config(), workers=1)
+    assert [s["computed"] for s in done.solos] == [False, False, True]
     flags = [r["disagrees"] for r in done.summary["per_flight"]]
     assert flags == [False, False, True], done.summary["per_flight"]
-    assert any("flight_02" in w for w in done.summary["warnings"])
+    assert any(w.startswith("flight_04:") for w in done.summary["warnings"])
+    # the same flights with nothing moved agree (the outputs test's campaign)
+    assert not any(r["disagrees"] for r in ran[1].summary["per_flight"])
 
 
 @pytest.mark.slow
-def test_a_later_flight_takes_the_campaigns_map_and_lens_as_its_prior(campaign_dir, tmp_path):
-    from fgloc.campaign.run import run_campaign
+def test_a_later_flight_takes_the_campaigns_map_and_lens_as_its_prior(ran):
     from fgloc.camera import INTRINSICS
     from fgloc.flight import read_flight
     from fgloc.graph.build import build_problem
 
-    root = _fresh_copy(campaign_dir, tmp_path / "c")
-    done = run_campaign(load_campaign(root), load_smoother_config(), workers=1)
+    root, done = ran
     cal = done.summary["calibration"]
     cfg = load_smoother_config()
     later = read_flight(root / "flight_03")

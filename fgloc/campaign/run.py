@@ -39,40 +39,70 @@ class CampaignRun:
     outputs: list
 
 
+def _innovation(Hf, eta, Hr, D) -> tuple[float, int]:
+    """(chi2, dof) of one flight's ``(H_f, eta_f)`` against the rest's information ``H_r``."""
+    Hw = D[:, None] * Hf * D[None, :]
+    w, V = np.linalg.eigh(0.5 * (Hw + Hw.T))
+    keep = w > UNSEEN_INFORMATION
+    proj = V[:, keep].T @ (D * eta)
+    chi_f = float(np.sum(proj ** 2 / w[keep]))
+    try:
+        chi_r = float(eta @ np.linalg.solve(Hr, eta))
+    except np.linalg.LinAlgError:
+        chi_r = float("nan")
+    return chi_f + chi_r, int(keep.sum())
+
+
 def disagreement(result) -> list[dict]:
     """Per flight, the normalised innovation of its shared-variable information against the
     rest of the campaign at the joint solution: with the flight's reduced quadratic
     ``(H_f, eta_f)`` and the rest's information ``H_r = H - H_f`` (other flights and the
     priors), the flight alone would move the shared variables by ``H_f^+ eta_f`` and the
     rest by ``-H_r^-1 eta_f`` (the gradient sums to zero), so their difference has
-    ``chi2 = eta_f' (H_f^+ + H_r^-1) eta_f`` with ``rank(H_f)`` degrees of freedom.  Computed
-    in prior-whitened coordinates; directions the flight barely informs are left out."""
+    ``chi2 = eta_f' (H_f^+ + H_r^-1) eta_f`` with ``rank(H_f)`` degrees of freedom (computed
+    in prior-whitened coordinates; directions the flight barely informs are left out).
+
+    A flight that disagrees pulls the joint solution towards itself, so the flights that
+    agree with each other look off too: the worst flight (smallest p-value) beyond
+    :data:`DISAGREEMENT_PROBABILITY` is named and its information taken out (the rest's
+    solution moved by the linearised step ``(H - H_b)^-1 (-eta_b)``, every other flight's
+    ``eta_f`` by ``-H_f`` times it), and the test repeated on the others."""
     lay = result.layout
     H_tot = np.linalg.inv(result.covariance)
     D = lay.sigma
-    out = []
+    Hs, etas = [], []
     for keys, r in zip(lay.flight_keys, result.last):
         idx = lay.index(keys)
         Hf = np.zeros_like(H_tot)
         Hf[np.ix_(idx, idx)] = r["H"]
         eta = np.zeros(lay.size)
         eta[idx] = r["eta"]
-        Hr = H_tot - Hf
-        Hw = D[:, None] * Hf * D[None, :]
-        w, V = np.linalg.eigh(0.5 * (Hw + Hw.T))
-        keep = w > UNSEEN_INFORMATION
-        etaw = D * eta
-        proj = V[:, keep].T @ etaw
-        chi_f = float(np.sum(proj ** 2 / w[keep]))
-        try:
-            chi_r = float(eta @ np.linalg.solve(Hr, eta))
-        except np.linalg.LinAlgError:
-            chi_r = float("nan")
-        dof = int(keep.sum())
-        chi2 = chi_f + chi_r
-        p = 1.0 - chi2_cdf(chi2, dof) if dof else float("nan")
-        out.append({"chi2": chi2, "dof": dof, "p_value": p,
-                    "disagrees": bool(dof and chi2 > chi2_ppf(DISAGREEMENT_PROBABILITY, dof))})
+        Hs.append(Hf)
+        etas.append(eta)
+    out = [None] * len(Hs)
+    active = list(range(len(Hs)))
+    while active:
+        stats = {}
+        for f in active:
+            chi2, dof = _innovation(Hs[f], etas[f], H_tot - Hs[f], D)
+            p = 1.0 - chi2_cdf(chi2, dof) if dof else float("nan")
+            stats[f] = {"chi2": chi2, "dof": dof, "p_value": p,
+                        "disagrees": bool(dof and chi2 > chi2_ppf(DISAGREEMENT_PROBABILITY, dof))}
+        bad = [f for f in active if stats[f]["disagrees"]]
+        if not bad or len(active) < 3:
+            for f in active:
+                # two flights that disagree: which one moved cannot be told (both flagged inconsistent)
+                out[f] = dict(stats[f], disagrees=False, inconsistent=stats[f]["disagrees"]) \
+                    if len(active) < 3 else stats[f]
+            break
+        b = min(bad, key=lambda f: (stats[f]["p_value"], -stats[f]["chi2"] / max(stats[f]["dof"], 1)))
+        out[b] = stats[b]
+        active.remove(b)
+        H_rest = H_tot - Hs[b]
+        step = np.linalg.solve(H_rest, -etas[b])
+        for f in active:
+            etas[f] = etas[f] - Hs[f] @ step
+        H_tot = H_rest
     return out
 
 
@@ -230,6 +260,10 @@ def run_campaign(campaign: Campaign, config: SmootherConfig | None = None, worke
             warnings.append(f"{f.name}: disagrees with the rest of the campaign on the shared {f.site} map / "
                             f"{f.drone} lens (chi-square {d['chi2']:.1f} on {d['dof']} dof, p = {d['p_value']:.1e}): "
                             "sheets moved or the camera changed between flights? Solve it alone or leave it out")
+    pair = [f.name for f, d in zip(campaign.flights, dis) if d.get("inconsistent")]
+    if pair:
+        warnings.append(f"{' and '.join(pair)} disagree on the shared map / lens and no third flight tells which "
+                        "one changed: check them")
     first_site, first_drone = campaign.sites[0], campaign.drones[0]
     calibration = dict(sites[first_site])
     calibration.update(drones[first_drone])

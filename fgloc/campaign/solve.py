@@ -98,13 +98,17 @@ class CampaignResult:
 def solo_job(name: str, folder: str, config: SmootherConfig, out_dir: str) -> dict:
     """The flight solved alone (batch smoother), its outputs in ``out_dir`` and its start for
     the campaign in ``out_dir/start.npz``; read back when already there."""
+    from fgloc.runs import input_fingerprint
     out = Path(out_dir)
     start_file = out / "start.npz"
     info_file = out / "solo.json"
+    inputs = input_fingerprint(folder) + " " + hashlib.sha1(repr(config).encode()).hexdigest()
     if start_file.exists() and info_file.exists():
-        with np.load(start_file) as z:
-            start = {k: z[k] for k in z.files}
-        return dict(json.loads(info_file.read_text()), start=start, computed=False)
+        saved = json.loads(info_file.read_text())
+        if saved.get("inputs") == inputs:                    # the same flight and config: reuse it
+            with np.load(start_file) as z:
+                start = {k: z[k] for k in z.files}
+            return dict(saved, start=start, computed=False)
     from fgloc.atomic import write_bytes, write_text
     from fgloc.flight import read_flight
     from fgloc.graph.smoother import smooth
@@ -123,7 +127,7 @@ def solo_job(name: str, folder: str, config: SmootherConfig, out_dir: str) -> di
             start[k] = np.asarray(cal[k], float)
     out.mkdir(parents=True, exist_ok=True)
     write_run(flight, tr, out / "smoother-batch")
-    summary = {"name": name, "solve_s": solve_s, "rejected_rows": list(info.get("rejected_rows", [])),
+    summary = {"name": name, "inputs": inputs, "solve_s": solve_s, "rejected_rows": list(info.get("rejected_rows", [])),
                "calibration_pinned": dict(info.get("calibration_pinned") or {}), "calibration": cal,
                "o_la": float(tr.o_la), "position_rmse": _rmse(tr, flight), "warnings": list(info.get("warnings", []))}
     buf = io.BytesIO()
