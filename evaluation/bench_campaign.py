@@ -41,27 +41,40 @@ from fgloc.graph import load_smoother_config, smooth                    # noqa: 
 from fgloc.stats import chi2_ppf                                        # noqa: E402
 
 
-def _rmse(tr, truth, shift=None):
-    """3-D RMSE over the frames with landmarks in view; ``shift`` (3,) added to the errors."""
+def _rmse(tr, truth, map_pose=None):
+    """3-D RMSE over the frames with landmarks in view; ``map_pose`` (R, t) applied first."""
     k = np.searchsorted(truth.t, tr.t)
     vis = tr.landmarks_in_view > 0
-    e = tr.p_L[vis] - truth.p_L[k[vis]] + (0.0 if shift is None else shift)
+    p = tr.p_L[vis] if map_pose is None else tr.p_L[vis] @ map_pose[0].T + map_pose[1]
+    e = p - truth.p_L[k[vis]]
     return float(np.sqrt(np.mean(np.sum(e ** 2, 1))))
 
 
-def _shift(res, est_offsets: dict) -> np.ndarray:
-    """The estimated map's common error (3,): true minus estimated landmark offsets averaged
-    over the flight's detections.  No flight observes it (the landmarks define L): an estimate
-    following the map is off by minus it, which RMSE* takes out."""
+def _map_pose(res, est_offsets: dict):
+    """(R (3, 3) about Z, t (3,)): the rigid motion taking the estimated map onto the true one
+    (least squares over the sheets the flight saw, weighted by its detections; yaw and
+    horizontal shift from the horizontal positions, vertical shift the mean).  No flight
+    observes it - the landmarks define L, O_LA is each flight's own - so an estimate that
+    follows its map is off by it: RMSE* applies it to the trajectory first."""
     true = res.truth.calibration["landmark_offsets"]
+    declared = res.flight.landmarks.by_id()
     ids = np.asarray(res.flight.detections.landmark_id)
-    d, w = [], []
+    P, Q, w = [], [], []
     for i in np.unique(ids):
-        t = np.asarray(true.get(int(i), true.get(str(int(i)), np.zeros(3))), float)
-        e = np.asarray(est_offsets.get(str(int(i)), np.zeros(3)), float)
-        d.append(t - e)
-        w.append(np.sum(ids == i))
-    return np.average(np.array(d), axis=0, weights=np.array(w, float))
+        base = np.asarray(declared[int(i)].position, float)
+        Q.append(base + np.asarray(true.get(int(i), true.get(str(int(i)), np.zeros(3))), float))
+        P.append(base + np.asarray(est_offsets.get(str(int(i)), np.zeros(3)), float))
+        w.append(float(np.sum(ids == i)))
+    P, Q, w = np.array(P), np.array(Q), np.array(w) / np.sum(w)
+    cp, cq = w @ P, w @ Q
+    if len(P) < 2:
+        return np.eye(3), cq - cp
+    A = ((P - cp)[:, :2] * w[:, None]).T @ (Q - cq)[:, :2]
+    U, _, Vt = np.linalg.svd(A)
+    R2 = Vt.T @ np.diag([1.0, np.sign(np.linalg.det(Vt.T @ U.T))]) @ U.T
+    R = np.eye(3)
+    R[:2, :2] = R2
+    return R, cq - R @ cp
 
 
 def _trajectory(folder: Path):
@@ -83,17 +96,26 @@ def _oracle(res, cfg):
     return _rmse(out, tr), time.perf_counter() - t0
 
 
-def _map_error(offsets: dict, truth_offsets: dict) -> tuple[float, float]:
-    """(horizontal RMS, the same with the common shift removed) of estimated minus true landmark
-    offsets, m, over the landmarks estimated."""
+def _map_error(offsets: dict, truth_offsets: dict, positions: dict | None = None) -> tuple[float, float]:
+    """(horizontal RMS, the same with the common shift and yaw removed) of estimated minus true
+    landmark offsets, m, over the landmarks estimated (``positions``: id -> declared position)."""
     ids = [i for i in offsets if int(i) in truth_offsets or i in truth_offsets]
     if not ids:
         return float("nan"), float("nan")
     d = np.array([np.asarray(offsets[i], float)[:2] - np.asarray(truth_offsets.get(int(i), truth_offsets.get(i)),
                                                                   float)[:2] for i in ids])
     raw = float(np.sqrt(np.mean(np.sum(d ** 2, 1))))
-    g = d - d.mean(0)
-    return raw, float(np.sqrt(np.mean(np.sum(g ** 2, 1)))) if len(ids) > 1 else float("nan")
+    if len(ids) < 3:
+        return raw, float("nan")
+    # the common shift and yaw taken out: the residual of the best 2-D rigid fit, small-angle
+    base = np.array([np.asarray(positions[i], float)[:2] for i in ids]) if positions else np.zeros((len(ids), 2))
+    c = base - base.mean(0)
+    A = np.zeros((2 * len(ids), 3))
+    A[0::2, 0], A[1::2, 1] = 1.0, 1.0
+    A[0::2, 2], A[1::2, 2] = -c[:, 1], c[:, 0]
+    x, *_ = np.linalg.lstsq(A, d.ravel(), rcond=None)
+    g = (d.ravel() - A @ x).reshape(-1, 2)
+    return raw, float(np.sqrt(np.mean(np.sum(g ** 2, 1))))
 
 
 def one_campaign(seed, args, tmp: Path):
@@ -114,18 +136,19 @@ def one_campaign(seed, args, tmp: Path):
         tr_s = _trajectory(root / OUT_DIR / "solo" / name / "smoother-batch")
         rows.append({"flight": name, "kind": res.truth.path.kind, "solo": row["solo_position_rmse"],
                      "campaign": row["campaign_position_rmse"], "oracle": orc, "nees": row["campaign_nees"],
-                     "solo_g": _rmse(tr_s, res.truth, _shift(res, solo["calibration"].get("landmark_offsets", {}))),
-                     "campaign_g": _rmse(tr_c, res.truth, _shift(res, camp_offsets)),
+                     "solo_g": _rmse(tr_s, res.truth, _map_pose(res, solo["calibration"].get("landmark_offsets", {}))),
+                     "campaign_g": _rmse(tr_c, res.truth, _map_pose(res, camp_offsets)),
                      "frames": n, "solo_s": solo["solve_s"], "oracle_s": orc_s,
                      "chi2": row["shared_chi2"], "dof": row["shared_dof"], "disagrees": row["disagrees"]})
     truth_off = results[0].truth.calibration["landmark_offsets"]
-    camp_map = _map_error(camp_offsets, truth_off)
+    decl = {str(lm.id): lm.position for lm in results[0].flight.landmarks.landmarks}
+    camp_map = _map_error(camp_offsets, truth_off, decl)
     # each flight's map against the campaign's over the same sheets (those the flight refined)
     solo_maps = []
     for solo in run.solos:
         own = solo["calibration"].get("landmark_offsets", {})
-        solo_maps.append(_map_error(own, truth_off) + _map_error({i: camp_offsets[i] for i in own if i in camp_offsets},
-                                                                 truth_off) + (len(own),))
+        solo_maps.append(_map_error(own, truth_off, decl) + _map_error(
+            {i: camp_offsets[i] for i in own if i in camp_offsets}, truth_off, decl) + (len(own),))
     lens = s["drones"]["drone"]
     K, dist = results[0].truth.camera.K, results[0].truth.camera.dist
     true_lens = dict(zip(INTRINSICS, [K[0, 0], K[1, 1], K[0, 2], K[1, 2], *np.r_[dist, np.zeros(4)][:4]]))
@@ -199,7 +222,8 @@ def main(argv=None) -> int:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     print(f"campaign benchmark: {args.seeds} seed(s) x {args.flights} flights, {args.workers} workers")
-    print("RMSE over the frames with landmarks in view; * the estimated map's common shift taken out (unobservable)")
+    print("RMSE over the frames with landmarks in view; * the estimated map's rigid motion (shift, yaw) taken out "
+          "(unobservable)")
     print(f"{'seed':>4} {'flight':<10} {'kind':<10} {'solo mm':>8} {'camp mm':>8} {'oracle mm':>9} "
           f"{'solo/or':>7} {'camp/or':>7} {'solo*/or':>8} {'camp*/or':>8} {'NEES':>6} {'chi2/dof':>9}")
     allr = []
@@ -236,7 +260,7 @@ def main(argv=None) -> int:
         best = int(np.nanargmin(solo[:, 1]))
         z = np.array(list(run["lens_z"].values()))
         print(f"seed {seed}: map error (all {len(run['rows'])} flights' sheets) {1e3 * raw:.2f} mm "
-              f"({1e3 * gauge:.2f} without the common shift); best single flight ({int(solo[best, 4])} sheets) "
+              f"({1e3 * gauge:.2f} without the common shift and yaw); best single flight ({int(solo[best, 4])} sheets) "
               f"{1e3 * solo[best, 0]:.2f} ({1e3 * solo[best, 1]:.2f}) vs the campaign on those sheets "
               f"{1e3 * solo[best, 2]:.2f} ({1e3 * solo[best, 3]:.2f}): ratio {solo[best, 2] / solo[best, 0]:.2f} "
               f"({solo[best, 3] / solo[best, 1]:.2f}) (target <= 0.5); lens |error| / sigma max {np.abs(z).max():.2f}, "

@@ -308,3 +308,39 @@ def test_a_later_flight_takes_the_campaigns_map_and_lens_as_its_prior(ran):
     some = next(iter(s["calibration"]["landmark_offsets"]))
     assert np.linalg.norm(np.subtract(s["calibration"]["landmark_offsets"][some],
                                       cal["landmark_offsets"][some])) < 0.01
+
+
+@pytest.mark.slow
+def test_killed_campaign_restarts_with_the_same_answer(campaign_dir, ran, tmp_path):
+    import os
+    import signal
+    import time
+
+    root = _fresh_copy(campaign_dir, tmp_path / "killed")
+    points = root / OUT_DIR / "points"
+    cmd = [sys.executable, "-m", "fgloc", "campaign", str(root), "--workers", "1", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:
+            if points.is_dir() and len(list(points.rglob("*.npz"))) >= 5:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the campaign finished before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    before = {p.relative_to(points) for p in points.rglob("*.npz")}
+    assert not (root / "summary.json").exists()
+    for p in points.rglob("*.npz"):                          # written atomically: every file whole
+        with np.load(p) as z:
+            assert np.isfinite(float(z["cost"]))
+    r = subprocess.run(cmd + ["--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    ref = ran[1].summary
+    assert s["linearisations_computed"] + len(before) == ref["linearisations_computed"]
+    assert {p.relative_to(points) for p in points.rglob("*.npz")} == \
+        {p.relative_to(ran[0] / OUT_DIR / "points") for p in (ran[0] / OUT_DIR / "points").rglob("*.npz")}
+    for k, v in ref["calibration"]["intrinsics"].items():
+        assert s["calibration"]["intrinsics"][k] == pytest.approx(v, abs=1e-9)
