@@ -43,10 +43,24 @@ def campaign_dir(tmp_path_factory):
     return root
 
 
+#: The drone's mount shared by the flights' misalignments (campaign.yaml of the solved campaign).
+MOUNT_SIGMA = 0.01
+
+
+def _mount_copy(src: Path, dst: Path) -> Path:
+    """The campaign's flights, its drone declaring a shared mount mean."""
+    root = _fresh_copy(src, dst)
+    (root / "campaign.yaml").write_text(
+        "campaign:\n  drones:\n    quad: {mount_mean_sigma: %r}\n  flights:\n" % MOUNT_SIGMA
+        + "".join(f"    - {{folder: flight_{i:02d}}}\n" for i in range(3)))
+    return root
+
+
 @pytest.fixture(scope="module")
 def solved(campaign_dir, tmp_path_factory):
-    """The campaign solved to a tight tolerance in this process: (root, specs, layout, result)."""
-    root = _fresh_copy(campaign_dir, tmp_path_factory.mktemp("solved") / "c")
+    """The campaign (a shared mount mean declared) solved to a tight tolerance in this process:
+    (root, specs, layout, result)."""
+    root = _mount_copy(campaign_dir, tmp_path_factory.mktemp("solved") / "c")
     cfg = tight_config()
     with Executor(workers=1) as ex:
         _, specs, layout, salt, _ = prepare(load_campaign(root), cfg, ex, root / OUT_DIR)
@@ -165,9 +179,10 @@ def test_joint_solve_equals_one_gtsam_graph_of_every_flight(solved):
     p.setMaxIterations(100)
     sol = gtsam.LevenbergMarquardtOptimizer(graph, start, p).optimize()
     assert res.cost == pytest.approx(graph.error(sol), rel=1e-9)
+    assert any(chr(gtsam.Symbol(k).chr()) == "n" for k in layout.keys)     # the mount mean is shared
     for key in layout.keys:
         mine = res.shared[layout.slice(key)]
-        ref = sol.atPoint3(key) if chr(gtsam.Symbol(key).chr()) == "l" else sol.atVector(key)
+        ref = sol.atPoint3(key) if len(mine) == 3 else sol.atVector(key)
         np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-8 * max(1.0, np.abs(ref).max()))
     worst = 0.0
     for spec in specs:
@@ -188,7 +203,7 @@ def test_dask_cluster_gives_the_same_solution(campaign_dir, solved, tmp_path):
     distributed = pytest.importorskip("distributed")
     ref = solved[3]
     cfg = tight_config()
-    root = _fresh_copy(campaign_dir, tmp_path / "dask")
+    root = _mount_copy(campaign_dir, tmp_path / "dask")
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None)
     client = distributed.Client(cluster)
     try:
@@ -207,7 +222,7 @@ def test_dask_cluster_gives_the_same_solution(campaign_dir, solved, tmp_path):
 def test_interrupted_campaign_resumes_without_relinearising(campaign_dir, solved, tmp_path):
     whole, ref = solved[0], solved[3]
     cfg = tight_config()
-    root = _fresh_copy(campaign_dir, tmp_path / "cut")
+    root = _mount_copy(campaign_dir, tmp_path / "cut")
     c = load_campaign(root)
     with Executor(workers=1) as ex:
         _, specs, layout, salt, _ = prepare(c, cfg, ex, root / OUT_DIR)
@@ -344,3 +359,28 @@ def test_killed_campaign_restarts_with_the_same_answer(campaign_dir, ran, tmp_pa
         {p.relative_to(ran[0] / OUT_DIR / "points") for p in (ran[0] / OUT_DIR / "points").rglob("*.npz")}
     for k, v in ref["calibration"]["intrinsics"].items():
         assert s["calibration"]["intrinsics"][k] == pytest.approx(v, abs=1e-9)
+
+
+def test_mount_mean_factor_jacobians_match_numerical_derivatives():
+    from fgloc.campaign.flightjob import mount_mean_error
+    from fgloc.frames import so3_exp
+
+    rng = np.random.default_rng(3)
+    mu = rng.normal(size=3) * 0.02
+    M = so3_exp(rng.normal(size=3) * 0.03)
+    e, Hm, Hmu = mount_mean_error(mu, M)
+    np.testing.assert_allclose(so3_exp(e), so3_exp(mu).T @ M, atol=1e-12)
+    h = 1e-6
+    num_m = np.column_stack([(mount_mean_error(mu, M @ so3_exp(h * d))[0] - mount_mean_error(mu, M @ so3_exp(-h * d))[0])
+                             / (2 * h) for d in np.eye(3)])
+    num_mu = np.column_stack([(mount_mean_error(mu + h * d, M)[0] - mount_mean_error(mu - h * d, M)[0]) / (2 * h)
+                              for d in np.eye(3)])
+    np.testing.assert_allclose(Hm, num_m, atol=1e-7)
+    np.testing.assert_allclose(Hmu, num_mu, atol=1e-7)
+
+
+def test_mount_mean_sigma_must_be_positive(tmp_path):
+    (tmp_path / "a").mkdir()
+    _write(tmp_path, "campaign:\n  drones:\n    q: {mount_mean_sigma: -1}\n  flights:\n    - {folder: a}\n")
+    with pytest.raises(ConfigError, match="mount_mean_sigma"):
+        load_campaign(tmp_path)

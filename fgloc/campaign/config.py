@@ -7,7 +7,7 @@
       sites:                          # optional: one landmark map each (default: one site "site")
         field: {}
       drones:                         # optional: one lens and readout each (default: one drone "drone")
-        quad: {}
+        quad: {mount_mean_sigma: 0.005}   # optional: the misalignments scatter about one shared mount
       flights:                        # the flight folders, relative to the campaign folder
         - {folder: flight_00, site: field, drone: quad}
         - {folder: flight_01}         # site and drone default to the only one declared
@@ -38,17 +38,26 @@ class FlightEntry:
 
 
 @dataclass(frozen=True)
-class GroupEntry:
-    """A site or a drone (no settings yet: the flights' own landmarks.yaml / camera.yaml,
-    which must agree within the group)."""
+class SiteEntry:
+    """A site: its flights' landmarks.yaml, which must agree."""
+
+
+@dataclass(frozen=True)
+class DroneEntry:
+    """A drone: its flights' camera.yaml, which must agree.  ``mount_mean_sigma`` (rad, per
+    axis): when given, the flights' camera misalignments scatter by this much about one
+    shared mean (the camera's mount; the scatter is the autopilot's attitude bias from one
+    power-up to the next), estimated with the map and lens."""
+
+    mount_mean_sigma: float | None = None
 
 
 @dataclass(frozen=True)
 class CampaignFile:
     flights: tuple[FlightEntry, ...]
     name: str = "campaign"
-    sites: dict[str, GroupEntry] = field(default_factory=dict)
-    drones: dict[str, GroupEntry] = field(default_factory=dict)
+    sites: dict[str, SiteEntry] = field(default_factory=dict)
+    drones: dict[str, DroneEntry] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -63,6 +72,7 @@ class CampaignFlight:
     drone: str
     site_index: int
     drone_index: int
+    mount_mean_sigma: float | None = None
 
 
 @dataclass(frozen=True)
@@ -130,7 +140,12 @@ def load_campaign(path) -> Campaign:
         flights.append((fe.folder, folder, site, drone))
     site_names = sites or tuple(dict.fromkeys(f[2] for f in flights))
     drone_names = drones or tuple(dict.fromkeys(f[3] for f in flights))
-    out = tuple(CampaignFlight(name, folder, i, site, drone, site_names.index(site), drone_names.index(drone))
+    for name, d in cf.drones.items():
+        if d.mount_mean_sigma is not None and not d.mount_mean_sigma > 0:
+            raise ConfigError(f"{where}.drones.{name}.mount_mean_sigma: expected a positive number of radians, "
+                              f"got {d.mount_mean_sigma!r}")
+    out = tuple(CampaignFlight(name, folder, i, site, drone, site_names.index(site), drone_names.index(drone),
+                               cf.drones[drone].mount_mean_sigma if drone in cf.drones else None)
                 for i, (name, folder, site, drone) in enumerate(flights))
     return Campaign(root=root, path=path, name=cf.name, flights=out, sites=site_names, drones=drone_names)
 

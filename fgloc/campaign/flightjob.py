@@ -53,6 +53,7 @@ class FlightSpec:
     rejected: tuple[int, ...] = ()
     pinned: dict = field(default_factory=dict)
     cache: str = ""
+    mount_mean_sigma: float | None = None
 
 
 @dataclass
@@ -115,6 +116,13 @@ def build_model(spec: FlightSpec) -> FlightModel:
         else:
             mask = spec.pinned.get(name)
             others.append(c.factor(None if mask is None else np.asarray(mask, bool)))
+    if spec.mount_mean_sigma is not None and var.misalignment:
+        # the flight's misalignment about the drone's mount mean (shared, a rotation vector)
+        others.append(mount_mean_factor(ks.misalignment, ks.mount_mean, spec.mount_mean_sigma))
+        shared.append(ks.mount_mean)
+        shared_set.add(ks.mount_mean)
+        c = prob.constants["camera_misalignment"]
+        priors[ks.mount_mean] = (np.zeros(3), np.asarray(c.sigma, float))
     rejected = set(spec.rejected)
     g = gtsam.NonlinearFactorGraph()
     for f in others:
@@ -132,6 +140,27 @@ def build_model(spec: FlightSpec) -> FlightModel:
     local = [k for k in prob.initial.keys() if k not in shared_set]
     start = local_values(prob, spec)
     return FlightModel(prob, g, error, sorted(local), shared, priors, start)
+
+
+def mount_mean_error(mu, R_m):
+    """``e = Log(Exp(mu)^T M)`` (3,) and its Jacobians in M (right perturbation, ``Jr^-1(e)``)
+    and in the rotation vector mu (``-Jr^-1(e) R_e^T Jr(mu)``)."""
+    from fgloc.frames import so3_exp, so3_log, so3_right_jacobian, so3_right_jacobian_inv
+    R_e = so3_exp(mu).T @ R_m
+    e = so3_log(R_e)
+    Jinv = so3_right_jacobian_inv(e)
+    return e, Jinv, -Jinv @ R_e.T @ so3_right_jacobian(mu)
+
+
+def mount_mean_factor(m_key: int, mu_key: int, sigma: float):
+    """A flight's misalignment ``M`` (Rot3) about the drone's mean mount ``mu`` (a 3-vector)."""
+    def error_func(this, values, H):
+        e, Hm, Hmu = mount_mean_error(np.asarray(values.atPoint3(mu_key), float), values.atRot3(m_key).matrix())
+        if H is not None:
+            H[0], H[1] = Hm, Hmu
+        return e
+
+    return gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(3, sigma), [m_key, mu_key], error_func)
 
 
 def _prior_mean(f):

@@ -121,6 +121,8 @@ def _groups(campaign: Campaign, result):
             drones[i]["intrinsics"] = lay.slice(key)
         elif c == "s":
             drones[i]["readout_time"] = lay.slice(key)
+        elif c == "n":
+            drones[i]["mount_mean"] = lay.slice(key)
     return sites, drones
 
 
@@ -155,6 +157,10 @@ def shared_summary(campaign: Campaign, result) -> tuple[dict, dict]:
         if "readout_time" in d:
             sl = d["readout_time"]
             g["readout_time"], g["readout_time_sigma"] = float(s[sl][0]), float(sig[sl][0])
+        if "mount_mean" in d:                # the mean camera misalignment over the drone's flights (spec section 5)
+            sl = d["mount_mean"]
+            g["camera_misalignment_mean"] = [float(v) for v in s[sl]]
+            g["camera_misalignment_mean_sigma"] = [float(v) for v in sig[sl]]
         out_drones[campaign.drones[di]] = g
     return out_sites, out_drones
 

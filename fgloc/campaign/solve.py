@@ -158,7 +158,8 @@ def flight_specs(campaign: Campaign, config: SmootherConfig, solos: list[dict], 
                        keys=GraphKeys(flight=f.index, site=f.site_index, drone=f.drone_index),
                        start=solo["start"], rejected=tuple(int(r) for r in solo["rejected_rows"]),
                        pinned={k: list(v) for k, v in solo["calibration_pinned"].items()},
-                       cache=str(cache)) for f, solo in zip(campaign.flights, solos)]
+                       cache=str(cache), mount_mean_sigma=f.mount_mean_sigma)
+            for f, solo in zip(campaign.flights, solos)]
 
 
 def shared_layout(specs: list[FlightSpec], setups: list[dict], campaign: Campaign | None = None) -> SharedLayout:
@@ -197,6 +198,8 @@ def _describe(key) -> str:
         return f"landmark {i % SITE_STRIDE} yaw (landmarks.yaml)"
     if c == "k":
         return "lens (camera.yaml K, dist; calibration.intrinsics.prior_sigma)"
+    if c == "n":
+        return "mount mean prior (calibration.misalignment.prior_sigma)"
     return "readout time (camera.yaml readout_time)"
 
 
@@ -351,7 +354,7 @@ def joint_graph(specs: list[FlightSpec], layout: SharedLayout):
         sl = layout.slice(key)
         mean, sigma = layout.mean[sl], layout.sigma[sl]
         noise = gtsam.noiseModel.Diagonal.Sigmas(sigma)
-        if chr(gtsam.Symbol(key).chr()) == "l":
+        if len(mean) == 3:                                  # landmarks, mount mean: Point3
             graph.add(gtsam.PriorFactorPoint3(key, mean, noise))
         else:
             graph.add(gtsam.PriorFactorVector(key, mean, noise))

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from gtsam import symbol
 from gtsam.symbol_shorthand import D, K, L, M, O, S, T, X, Y
 
 __all__ = ["X", "L", "Y", "O", "T", "OLA", "OFFSET", "LATENCY", "MISALIGNMENT", "READOUT", "LENS", "GraphKeys", "SINGLE"]
@@ -83,6 +84,11 @@ class GraphKeys:
 
     def yaw(self, landmark_id: int) -> int:
         return Y(self.site * SITE_STRIDE + int(landmark_id))
+
+    @property
+    def mount_mean(self) -> int:
+        """The drone's mean camera misalignment over its flights (a rotation vector; campaigns)."""
+        return symbol("n", self.drone)
 
     def shared(self) -> tuple[int, ...]:
         """The drone's keys (the landmark keys depend on the ids seen)."""
