@@ -384,3 +384,16 @@ def test_mount_mean_sigma_must_be_positive(tmp_path):
     _write(tmp_path, "campaign:\n  drones:\n    q: {mount_mean_sigma: -1}\n  flights:\n    - {folder: a}\n")
     with pytest.raises(ConfigError, match="mount_mean_sigma"):
         load_campaign(tmp_path)
+
+
+def test_cli_simulate_campaign_writes_flights_and_campaign_yaml(tmp_path, capsys):
+    from fgloc.cli import main
+
+    assert main(["simulate", str(tmp_path / "day"), "--campaign", "2", "--duration", "12", "--world", "real",
+                 "--no-progress"]) == 0
+    assert "2 flights (snake, lawnmower" in capsys.readouterr().out
+    c = load_campaign(tmp_path / "day")
+    assert [f.name for f in c.flights] == ["flight_00", "flight_01"]
+    for f in c.flights:
+        assert (f.folder / "detections.csv").is_file() and (f.folder / "truth.yaml").is_file()
+    assert main(["simulate", str(tmp_path / "x"), "--campaign", "0"]) == 1
