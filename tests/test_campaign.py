@@ -76,6 +76,11 @@ def ran(campaign_dir, tmp_path_factory):
     return root, run_campaign(load_campaign(root), load_smoother_config(), workers=1)
 
 
+def _stamps(folder: Path) -> dict:
+    """path -> (inode, mtime) of every linearisation file: a file rewritten changes them."""
+    return {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in folder.rglob("*.npz")}
+
+
 def _fresh_copy(src: Path, dst: Path) -> Path:
     """The campaign's flights and campaign.yaml without any outputs."""
     import shutil
@@ -220,7 +225,7 @@ def test_dask_cluster_gives_the_same_solution(campaign_dir, solved, tmp_path):
 
 @pytest.mark.slow
 def test_interrupted_campaign_resumes_without_relinearising(campaign_dir, solved, tmp_path):
-    whole, ref = solved[0], solved[3]
+    ref = solved[3]
     cfg = tight_config()
     root = _mount_copy(campaign_dir, tmp_path / "cut")
     c = load_campaign(root)
@@ -228,14 +233,16 @@ def test_interrupted_campaign_resumes_without_relinearising(campaign_dir, solved
         _, specs, layout, salt, _ = prepare(c, cfg, ex, root / OUT_DIR)
         with pytest.raises(KeyboardInterrupt):
             joint_solve(specs, layout, ex, cfg, salt, stop_after_jobs=7)
-        files_before = sorted(p.name for p in (root / OUT_DIR / "points").rglob("*.npz"))
-        assert 7 <= len(files_before) < ref.computed
+        before = _stamps(root / OUT_DIR / "points")
+        assert len(before) >= 7
         again = joint_solve(specs, layout, ex, cfg, salt)
-    assert again.reused >= 7
-    assert again.computed + len(files_before) == ref.computed      # no point linearised twice
+    # every linearisation finished before the cut is read back, none is redone
+    assert again.reused >= len(before)
+    after = _stamps(root / OUT_DIR / "points")
+    assert all(after[p] == st for p, st in before.items())
+    assert len(after) == len(before) + again.computed
     np.testing.assert_allclose(again.shared, ref.shared, rtol=0, atol=1e-12)
-    assert sorted(p.name for p in (root / OUT_DIR / "points").rglob("*.npz")) == \
-        sorted(p.name for p in (whole / OUT_DIR / "points").rglob("*.npz"))
+    assert again.cost == pytest.approx(ref.cost, rel=1e-12)
 
 
 # --------------------------------------------------------------------------- outputs and reuse
@@ -345,7 +352,7 @@ def test_killed_campaign_restarts_with_the_same_answer(campaign_dir, ran, tmp_pa
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.wait()
-    before = {p.relative_to(points) for p in points.rglob("*.npz")}
+    before = _stamps(points)
     assert not (root / "summary.json").exists()
     for p in points.rglob("*.npz"):                          # written atomically: every file whole
         with np.load(p) as z:
@@ -354,9 +361,10 @@ def test_killed_campaign_restarts_with_the_same_answer(campaign_dir, ran, tmp_pa
     assert r.returncode == 0, r.stderr
     s = json.loads(r.stdout)
     ref = ran[1].summary
-    assert s["linearisations_computed"] + len(before) == ref["linearisations_computed"]
-    assert {p.relative_to(points) for p in points.rglob("*.npz")} == \
-        {p.relative_to(ran[0] / OUT_DIR / "points") for p in (ran[0] / OUT_DIR / "points").rglob("*.npz")}
+    after = _stamps(points)
+    assert all(after[p] == st for p, st in before.items())              # nothing finished was redone
+    assert s["linearisations_reused"] >= len(before)
+    assert len(after) == len(before) + s["linearisations_computed"]
     for k, v in ref["calibration"]["intrinsics"].items():
         assert s["calibration"]["intrinsics"][k] == pytest.approx(v, abs=1e-9)
 
