@@ -164,10 +164,8 @@ def mount_mean_factor(m_key: int, mu_key: int, sigma: float):
 
 
 def _prior_mean(f):
-    for getter in ("prior",):
-        if hasattr(f, getter):
-            return np.ravel(getattr(f, getter)())
-    raise TypeError(f"no prior mean on {type(f).__name__}")
+    """The mean of a GTSAM prior factor (PriorFactorPoint3 / PriorFactorVector)."""
+    return np.ravel(f.prior())
 
 
 def local_values(prob, spec: FlightSpec) -> gtsam.Values:
