@@ -484,13 +484,13 @@ def output_job(spec: FlightSpec, point: str, shared: dict, H_rest: np.ndarray, o
                     estimator="smoother-campaign", info=info)
     flight = read_flight(spec.folder)
     write_run(flight, tr, out_dir)
-    from fgloc.campaign.solve import _rmse
-    return {"position_rmse": _rmse(tr, flight), "calibration": cal, "o_la": o_la, "o_la_sigma": tr.o_la_sigma,
+    return {"position_rmse": position_rmse(tr, flight), "calibration": cal, "o_la": o_la, "o_la_sigma": tr.o_la_sigma,
             "nees": _nees(tr, flight), "frames": len(tr), "frames_with_landmarks": int(np.sum(lv > 0))}
 
 
-def _nees(tr, flight) -> float | None:
-    """Mean position NEES (3 dof) against groundtruth.csv over the frames with landmarks."""
+def _errors_with_landmarks(tr, flight):
+    """(position errors (n, 3) m against groundtruth.csv, the frames' mask) over the frames with
+    landmarks in view; None without a ground truth or such a frame."""
     gt = flight.groundtruth
     if gt is None:
         return None
@@ -499,5 +499,19 @@ def _nees(tr, flight) -> float | None:
     ok[ok] &= np.abs(gt.t[idx[ok]] - tr.t[ok]) < 1e-6
     if not ok.any():
         return None
-    d = tr.p_L[ok] - gt.p_L[idx[ok]]
+    return tr.p_L[ok] - gt.p_L[idx[ok]], ok
+
+
+def position_rmse(tr, flight) -> float | None:
+    """3-D position RMSE (m) against groundtruth.csv over the frames with landmarks in view."""
+    e = _errors_with_landmarks(tr, flight)
+    return None if e is None else float(np.sqrt(np.mean(np.sum(e[0] ** 2, axis=1))))
+
+
+def _nees(tr, flight) -> float | None:
+    """Mean position NEES (3 dof) against groundtruth.csv over the frames with landmarks."""
+    e = _errors_with_landmarks(tr, flight)
+    if e is None:
+        return None
+    d, ok = e
     return float(np.mean(np.einsum("ni,nij,nj->n", d, np.linalg.inv(tr.position_cov[ok]), d)))

@@ -36,7 +36,7 @@ from tqdm import tqdm
 
 from fgloc.campaign.config import Campaign
 from fgloc.campaign.executor import Executor
-from fgloc.campaign.flightjob import FlightSpec, flight_job, point_key, setup_job
+from fgloc.campaign.flightjob import FlightSpec, flight_job, point_key, position_rmse, setup_job
 from fgloc.errors import ConfigError, EstimationError
 from fgloc.graph.config import SmootherConfig, load_smoother_config
 from fgloc.graph.keys import SITE_STRIDE, GraphKeys
@@ -129,27 +129,13 @@ def solo_job(name: str, folder: str, config: SmootherConfig, out_dir: str) -> di
     write_run(flight, tr, out / "smoother-batch")
     summary = {"name": name, "inputs": inputs, "solve_s": solve_s, "rejected_rows": list(info.get("rejected_rows", [])),
                "calibration_pinned": dict(info.get("calibration_pinned") or {}), "calibration": cal,
-               "o_la": float(tr.o_la), "position_rmse": _rmse(tr, flight), "warnings": list(info.get("warnings", []))}
+               "o_la": float(tr.o_la), "position_rmse": position_rmse(tr, flight), "warnings": list(info.get("warnings", []))}
     buf = io.BytesIO()
     np.savez(buf, **start)
     write_bytes(start_file, buf.getvalue())
     from fgloc.flight import json_safe
     write_text(info_file, json.dumps(json_safe(summary), indent=1))
     return dict(summary, start=start, computed=True)
-
-
-def _rmse(tr, flight) -> float | None:
-    """3-D position RMSE (m) against groundtruth.csv over the frames with landmarks in view."""
-    gt = flight.groundtruth
-    if gt is None:
-        return None
-    idx = np.searchsorted(gt.t, tr.t)
-    ok = (idx < len(gt.t)) & (np.asarray(tr.landmarks_in_view) > 0)
-    ok[ok] &= np.abs(gt.t[idx[ok]] - tr.t[ok]) < 1e-6
-    if not ok.any():
-        return None
-    d = tr.p_L[ok] - gt.p_L[idx[ok]]
-    return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
 
 
 # --------------------------------------------------------------------------- the joint solve
