@@ -10,6 +10,7 @@ import contextlib
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 from typing import Iterator
 
@@ -72,12 +73,59 @@ def append_line(path: str | Path, line: str) -> None:
         os.close(fd)
 
 
+#: A temporary folder of :func:`atomic_folder` whose name carries no process id (written by an
+#: older version) is stale once it is this old (s).
+STALE_AGE = 3600.0
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:        # another user's process: alive
+        return True
+    return True
+
+
+def remove_stale(path: str | Path) -> list[Path]:
+    """Remove the temporary folders :func:`atomic_folder` left beside ``path`` when its process
+    was killed (``.NAME.new-PID-*`` and ``.NAME.old-PID-*`` of a process no longer running; ones
+    without a process id once older than :data:`STALE_AGE`).  Returns what was removed."""
+    path = Path(path)
+    removed = []
+    try:
+        entries = list(path.parent.iterdir())
+    except OSError:
+        return removed
+    for entry in entries:
+        rest = None
+        for kind in (".new-", ".old-"):
+            if entry.name.startswith(f".{path.name}{kind}"):
+                rest = entry.name[len(path.name) + 1 + len(kind):]
+        if rest is None or entry.is_symlink() or not entry.is_dir():
+            continue
+        pid_text = rest.split("-", 1)[0]
+        if pid_text.isdigit() and "-" in rest:
+            stale = int(pid_text) != os.getpid() and not _alive(int(pid_text))
+        else:
+            try:
+                stale = time.time() - entry.stat().st_mtime > STALE_AGE
+            except OSError:
+                continue
+        if stale:
+            shutil.rmtree(entry, ignore_errors=True)
+            removed.append(entry)
+    return removed
+
+
 @contextlib.contextmanager
 def atomic_folder(path: str | Path) -> Iterator[Path]:
     """Yield a new, empty temporary folder beside ``path``; when the block succeeds it takes
     the place of ``path`` (the old folder, if any, is removed), so readers see either every
     old file or every new one, never a mix.  When the block raises (an error, Ctrl-C), the
-    temporary folder is removed and ``path`` is left as it was.
+    temporary folder is removed and ``path`` is left as it was; the ones a killed process
+    left are removed by the next call (:func:`remove_stale`).
 
     The swap is two renames in one folder (old out of the way, new in): a reader in between
     finds no folder at all, never a partial one; if the second rename fails, the old folder
@@ -85,12 +133,13 @@ def atomic_folder(path: str | Path) -> Iterator[Path]:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.new-", dir=path.parent))
+    remove_stale(path)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.new-{os.getpid()}-", dir=path.parent))
     try:
         yield tmp
         os.chmod(tmp, 0o777 & ~_UMASK)          # mkdtemp makes 0700; give the usual mode
         if path.exists() or path.is_symlink():
-            parked = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
+            parked = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-{os.getpid()}-", dir=path.parent))
             old = parked / path.name
             os.rename(path, old)
             try:

@@ -15,6 +15,7 @@ estimators (every smoother mode and measurement model by name) run or are reused
 from __future__ import annotations
 
 import dataclasses
+import fnmatch
 import hashlib
 import json
 import time
@@ -25,14 +26,16 @@ from typing import Any, Callable, Sequence
 from fgloc.atomic import atomic_folder, write_text
 from fgloc.errors import FglocError
 from fgloc.evaluation.table import THESIS_TABLE_6_2, accuracy, format_table
-from fgloc.fileio import MAX_LOG_BYTES, check_regular
+from fgloc.fileio import MAX_JSON_BYTES, MAX_LOG_BYTES, check_regular, read_limited
 from fgloc.flight.folder import flight_inputs, read_flight
 from fgloc.flight.outputs import json_safe, read_summary, read_trajectory_csv, write_estimator_outputs
 from fgloc.flightdata import repeated_id_rows
 
-#: Files an estimator writes into its output folder (spec section 4) and the figures beside
-#: them; a folder holding anything else is not replaced by a run (it is not an output folder).
-OUTPUT_SUFFIXES = (".tum", ".csv", ".json", ".png", ".pdf", ".txt", ".md")
+#: The list of the files a run wrote into its output folder (JSON list of names): a folder
+#: holding anything else is not replaced by a later run (it is not only an output folder).
+OUTPUT_MANIFEST = ".fgloc-outputs"
+#: What a run wrote before output folders had a manifest (and ``errors_*.png``).
+LEGACY_OUTPUTS = ("trajectory.tum", "trajectory.csv", "summary.json", "xy.png", "altitude.png")
 
 
 # --------------------------------------------------------------------------- fingerprints
@@ -74,19 +77,56 @@ def output_is_current(flight_dir: str | Path, out_dir: str | Path) -> bool:
 
 def _replaceable(out: Path) -> None:
     """Refuse to replace a folder that is not an estimator's output folder (it would be deleted
-    by the swap): it must not exist, be empty, or hold a summary.json and only output files."""
+    by the swap): it must not exist, be empty, or hold only the files a run wrote there (those
+    its manifest lists, :data:`OUTPUT_MANIFEST`; for a folder written before manifests, a
+    summary.json and the names of :data:`LEGACY_OUTPUTS`).  A user's notes, a survey or a PDF
+    put there are never deleted: the run stops before estimating."""
     if not out.exists() and not out.is_symlink():
         return
     if not out.is_dir() or out.is_symlink():
         raise FglocError(f"{out}: exists and is not a folder; choose a new or empty output folder")
-    entries = list(out.iterdir())
+    entries = sorted(e.name for e in out.iterdir())
     if not entries:
         return
-    others = [e.name for e in entries if not (e.is_file() and e.suffix.lower() in OUTPUT_SUFFIXES)]
-    if not (out / "summary.json").is_file() or others:
-        what = f" ({others[0]})" if others else " (no summary.json)"
-        raise FglocError(f"{out}: holds files that are not an estimator's outputs{what}; a run replaces "
-                         "its whole output folder, so choose a new or empty one")
+    own = _manifest(out)
+    if own is None:
+        own = {e for e in entries if e in LEGACY_OUTPUTS or fnmatch.fnmatchcase(e, "errors_*.png")}
+        if "summary.json" not in own:
+            own = set()
+    others = [e for e in entries if e not in own and e != OUTPUT_MANIFEST]
+    if others:
+        raise FglocError(f"{out}: holds files that are not this estimator's outputs ({others[0]}"
+                         f"{f' and {len(others) - 1} more' if len(others) > 1 else ''}); a run replaces its whole "
+                         "output folder, so choose a new or empty one")
+
+
+def _manifest(out: Path) -> set[str] | None:
+    """The names a run wrote into ``out`` (its manifest), or None when it has none."""
+    path = out / OUTPUT_MANIFEST
+    if not path.is_file() or path.is_symlink():
+        return None
+    try:
+        names = json.loads(read_limited(path, MAX_JSON_BYTES, FglocError).decode("utf-8"))
+    except (FglocError, ValueError):
+        return None
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        return None
+    return set(names)
+
+
+def _write_manifest(folder: Path) -> None:
+    """List every file now in ``folder`` (a run's temporary output folder) in its manifest."""
+    names = sorted(e.name for e in folder.iterdir() if e.name != OUTPUT_MANIFEST)
+    write_text(folder / OUTPUT_MANIFEST, json.dumps(names) + "\n")
+
+
+def default_output(flight_dir: str | Path, name: str) -> Path:
+    """``FLIGHT/out/<name>``, refused (:class:`FglocError`) when ``out`` or ``out/<name>`` is a
+    link leading outside the flight folder: a flight never writes elsewhere."""
+    from fgloc.flight.folder import inside_flight
+    out = Path(flight_dir) / "out" / name
+    inside_flight(flight_dir, out)
+    return out
 
 
 def estimator_summary(trajectory, flight=None, accuracy_figures: dict | None = None) -> dict[str, Any]:
@@ -140,7 +180,9 @@ def write_run(flight, trajectory, out_dir: str | Path,
     _replaceable(out)
     fp = fingerprint if fingerprint is not None else _fingerprint_or_none(flight)
     with atomic_folder(out) as tmp:
-        return _write_run_files(flight, trajectory, tmp, fp)
+        done = _write_run_files(flight, trajectory, tmp, fp)
+        _write_manifest(tmp)
+        return done
 
 
 def write_plots(flight, trajectories, out_dir: str | Path, prefix: str = "") -> list[Path]:
@@ -363,15 +405,18 @@ def run_on_flight(flight_dir: str | Path, estimate: Callable, out_dir: str | Pat
     flight = read_flight(flight_dir, detections=False)
     flight = flight_with_detections(flight, progress=progress, on_report=on_detect)
     fingerprint = input_fingerprint(flight_dir)          # the inputs as the estimator reads them
-    if out_dir is not None:
-        _replaceable(Path(out_dir))                      # refuse before a long estimation
+    if out_dir is not None:                              # refuse before a long estimation
+        _replaceable(Path(out_dir))
+    else:
+        default_output(flight_dir, "")
     traj = estimate(flight)
-    out = Path(out_dir) if out_dir is not None else Path(flight_dir) / "out" / traj.estimator
+    out = Path(out_dir) if out_dir is not None else default_output(flight_dir, traj.estimator)
     _replaceable(out)
     with atomic_folder(out) as tmp:                      # every output appears at once, or none
         summary, acc = _write_run_files(flight, traj, tmp, fingerprint)
         if plots:
             write_plots(flight, [traj], tmp)
+        _write_manifest(tmp)
     return FlightRun(flight, traj, out, summary, acc)
 
 

@@ -43,20 +43,34 @@ def parse(text: str) -> tuple[object, dict[tuple, int]]:
         if loader is not None:
             loader.dispose()
     lines: dict[tuple, int] = {}
-    _walk(node, (), set(), lines)
+    try:
+        _walk(node, (), set(), lines)
+    except RecursionError:
+        raise YamlSyntaxError("nested too deeply", None) from None
     return data, lines
 
 
 def _walk(node, keys, seen, lines) -> None:
-    if node is None or id(node) in seen or len(keys) > MAX_DEPTH:
+    """Record the line of every key path (to :data:`MAX_DEPTH`); a key repeated in one mapping
+    is an error at any depth (PyYAML would silently keep the last one)."""
+    if node is None or id(node) in seen:
         return
     seen.add(id(node))
+    record = len(keys) <= MAX_DEPTH
     if isinstance(node, yaml.MappingNode):
+        first: dict[str, int] = {}
         for k, v in node.value:
             if isinstance(k, yaml.ScalarNode):
-                lines[keys + (k.value,)] = k.start_mark.line + 1
+                line = k.start_mark.line + 1
+                if k.value in first and k.tag != "tag:yaml.org,2002:merge":
+                    raise YamlSyntaxError(f"duplicate key '{k.value}' (first on line {first[k.value]}; "
+                                          "YAML would keep only the last)", line)
+                first[k.value] = line
+                if record:
+                    lines[keys + (k.value,)] = line
                 _walk(v, keys + (k.value,), seen, lines)
     elif isinstance(node, yaml.SequenceNode):
         for i, v in enumerate(node.value):
-            lines[keys + (i,)] = v.start_mark.line + 1
+            if record:
+                lines[keys + (i,)] = v.start_mark.line + 1
             _walk(v, keys + (i,), seen, lines)

@@ -313,9 +313,13 @@ def test_flight_yaml(folder):
     raises(fl.read_flight_meta, p, match=r"line 2, key 'time_offset': expected a number, got 'soon'")
     p.write_text("name: [1]\n")
     raises(fl.read_flight_meta, p, match=r"line 1, key 'name': expected a string")
-    p.write_text("name: hover\npilot: me\ntime_offset: 1e-3\n")        # YAML 1.1 reads 1e-3 as a string
+    p.write_text("name: hover\ntime_offset: 1e-3\n")        # YAML 1.1 reads 1e-3 as a string
     meta = fl.read_flight_meta(p)
-    assert meta.extra == {"pilot": "me"} and meta.time_offset == 0.001 and meta.name == "hover"
+    assert meta.time_offset == 0.001 and meta.name == "hover"
+    p.write_text("name: hover\npilot: me\n")                 # unknown keys are an error (spec section 2)
+    raises(fl.read_flight_meta, p, match=r"line 2, key 'pilot': unknown key")
+    p.write_text("name: hover\ntime_ofset: 0.3\n")
+    raises(fl.read_flight_meta, p, match=r"line 2, key 'time_ofset': unknown key.*did you mean 'time_offset'")
 
 
 def test_writers_refuse_what_readers_reject(tmp_path):

@@ -52,8 +52,7 @@ def make_flight(root, rng=0, n_tel=30, n_frames=6, corners=True, quats=True):
     gt = fl.GroundTruth(t=t_tel.copy(), p_L=rng.normal(size=(n_tel, 3)),
                         q_L_B=(lambda q: q / np.linalg.norm(q, axis=1, keepdims=True))(rng.normal(size=(n_tel, 4)))
                         if quats else None)
-    meta = fl.FlightMeta(name="round trip", notes="héllo: 'quoted', #not a comment", time_offset=-0.0125,
-                         extra={"operator": "h1", "wind": [1, 2.5]})
+    meta = fl.FlightMeta(name="round trip", notes="héllo: 'quoted', #not a comment", time_offset=-0.0125)
     return fl.Flight(root=Path(root), camera=cam, landmarks=lms, telemetry=tel, frames=frames,
                      detections=det, groundtruth=gt, meta=meta)
 

@@ -127,7 +127,7 @@ def test_symlink_to_dev_zero_is_refused(flight, capsys):
     (flight / "camera.yaml").unlink()
     (flight / "camera.yaml").symlink_to("/dev/zero")
     line = _error_line(["ukf", str(flight), "--no-progress"], capsys)
-    assert str(flight / "camera.yaml") in line and "character device" in line
+    assert str(flight / "camera.yaml") in line and "outside the flight folder" in line
 
 
 def test_fifo_log_in_place_of_telemetry_is_refused(flight, capsys):
@@ -216,5 +216,5 @@ def test_fingerprint_tells_whether_an_output_belongs_to_the_flight_as_it_is_now(
 
 def test_a_run_never_replaces_a_folder_that_is_not_an_output_folder(flight, capsys):
     line = _error_line(["ukf", str(flight), "--no-progress", "--out", str(flight)], capsys)
-    assert "not an estimator's outputs" in line
+    assert "not this estimator's outputs" in line
     assert (flight / "camera.yaml").is_file()

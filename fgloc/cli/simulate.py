@@ -15,7 +15,10 @@ def register(subparsers) -> None:
                     "and truth.yaml (true O_LA, time offset, true landmark positions and, under calibration:, every "
                     "true constant of the world: clock offset, velocity latency, camera misalignment, readout "
                     "time, pixel sigma, landmark offsets).")
-    p.add_argument("out", type=Path, metavar="OUT", help="output flight folder (created)")
+    p.add_argument("out", type=Path, metavar="OUT",
+                   help="output flight folder (created; an existing one must be empty unless --force)")
+    p.add_argument("--force", action="store_true",
+                   help="replace OUT even when it holds files (the whole folder is replaced, nothing of it kept)")
     p.add_argument("--config", default="thesis_sim.yaml",
                    help="YAML with a 'simulation:' section (default: the bundled thesis_sim.yaml)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -32,6 +35,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from fgloc.atomic import atomic_folder
     from fgloc.errors import FglocError
     from fgloc.sim import load_sim_config, load_world, simulate, write_simulation
     from fgloc.sim.simulate import check_world
@@ -39,6 +43,7 @@ def run(args) -> int:
 
     if not 0 <= args.seed < 2**63:
         raise FglocError(f"--seed: expected an integer in [0, 2**63), got {args.seed}")
+    _check_out(args.out, args.force)
 
     config = load_sim_config(args.config)
     world = load_world(args.world)
@@ -57,15 +62,29 @@ def run(args) -> int:
                                     * render_config.resolution_scale)
             render_config = replace(render_config, resolution_scale=1.0)
     result = simulate(config, seed=args.seed, world=world, progress=not args.no_progress)
-    out = write_simulation(result, args.out)
-    tr = result.truth
-    n_seen = sum(len(v) > 0 for v in tr.visible)
-    print(f"simulated {len(tr.t)} frames ({tr.t[-1] - tr.t[0]:.1f} s, {n_seen} with landmarks, "
-          f"{len(result.flight.detections.frame)} detections, {len(result.flight.telemetry.t)} telemetry rows, "
-          f"world {world.name}) -> {out}")
-    if args.images:
-        from fgloc.vision.render import render_flight
+    out = args.out
+    # the whole folder (rendered images included) is written beside OUT and swapped in at the
+    # end: a killed or failed run leaves no partial flight that check would pass
+    with atomic_folder(out) as tmp:
+        write_simulation(result, tmp)
+        tr = result.truth
+        n_seen = sum(len(v) > 0 for v in tr.visible)
+        print(f"simulated {len(tr.t)} frames ({tr.t[-1] - tr.t[0]:.1f} s, {n_seen} with landmarks, "
+              f"{len(result.flight.detections.frame)} detections, {len(result.flight.telemetry.t)} telemetry rows, "
+              f"world {world.name}) -> {out}")
+        if args.images:
+            from fgloc.vision.render import render_flight
 
-        report = render_flight(result, out, render_config, rng=args.seed, progress=not args.no_progress)
-        print(f"rendered {report.n_frames} images -> {out / 'images'} ({report.seconds:.1f} s)")
+            report = render_flight(result, tmp, render_config, rng=args.seed, progress=not args.no_progress)
+            print(f"rendered {report.n_frames} images -> {out / 'images'} ({report.seconds:.1f} s)")
     return 0
+
+
+def _check_out(out: Path, force: bool) -> None:
+    """OUT must be new or an empty folder, unless ``--force``."""
+    from fgloc.errors import FglocError
+
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise FglocError(f"{out}: exists and is not a folder; choose a new or empty folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise FglocError(f"{out}: folder is not empty; choose a new or empty folder, or --force to replace it whole")

@@ -45,8 +45,8 @@ CSV conventions (where the spec is silent):
   (except NaN sigmas in an estimator's trajectory.csv); integer columns also accept
   integral floats such as ``3.0`` (pandas writes those).
 
-YAML: keys are checked strictly (an unknown key in camera.yaml or landmarks.yaml is an
-error, catching typos; flight.yaml keeps unknown keys in ``FlightMeta.extra``); numbers may
+YAML: keys are checked strictly (an unknown or a repeated key in any flight file is an
+error naming its line, catching typos such as ``time_ofset``); numbers may
 be YAML ints/floats or plain numeric strings such as ``1e-05`` (YAML 1.1 reads those as
 strings, YAML 1.2 writers emit them).
 """

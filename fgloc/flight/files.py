@@ -454,9 +454,10 @@ META_KEYS = ("name", "notes", "files", "time_offset", "time_origin_unix")
 def read_flight_meta(path) -> FlightMeta:
     """Read flight.yaml: optional ``name``, ``notes`` (strings), ``files`` (overrides of the
     names in :data:`DEFAULT_FILES`, relative to the folder), ``time_offset`` (s, camera time
-    + offset = telemetry time); other keys are kept in ``extra``."""
+    + offset = telemetry time), ``time_origin_unix``; any other key is an error (spec section
+    2: unknown keys are an error, as everywhere -- ``time_ofset: 0.3`` is a typo, not a note)."""
     y = _Yaml(Path(path))
-    d = y.mapping(y.data)
+    d = y.mapping(y.data, (), META_KEYS)
     name = y.string(d.get("name"), ("name",))
     notes = y.string(d.get("notes"), ("notes",))
     files = {}
@@ -469,9 +470,7 @@ def read_flight_meta(path) -> FlightMeta:
               if d.get("time_offset") is not None else 0.0)
     origin = (y.number(d["time_origin_unix"], ("time_origin_unix",), lo=0.0, hi=T, unit="s")
               if d.get("time_origin_unix") is not None else None)
-    extra = {k: v for k, v in d.items() if k not in META_KEYS}
-    return FlightMeta(name=name, notes=notes, files=files, time_offset=offset, extra=extra,
-                      time_origin_unix=origin)
+    return FlightMeta(name=name, notes=notes, files=files, time_offset=offset, time_origin_unix=origin)
 
 
 def write_flight_meta(meta: FlightMeta, path) -> Path:
@@ -491,5 +490,6 @@ def write_flight_meta(meta: FlightMeta, path) -> Path:
     if meta.time_origin_unix is not None:
         _finite("flight.yaml time_origin_unix", [meta.time_origin_unix])
         d["time_origin_unix"] = float(meta.time_origin_unix)
-    d.update({k: v for k, v in meta.extra.items() if k not in META_KEYS})
+    if meta.extra:
+        raise ValueError(f"FlightMeta.extra: flight.yaml has no key {sorted(meta.extra)[0]!r} (spec section 2)")
     return write_text(path, yaml.safe_dump(d, sort_keys=False, allow_unicode=True, default_flow_style=None))

@@ -20,12 +20,34 @@ TELEMETRY_LOGS = ("telemetry.tlog", "telemetry.bin")
 
 
 def flight_paths(root, meta: FlightMeta | None = None) -> dict[str, Path]:
-    """Paths of every flight file (defaults overridden by ``meta.files``)."""
+    """Paths of every flight file (defaults overridden by ``meta.files``), each one checked to
+    lie inside the folder ``root`` after resolving links (:func:`inside_flight`): a flight
+    folder never names a file elsewhere to be read or written over."""
     root = Path(root)
     names = dict(DEFAULT_FILES)
     if meta is not None:
         names.update(meta.files)
-    return {k: root / v for k, v in names.items()}
+    paths = {k: root / v for k, v in names.items()}
+    for k, p in paths.items():
+        named = meta is not None and k in meta.files
+        inside_flight(root, p, f"flight.yaml files.{k} = {_show(names[k])}" if named else None)
+    return paths
+
+
+def inside_flight(root, path, named_by: str | None = None) -> Path:
+    """``path`` when it lies inside the flight folder ``root`` once every link is resolved
+    (it need not exist); else :class:`FlightFormatError` naming it and, for a name from
+    flight.yaml, the key (``named_by``)."""
+    root, path = Path(root), Path(path)
+    base = root.resolve()
+    target = path.resolve()
+    if target == base or base in target.parents:
+        return path
+    if named_by is not None:
+        raise _err(root / "flight.yaml", f"{named_by} lies outside the flight folder {root} (resolved: {target}); "
+                   "a flight's files must be inside its folder")
+    raise _err(path, f"resolves to {target}, outside the flight folder {root}; a flight's files must be inside "
+               "its folder (copy the file in instead of linking it)")
 
 
 def flight_inputs(root) -> dict[str, Path]:
@@ -33,17 +55,25 @@ def flight_inputs(root) -> dict[str, Path]:
     exist (``meta`` for flight.yaml; ``telemetry`` resolved to the CSV or the MAVLink log used;
     ``images`` the folder).  What :func:`fgloc.runs.input_fingerprint` hashes."""
     root = Path(root)
+    meta = flight_meta(root)
     meta_path = root / "flight.yaml"
-    meta = read_flight_meta(meta_path) if meta_path.exists() else FlightMeta()
     paths = flight_paths(root, meta)
     if "telemetry" not in meta.files and not paths["telemetry"].exists():
         for name in TELEMETRY_LOGS:
             if (root / name).exists():
-                paths["telemetry"] = root / name
+                paths["telemetry"] = inside_flight(root, root / name)
                 break
     found = {"meta": meta_path} if meta_path.exists() else {}
     found.update({k: p for k, p in paths.items() if p.exists()})
     return found
+
+
+def flight_meta(root: Path) -> FlightMeta:
+    """flight.yaml of the folder ``root`` (inside it), or the defaults when there is none."""
+    meta_path = root / "flight.yaml"
+    if not meta_path.exists() and not meta_path.is_symlink():
+        return FlightMeta()
+    return read_flight_meta(inside_flight(root, meta_path))
 
 
 def read_flight(root, *, detections: bool = True) -> Flight:
@@ -65,8 +95,7 @@ def read_flight(root, *, detections: bool = True) -> Flight:
     if not root.is_dir():
         raise _err(root, "not a flight folder (no such folder)" if not root.exists() else
                    "not a flight folder (not a folder)")
-    meta_path = root / "flight.yaml"
-    meta = read_flight_meta(meta_path) if meta_path.exists() else FlightMeta()
+    meta = flight_meta(root)
     paths = flight_paths(root, meta)
     for key in meta.files:                   # an override naming a missing file is an error
         if not paths[key].exists():
@@ -77,7 +106,7 @@ def read_flight(root, *, detections: bool = True) -> Flight:
     if "telemetry" not in meta.files and not tel_path.exists():
         for name in TELEMETRY_LOGS:
             if (root / name).exists():
-                tel_path = root / name
+                tel_path = inside_flight(root, root / name)
                 break
         else:
             raise _err(root, f"no telemetry: expected telemetry.csv, {' or '.join(TELEMETRY_LOGS)}")

@@ -2,6 +2,7 @@
 file, line and key), typed value readers, and YAML 1.1 float literals that read back bit-equal."""
 from __future__ import annotations
 
+import difflib
 import math
 from pathlib import Path
 
@@ -51,7 +52,9 @@ class _Yaml:
             if not isinstance(k, str):
                 raise self.error(keys, f"keys must be names, got {_show(k)}")
             if allowed is not None and k not in allowed:
-                raise self.error(tuple(keys) + (k,), f"unknown key (expected one of: {', '.join(allowed)})")
+                near = difflib.get_close_matches(k, allowed, n=1)
+                hint = f"; did you mean '{near[0]}'?" if near else ""
+                raise self.error(tuple(keys) + (k,), f"unknown key (expected one of: {', '.join(allowed)}){hint}")
         for k in required:
             if k not in value:
                 raise self.error(keys, f"missing key '{k}'" if keys else f"missing key '{k}'")

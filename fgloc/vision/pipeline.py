@@ -39,8 +39,8 @@ from fgloc.atomic import write_text
 from fgloc.config import config_path, from_mapping, load_section
 from fgloc.errors import ConfigError, FglocError, VisionError
 from fgloc.fileio import MAX_IMAGE_BYTES, MAX_YAML_BYTES, read_limited
-from fgloc.flight.files import read_camera, read_flight_meta, read_frames, read_landmarks, write_detections
-from fgloc.flight.folder import flight_paths, read_detections_of
+from fgloc.flight.files import read_camera, read_frames, read_landmarks, write_detections
+from fgloc.flight.folder import flight_meta, flight_paths, read_detections_of
 from fgloc.flightdata import Camera, Detections, Flight, Frames, LandmarkMap
 from fgloc.vision.detector import REJECT_REASONS, Detector, DetectorConfig
 
@@ -271,9 +271,7 @@ def _load_cache(path: Path) -> dict:
 
 # --------------------------------------------------------------------------- the flight
 def _flight_paths(root: Path) -> dict:
-    meta_path = root / "flight.yaml"
-    meta = read_flight_meta(meta_path) if meta_path.exists() else None
-    return flight_paths(root, meta)
+    return flight_paths(root, flight_meta(root))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,190 @@
+"""Hostile and mistaken inputs over every command, second round: nothing read or written
+outside the flight and output folders, no user file deleted, one line and a non-zero exit
+for every user mistake, no silent wrong answer.
+
+Each case is a row of a table: what is done to a small flight (or to the command line),
+the command, and the words its one-line error (or warning) must hold; some also check that
+a file outside the folders is untouched, or that a user's file survives.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from fgloc.cli import main
+from tests.foreign_flight import write_foreign_flight
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory):
+    root = tmp_path_factory.mktemp("clean") / "flight"
+    write_foreign_flight(root, n_frames=6)
+    return root
+
+
+@pytest.fixture
+def flight(clean, tmp_path):
+    root = tmp_path / "flight"
+    shutil.copytree(clean, root)
+    return root
+
+
+def _error_line(argv, capsys) -> str:
+    code = main([str(a) for a in argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1, (argv, err)
+    assert len(err) >= 1 and err[-1].startswith("fgloc: error: "), err
+    return err[-1]
+
+
+# ---------------------------------------------------------------- paths a flight names
+def _victim(tmp_path) -> Path:
+    v = tmp_path / "victim"
+    v.mkdir(exist_ok=True)
+    (v / "important.txt").write_text("keep me\n")
+    return v / "important.txt"
+
+
+PATH_CASES = {
+    # name: (flight.yaml text built from the victim path, command, words)
+    "detections outside by ..": ("files: {{detections: ../victim/important.txt}}\n", "detect",
+                                 ["flight.yaml", "files.detections", "outside the flight folder"]),
+    "ground truth absolute": ("files: {{groundtruth: /etc/passwd}}\n", "check",
+                              ["files.groundtruth", "outside the flight folder"]),
+    "ground truth by ..": ("files: {{groundtruth: ../../x.csv}}\n", "check",
+                           ["files.groundtruth", "outside the flight folder"]),
+    "camera absolute victim": ("files: {{camera: {victim}}}\n", "ukf", ["files.camera", "outside the flight folder"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(PATH_CASES))
+def test_a_flight_names_no_file_outside_its_folder(flight, tmp_path, capsys, case):
+    text, command, words = PATH_CASES[case]
+    victim = _victim(tmp_path)
+    (flight / "flight.yaml").write_text(text.format(victim=victim))
+    argv = [command, flight] + ([] if command == "check" else ["--no-progress"])
+    line = _error_line(argv, capsys)
+    for w in words:
+        assert w in line, (w, line)
+    assert victim.read_text() == "keep me\n"
+    assert sorted(p.name for p in victim.parent.iterdir()) == ["important.txt"]
+
+
+def test_a_link_inside_the_folder_to_a_file_outside_is_refused(flight, tmp_path, capsys):
+    outside = tmp_path / "elsewhere.csv"
+    shutil.copy(flight / "groundtruth.csv", outside)
+    (flight / "groundtruth.csv").unlink()
+    (flight / "groundtruth.csv").symlink_to(outside)
+    line = _error_line(["check", flight], capsys)
+    assert "groundtruth.csv" in line and "outside the flight folder" in line
+
+
+def test_an_out_link_leading_outside_is_not_written_through(flight, tmp_path, capsys):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (flight / "out").symlink_to(elsewhere)
+    line = _error_line(["ukf", flight, "--no-progress", "--no-plots"], capsys)
+    assert "out" in line and "outside the flight folder" in line
+    assert list(elsewhere.iterdir()) == []
+
+
+USER_FILES = {"notes.md": "my notes\n", "survey.csv": "id,x,y\n1,0,0\n", "sheet.pdf": "%PDF-1.4\n"}
+
+
+@pytest.mark.parametrize("name", sorted(USER_FILES))
+def test_an_output_folder_holding_user_files_is_refused_and_kept(flight, tmp_path, capsys, name):
+    out = tmp_path / "D"
+    assert main(["ukf", str(flight), "--no-progress", "--no-plots", "--out", str(out)]) == 0
+    capsys.readouterr()
+    (out / name).write_text(USER_FILES[name])
+    line = _error_line(["ukf", flight, "--no-progress", "--no-plots", "--out", out], capsys)
+    assert name in line and "not this estimator's outputs" in line
+    assert (out / name).read_text() == USER_FILES[name]
+    assert (out / "summary.json").is_file()
+
+
+def test_an_output_folder_of_fgloc_alone_is_replaced(flight, tmp_path, capsys):
+    out = tmp_path / "D"
+    for _ in range(2):
+        assert main(["ukf", str(flight), "--no-progress", "--out", str(out)]) == 0
+    names = json.loads((out / ".fgloc-outputs").read_text())
+    assert {"summary.json", "trajectory.tum", "trajectory.csv", "xy.png"} <= set(names)
+    assert sorted(p.name for p in out.iterdir()) == sorted(names + [".fgloc-outputs"])
+
+
+def test_simulate_refuses_a_folder_that_holds_files(flight, capsys):
+    before = {p.name: p.read_bytes() for p in flight.iterdir()}
+    line = _error_line(["simulate", flight, "--seed", 1], capsys)
+    assert "not empty" in line and "--force" in line
+    assert {p.name: p.read_bytes() for p in flight.iterdir()} == before
+
+
+def test_simulate_force_replaces_the_whole_folder(flight, capsys):
+    (flight / "images").mkdir()
+    (flight / "images" / "old.png").write_bytes(b"x")
+    assert main(["simulate", str(flight), "--seed", "1", "--force"]) == 0
+    assert not (flight / "images").exists()            # no old image left beside the new flight
+    assert main(["check", str(flight)]) == 0
+
+
+# ---------------------------------------------------------------- leftovers after a kill
+def test_stale_temporary_output_folders_are_removed_by_the_next_run(flight, capsys):
+    import subprocess
+    import sys
+
+    out = flight / "out"
+    out.mkdir()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()                                         # a pid no process has now
+    stale = out / f".ukf.new-{dead.pid}-abc123"
+    stale.mkdir()
+    (stale / "trajectory.tum").write_text("")
+    old = out / ".ukf.new-q1w2e3"                       # without a pid (an older fgloc), old
+    old.mkdir()
+    os.utime(old, (0, 0))
+    assert main(["ukf", str(flight), "--no-progress", "--no-plots"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["ukf"]
+
+
+# ---------------------------------------------------------------- strict YAML
+YAML_CASES = {
+    "camera.yaml duplicate pixel_sigma": ("camera.yaml", "pixel_sigma: 0.5\npixel_sigma: 0.05\n",
+                                          ["camera.yaml", "duplicate key 'pixel_sigma'", "first on line"]),
+    "flight.yaml duplicate time_offset": ("flight.yaml", "time_offset: 0.1\ntime_offset: 0.2\n",
+                                          ["flight.yaml", "line 2", "duplicate key 'time_offset'"]),
+    "flight.yaml typo time_ofset": ("flight.yaml", "time_ofset: 0.3\n",
+                                    ["flight.yaml", "line 1", "unknown key", "did you mean 'time_offset'"]),
+    "landmarks.yaml duplicate square_size": ("landmarks.yaml", "square_size: 0.5\n",
+                                             ["landmarks.yaml", "duplicate key 'square_size'"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(YAML_CASES))
+def test_duplicate_and_unknown_yaml_keys_are_errors_with_the_line(flight, capsys, case):
+    name, text, words = YAML_CASES[case]
+    path = flight / name
+    path.write_text((path.read_text() if name != "flight.yaml" else "") + text)
+    line = _error_line(["check", flight], capsys)
+    for w in words:
+        assert w in line, (w, line)
+
+
+def test_a_config_with_a_duplicate_key_is_an_error(flight, tmp_path, capsys):
+    cfg = tmp_path / "ukf.yaml"
+    cfg.write_text("ukf:\n  gate: false\n  gate: true\n")
+    line = _error_line(["ukf", flight, "--no-progress", "--config", cfg], capsys)
+    assert "ukf.yaml" in line and "line 3" in line and "duplicate key 'gate'" in line
+
+
+def test_a_ros_camera_info_with_a_duplicate_key_is_an_error(tmp_path, capsys):
+    info = tmp_path / "ost.yaml"
+    info.write_text("image_width: 640\nimage_height: 480\nimage_width: 320\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
+                    "  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\ndistortion_model: plumb_bob\n"
+                    "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n")
+    line = _error_line(["camera", "import", info, "--out", tmp_path / "camera.yaml"], capsys)
+    assert "ost.yaml" in line and "duplicate key 'image_width'" in line
+    assert not (tmp_path / "camera.yaml").exists()
