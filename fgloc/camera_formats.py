@@ -32,6 +32,7 @@ import yaml
 from fgloc.atomic import write_text
 from fgloc.camera import check_lens
 from fgloc.errors import FlightFormatError
+from fgloc.fileio import MAX_YAML_BYTES, read_head, read_text
 from fgloc.flightdata import Camera
 from fgloc.frames import R_BODY_CAMERA_THESIS, R_FRD_FLU
 from fgloc.strict_yaml import YamlSyntaxError
@@ -106,10 +107,7 @@ def _camera(path, size, K, dist, model, R=None, t=None) -> Camera:
 
 
 def _load_yaml(path: Path) -> dict:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise _err(path, f"cannot read ({exc})") from None
+    text = read_text(path, MAX_YAML_BYTES, FlightFormatError)
     if text.lstrip().startswith("%YAML:1.0"):
         raise _err(path, "an OpenCV FileStorage file: read it with --format opencv")
     try:
@@ -126,10 +124,7 @@ def sniff_format(path) -> str:
     """``"opencv"``, ``"kalibr"`` or ``"ros"`` from a file's contents; FlightFormatError when
     it is none of them."""
     path = Path(path)
-    try:
-        head = path.read_bytes()[:4096].decode("utf-8", "replace")
-    except OSError as exc:
-        raise _err(path, f"cannot read ({exc})") from None
+    head = read_head(path, 4096, FlightFormatError).decode("utf-8", "replace")
     if head.lstrip().startswith(("%YAML:1.0", "<?xml")) or "!!opencv-matrix" in head:
         return "opencv"
     data = _load_yaml(path)
@@ -218,10 +213,11 @@ def read_opencv(path) -> CameraImport:
     import cv2
 
     path = Path(path)
-    if not path.is_file():
-        raise _err(path, "file not found")
+    text = read_text(path, MAX_YAML_BYTES, FlightFormatError)      # bounded; no FIFO or device reaches OpenCV
+    if "<!DOCTYPE" in text[:4096] or "<!ENTITY" in text:
+        raise _err(path, "XML with a DOCTYPE or entities: not an OpenCV FileStorage file")
     try:
-        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+        fs = cv2.FileStorage(text, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
     except cv2.error as exc:
         raise _err(path, f"not a readable OpenCV FileStorage file ({str(exc).strip().splitlines()[-1][:80]})") from None
     try:

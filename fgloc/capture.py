@@ -26,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fgloc.atomic import atomic_path
+from fgloc.atomic import atomic_folder, atomic_path
 from fgloc.errors import FglocError, VisionError
+from fgloc.fileio import MAX_TABLE_BYTES, read_text
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 VIDEO_SUFFIXES = (".mp4", ".h264", ".264", ".mkv", ".avi", ".mov", ".mjpeg")
@@ -208,10 +209,7 @@ def read_pts(path) -> np.ndarray:
     line).  Raises VisionError naming the file and line of anything else, or times that do
     not increase."""
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8", errors="strict").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise VisionError(f"{path}: cannot read the timestamps file ({exc})") from None
+    lines = read_text(path, MAX_TABLE_BYTES, VisionError).splitlines()
     t, where = [], []
     for i, line in enumerate(lines, 1):
         s = line.strip()
@@ -453,8 +451,6 @@ def import_images(src, out, times: str | None = None, pts=None, log=None, utc_of
     utc_offset : the camera clock's time zone (s east of UTC) for EXIF without one.
     force : replace an existing frames.csv.
     """
-    from fgloc.flight import FlightMeta, Frames, read_flight_meta, write_flight_meta, write_frames
-
     src, out = Path(src), Path(out)
     if not src.exists():
         raise VisionError(f"{src}: not found")
@@ -480,10 +476,31 @@ def import_images(src, out, times: str | None = None, pts=None, log=None, utc_of
     if frames_csv.exists() and not force:
         raise FglocError(f"{frames_csv}: already exists (use --force to replace it)")
     images_dir = out / "images"
-    images_dir.mkdir(parents=True, exist_ok=True)
+    if images_dir.is_dir() and any(images_dir.iterdir()) and not force:
+        raise FglocError(f"{images_dir}: already holds files (use --force to replace the folder)")
+    if times == "pts":
+        read_pts(pts)                                  # a bad timestamps file: refused before any image is written
+    created = not out.exists()
+    try:
+        # images and frames.csv appear together: the images are written into a folder beside
+        # images/ that takes its place at the end; a failure leaves no image without frames.csv
+        with atomic_folder(images_dir) as staging:
+            frames, meta, notes = _import_into(src, staging, frames_csv, is_video, times, pts, log, utc_offset,
+                                               progress)
+    except BaseException:
+        if created:
+            shutil.rmtree(out, ignore_errors=True)       # only what this import created
+        raise
+    return ImageImport(out, frames, meta, tuple(notes))
+
+
+def _import_into(src: Path, staging: Path, frames_csv: Path, is_video: bool, times: str, pts, log, utc_offset,
+                 progress: bool):
+    """The images of ``src`` into ``staging`` (the new images/), their times, frames.csv and flight.yaml."""
+    from fgloc.flight import FlightMeta, Frames, read_flight_meta, write_flight_meta, write_frames
 
     if is_video:
-        names, t_video = video_frames(src, images_dir, progress)
+        names, t_video = video_frames(src, staging, progress)
         sources = names
         if times == "pts":
             cap = pts_capture_times(names, pts)
@@ -508,10 +525,10 @@ def import_images(src, out, times: str | None = None, pts=None, log=None, utc_of
                 pass                                                           # no usable EXIF: name order
             cap = trigger_capture_times(paths, log, image_t)
         sources = [Path(p).name for p in cap.sources]
-        _copy_images(cap.sources, images_dir, progress)
+        _copy_images(cap.sources, staging, progress)
 
     notes = list(cap.notes)
-    meta_path = out / "flight.yaml"
+    meta_path = frames_csv.parent / "flight.yaml"
     meta = read_flight_meta(meta_path) if meta_path.exists() else FlightMeta()
     offset = cap.time_offset
     if offset is None and log is not None and cap.time_origin_unix is not None:
@@ -527,7 +544,7 @@ def import_images(src, out, times: str | None = None, pts=None, log=None, utc_of
     frames = Frames(frame=np.arange(len(sources)), t=np.asarray(cap.t, float), file=tuple(str(s) for s in sources))
     write_frames(frames, frames_csv)
     write_flight_meta(meta, meta_path)
-    return ImageImport(out, frames, meta, tuple(notes))
+    return frames, meta, notes
 
 
 def check_image_sizes(paths, progress: bool = False) -> tuple[int, int]:

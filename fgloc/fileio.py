@@ -13,6 +13,7 @@ import errno
 import os
 import stat
 from pathlib import Path
+from typing import Iterator
 
 #: Size limits per kind of file (bytes).  Far above any real flight (an hour of 50 Hz
 #: telemetry is ~20 MB, a YAML file a few kB) and far below what would exhaust memory.
@@ -21,6 +22,9 @@ MAX_CSV_BYTES = 2 * 2**30
 MAX_JSON_BYTES = 256 * 2**20
 MAX_LOG_BYTES = 8 * 2**30
 MAX_IMAGE_BYTES = 512 * 2**20
+#: Small tables a user names on the command line: a landmark survey, a video's timestamps, an
+#: RTK solution (an hour at 10 Hz is ~5 MB).
+MAX_TABLE_BYTES = 256 * 2**20
 
 _KINDS = ((stat.S_ISDIR, "is a folder, expected a file"),
           (stat.S_ISFIFO, "is a named pipe (FIFO), expected a regular file"),
@@ -69,12 +73,14 @@ def _check_stat(path: Path, st, limit: int, error) -> None:
                     "may have")
 
 
-def read_limited(path: str | Path, limit: int, error=OSError) -> bytes:
-    """The bytes of the regular file ``path``, at most ``limit`` of them.
+def iter_chunks(path: str | Path, limit: int, error=OSError, size: int = 1 << 22) -> Iterator[bytes]:
+    """The bytes of the regular file ``path`` in chunks of at most ``size``, at most ``limit``
+    of them in all: for readers that stream a large file instead of holding it whole.
 
     Raises ``error(message)`` (message starting with the path) for a missing or unreadable
-    file, a folder, a FIFO, a device or a socket (refused without waiting on it), and a file
-    larger than ``limit`` (also one that grows past it while being read).
+    file, a folder, a FIFO, a device or a socket (refused without waiting on it, before any
+    byte is read), and a file larger than ``limit`` (also one that grows past it while being
+    read).
     """
     path = Path(path)
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
@@ -94,18 +100,48 @@ def read_limited(path: str | Path, limit: int, error=OSError) -> bytes:
         except OSError as exc:
             raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
         _check_stat(path, st, limit, error)
-        chunks, total = [], 0
+        total = 0
         while True:
             try:
-                chunk = os.read(fd, min(1 << 24, limit + 1 - total))
+                chunk = os.read(fd, min(size, limit + 1 - total))
             except OSError as exc:
                 raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
             if not chunk:
-                break
-            chunks.append(chunk)
+                return
             total += len(chunk)
             if total > limit:
                 raise error(f"{path}: more than the {_size_text(limit)} a file of this kind may have")
-        return b"".join(chunks)
+            yield chunk
     finally:
         os.close(fd)
+
+
+def read_limited(path: str | Path, limit: int, error=OSError) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` of them.
+
+    Raises ``error(message)`` (message starting with the path) for a missing or unreadable
+    file, a folder, a FIFO, a device or a socket (refused without waiting on it), and a file
+    larger than ``limit`` (also one that grows past it while being read).
+    """
+    return b"".join(iter_chunks(path, limit, error, 1 << 24))
+
+
+def read_head(path: str | Path, n: int, error=OSError) -> bytes:
+    """The first ``n`` bytes (fewer for a shorter file) of the regular file ``path``, with the
+    checks of :func:`iter_chunks` (a file of any size is accepted: only its head is read)."""
+    chunks = iter_chunks(path, 2**62, error, n)
+    try:
+        return next(chunks, b"")
+    finally:
+        chunks.close()
+
+
+def read_text(path: str | Path, limit: int, error=OSError) -> str:
+    """The UTF-8 text (a leading BOM dropped) of the regular file ``path`` of at most ``limit``
+    bytes (:func:`read_limited`); ``error`` names the line of a byte that is not UTF-8."""
+    data = read_limited(path, limit, error)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise error(f"{path}: line {line}: not UTF-8 text (invalid byte at offset {exc.start})") from None

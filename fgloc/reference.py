@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from fgloc.errors import FglocError, FlightFormatError, TelemetryError
+from fgloc.fileio import MAX_LOG_BYTES, MAX_TABLE_BYTES, check_regular, read_head, read_text
 from fgloc.frames import R_L_B_from_autopilot, rot_z
 from fgloc.geodesy import lla_to_enu
 
@@ -50,10 +51,7 @@ def read_rtklib_pos(path, leap_seconds: float | None = None) -> RtkTrack:
     import calendar
 
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8", errors="strict").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FlightFormatError(f"{path}: cannot read ({exc})") from None
+    lines = read_text(path, MAX_TABLE_BYTES, FlightFormatError).splitlines()
     leap = _leap_seconds() if leap_seconds is None else float(leap_seconds)
     system = None
     t, lla, q = [], [], []
@@ -105,11 +103,9 @@ def read_log_gps(path, instance: int | None = None, leap_seconds: float | None =
     from pymavlink import DFReader
 
     path = Path(path)
-    if not path.is_file():
-        raise TelemetryError(f"{path}: file not found")
-    with open(path, "rb") as f:
-        if f.read(2) != b"\xa3\x95":
-            raise TelemetryError(f"{path}: not a DataFlash log (GPS references are read from .bin logs)")
+    check_regular(path, MAX_LOG_BYTES, TelemetryError)
+    if read_head(path, 2, TelemetryError) != b"\xa3\x95":
+        raise TelemetryError(f"{path}: not a DataFlash log (GPS references are read from .bin logs)")
     leap = _leap_seconds() if leap_seconds is None else float(leap_seconds)
     rows: dict[int, list] = {}
     try:
@@ -224,10 +220,7 @@ def import_reference(src, flight_dir, origin_lla=None, o_la=None, survey=None, l
     if meta is None or meta.time_origin_unix is None:
         raise FglocError(f"{meta_path}: no time_origin_unix, so the RTK times cannot be put on the camera clock "
                          "(import the images with EXIF or trigger times first)")
-    if not src.is_file():
-        raise FglocError(f"{src}: file not found")
-    with open(src, "rb") as f:
-        binary = f.read(2) == b"\xa3\x95"
+    binary = read_head(src, 2, FglocError) == b"\xa3\x95"
     track = read_log_gps(src, gps_instance) if binary else read_rtklib_pos(src)
     telemetry = None
     if lever_arm_B is not None and np.any(np.asarray(lever_arm_B, float) != 0):

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from fgloc.errors import FlightFormatError
+from fgloc.fileio import MAX_TABLE_BYTES, read_text
 from fgloc.flightdata import Landmark, LandmarkMap
 from fgloc.frames import rot_z, wrap_angle
 from fgloc.geodesy import lla_to_enu
@@ -73,10 +74,7 @@ class SurveyedMap:
 def read_survey(path) -> tuple[dict[int, dict[int, np.ndarray]], str]:
     """``({id: {corner: (3,)}}, "local" | "lla")`` from a survey CSV (lat/lon in radians)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FlightFormatError(f"{path}: cannot read ({exc})") from None
+    text = read_text(path, MAX_TABLE_BYTES, FlightFormatError)
     rows = list(csv.reader(text.splitlines()))
     rows = [(i, r) for i, r in enumerate(rows, 1) if r and not r[0].lstrip().startswith("#")]
     if not rows:

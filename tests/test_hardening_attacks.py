@@ -188,3 +188,79 @@ def test_a_ros_camera_info_with_a_duplicate_key_is_an_error(tmp_path, capsys):
     line = _error_line(["camera", "import", info, "--out", tmp_path / "camera.yaml"], capsys)
     assert "ost.yaml" in line and "duplicate key 'image_width'" in line
     assert not (tmp_path / "camera.yaml").exists()
+
+
+# ---------------------------------------------------------------- special and huge files
+@pytest.fixture
+def fifo(tmp_path):
+    path = tmp_path / "pipe"
+    os.mkfifo(path)
+    return path
+
+
+SPECIAL_CASES = {
+    "landmarks layout --survey": (lambda f, s, t: ["landmarks", "layout", "--survey", s, "--out", t / "lm.yaml"]),
+    "import-reference --survey": (lambda f, s, t: ["import-reference", f / "groundtruth.csv", "--flight", f,
+                                                   "--survey", s]),
+    "import-reference SRC": (lambda f, s, t: ["import-reference", s, "--flight", f, "--origin", "0,0,0",
+                                              "--o-la", "0"]),
+    "import-images --times pts": (lambda f, s, t: ["import-images", f, "--out", t / "new", "--times", "pts", s]),
+    "camera import": (lambda f, s, t: ["camera", "import", s, "--out", t / "camera.yaml"]),
+}
+
+
+@pytest.mark.parametrize("special", ["fifo", "/dev/zero"])
+@pytest.mark.parametrize("case", sorted(SPECIAL_CASES))
+def test_a_fifo_or_a_device_named_on_the_command_line_is_refused_at_once(flight, tmp_path, capsys, fifo, special,
+                                                                          case):
+    if case == "import-reference SRC" or case == "import-reference --survey":
+        (flight / "flight.yaml").write_text("time_origin_unix: 1.5e9\n")
+    path = fifo if special == "fifo" else Path("/dev/zero")
+    line = _error_line(SPECIAL_CASES[case](flight, path, tmp_path), capsys)
+    assert str(path) in line, line
+    assert not (tmp_path / "new").exists()                      # nothing created by a refused import
+
+
+def test_a_garbage_csv_is_refused_at_its_first_line_without_reading_the_rest(flight, capsys):
+    # a bad header, then bytes that are not UTF-8: a reader holding the whole file would
+    # complain about the bytes; the streaming one stops at line 1
+    (flight / "telemetry.csv").write_bytes(b"garbage header\n" + b"1,2,3\n" * (1 << 20) + b"\xff\xfe\n")
+    line = _error_line(["check", flight], capsys)
+    assert "telemetry.csv: line 1" in line and "expected a header line" in line
+
+
+def test_a_line_without_end_is_refused(flight, capsys):
+    (flight / "telemetry.csv").write_bytes(b"t" * (3 << 20))
+    line = _error_line(["check", flight], capsys)
+    assert "telemetry.csv: line 1" in line and "line longer than" in line
+
+
+def test_a_large_telemetry_csv_is_read_in_a_few_times_its_size(tmp_path):
+    import tracemalloc
+
+    import numpy as np
+
+    from fgloc.flight import read_telemetry
+
+    n = 200_000
+    rng = np.random.default_rng(1)
+    a = np.column_stack([np.arange(n) * 0.01, rng.normal(size=(n, 3)), rng.normal(size=(n, 3)) * 0.05])
+    path = tmp_path / "telemetry.csv"
+    with open(path, "w") as f:
+        f.write("t,vn,ve,vd,roll,pitch,yaw\n")
+        np.savetxt(f, a, fmt="%.17g", delimiter=",")
+    size = path.stat().st_size
+    tracemalloc.start()
+    try:
+        tel = read_telemetry(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    np.testing.assert_array_equal(tel.t, a[:, 0])              # parsed exactly (repr round trip)
+    np.testing.assert_array_equal(tel.v_ned, a[:, 1:4])
+    assert peak < 6 * size, (peak, size)
+
+
+def test_calibrate_refuses_an_absurd_pattern(tmp_path, capsys):
+    line = _error_line(["calibrate", str(tmp_path / "*.png"), "--pattern", "100000x100000"], capsys)
+    assert "--pattern" in line and "at most" in line

@@ -139,7 +139,7 @@ def test_a_flight_read_once_gets_its_detections_from_the_detector(flight, monkey
     def read_again(*args, **kwargs):
         raise AssertionError("a flight file read again")
 
-    for name in ("read_camera", "read_landmarks", "read_frames", "read_flight_meta"):
+    for name in ("read_camera", "read_landmarks", "read_frames", "flight_meta"):
         monkeypatch.setattr(pipeline, name, read_again)
     detected = flight_with_detections(fl, progress=False, workers=1)
     check_against_truth(detected.detections, truth)

@@ -16,6 +16,7 @@ from typing import Any, Iterable
 
 from fgloc.atomic import append_line, write_text
 from fgloc.errors import FglocError
+from fgloc.fileio import MAX_CSV_BYTES, read_text
 
 RESULTS_NAME = "results.jsonl"
 
@@ -61,10 +62,7 @@ class ResultsLog:
         self.rows, self.duplicates, self.repaired = {}, 0, False
         if not self.path.exists():
             return self
-        try:
-            text = self.path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ResultsError(f"{self.path}: cannot read the results log ({exc})") from None
+        text = read_text(self.path, MAX_CSV_BYTES, ResultsError)
         lines = text.split("\n")
         torn = lines[-1] != ""                      # the final line lacks its newline
         good: list[str] = []

@@ -95,14 +95,27 @@ def expand_images(sources: str | Path | Iterable[str | Path]) -> list[Path]:
     return unique
 
 
+#: Inner corners per side of a calibration board: printed boards have tens; a side beyond
+#: this is a typo (and would ask OpenCV for gigabytes of corner buffers).
+MAX_PATTERN_SIDE = 200
+
+
 def parse_pattern(text: str) -> tuple[int, int]:
     """``"9x6"`` -> (9, 6) inner corners (columns, rows)."""
     try:
         cols, rows = (int(v) for v in str(text).lower().split("x"))
     except ValueError:
         raise VisionError(f"--pattern: expected COLUMNSxROWS of inner corners such as 9x6, got {text!r}") from None
+    return _check_pattern((cols, rows), text)
+
+
+def _check_pattern(pattern, text) -> tuple[int, int]:
+    cols, rows = pattern
     if cols < 2 or rows < 2:
         raise VisionError(f"--pattern: expected at least 2x2 inner corners, got {text!r}")
+    if cols > MAX_PATTERN_SIDE or rows > MAX_PATTERN_SIDE:
+        raise VisionError(f"--pattern: expected at most {MAX_PATTERN_SIDE} inner corners per side (a printed "
+                          f"board has tens), got {text!r}")
     return cols, rows
 
 
@@ -160,7 +173,7 @@ def calibrate_images(sources, pattern: tuple[int, int] = (9, 6), square: float =
     """
     from tqdm import tqdm
 
-    pattern = (int(pattern[0]), int(pattern[1]))
+    pattern = _check_pattern((int(pattern[0]), int(pattern[1])), f"{pattern[0]}x{pattern[1]}")
     if model not in MODELS:
         raise VisionError(f"--model: expected one of {', '.join(MODELS)}, got {model!r}")
     if not (square > 0 and np.isfinite(square)):
