@@ -13,6 +13,7 @@ import os
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fgloc.cli import main
@@ -264,3 +265,137 @@ def test_a_large_telemetry_csv_is_read_in_a_few_times_its_size(tmp_path):
 def test_calibrate_refuses_an_absurd_pattern(tmp_path, capsys):
     line = _error_line(["calibrate", str(tmp_path / "*.png"), "--pattern", "100000x100000"], capsys)
     assert "--pattern" in line and "at most" in line
+
+
+# ---------------------------------------------------------------- silent wrong answers named
+@pytest.fixture(scope="module")
+def sim_flight(tmp_path_factory):
+    """A simulated thesis flight (ideal world) with its truth."""
+    import fgloc
+
+    root = tmp_path_factory.mktemp("sim") / "flight"
+    fgloc.write_simulation(fgloc.simulate(seed=1), root)
+    return root
+
+
+@pytest.fixture
+def sim(sim_flight, tmp_path):
+    root = tmp_path / "sim"
+    shutil.copytree(sim_flight, root)
+    return root
+
+
+def _edit_camera(root, edit):
+    import yaml
+    c = yaml.safe_load((root / "camera.yaml").read_text())
+    edit(c)
+    (root / "camera.yaml").write_text(yaml.safe_dump(c))
+
+
+def _edit_landmarks(root, edit):
+    import yaml
+    c = yaml.safe_load((root / "landmarks.yaml").read_text())
+    edit(c)
+    (root / "landmarks.yaml").write_text(yaml.safe_dump(c))
+
+
+def _edit_telemetry(root, edit):
+    lines = (root / "telemetry.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:]]
+    for r in rows:
+        edit({name: i for i, name in enumerate(head)}, r)
+    (root / "telemetry.csv").write_text("\n".join([lines[0]] + [",".join(r) for r in rows]) + "\n")
+
+
+def _enu(col, r):
+    r[col["vn"]], r[col["ve"]], r[col["vd"]] = r[col["ve"]], r[col["vn"]], repr(-float(r[col["vd"]]))
+
+
+def _swap_roll_pitch(col, r):
+    r[col["roll"]], r[col["pitch"]] = r[col["pitch"]], r[col["roll"]]
+
+
+def _degrees(root):
+    """roll and pitch as degrees would be (x 57.3), scaled down just enough to stay inside the
+    radian ranges the reader enforces (the sneaky case: a flight of small angles)."""
+    from fgloc.flight import read_telemetry
+    top = float(np.max(np.abs(read_telemetry(root / "telemetry.csv").rpy[:, :2])))
+    factor = min(180 / np.pi, 1.5 / top)
+
+    def edit(col, r):
+        for name in ("roll", "pitch"):
+            r[col[name]] = repr(factor * float(r[col[name]]))
+    _edit_telemetry(root, edit)
+
+
+def _fx_plus_10(c):
+    c["K"][0][0] *= 1.1
+    c["K"][1][1] *= 1.1
+
+
+def _smooth_warnings(root, capsys):
+    assert main(["smooth", str(root), "--no-progress", "--no-plots"]) == 0
+    capsys.readouterr()
+    return json.loads((root / "out" / "smoother-batch" / "summary.json").read_text())["warnings"]
+
+
+def test_the_clean_simulated_flight_draws_no_plausibility_warning(sim, capsys):
+    assert main(["check", str(sim)]) == 0
+    assert "warning" not in capsys.readouterr().out
+    assert _smooth_warnings(sim, capsys) == []
+
+
+SILENT_CASES = {
+    # name: (edit, words in a check warning or None, words in a smoother warning)
+    "fx 10 % too large": (lambda r: _edit_camera(r, _fx_plus_10), None,
+                          ["intrinsics", "sigma from its prior", "fx / fy wrong"]),
+    "velocity in ENU": (lambda r: _edit_telemetry(r, _enu), ["telemetry.csv", "ENU, not NED"],
+                        ["camera_misalignment about camera z", "ENU instead of NED"]),
+    "roll and pitch swapped": (lambda r: _edit_telemetry(r, _swap_roll_pitch), ["roll and pitch look swapped"],
+                               ["roll and pitch look swapped"]),
+    "attitude in degrees": (_degrees, ["degrees, not radians"], ["degrees"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SILENT_CASES))
+def test_a_user_mistake_is_named_never_a_silent_answer(sim, capsys, case):
+    edit, check_words, smooth_words = SILENT_CASES[case]
+    edit(sim)
+    if check_words is not None:
+        assert main(["check", str(sim)]) == 0
+        out = [line for line in capsys.readouterr().out.splitlines() if "warning" in line]
+        assert any(all(w in line for w in check_words) for line in out), out
+    code = main(["smooth", str(sim), "--no-progress", "--no-plots"])
+    err = capsys.readouterr().err
+    if code == 0:
+        warnings = json.loads((sim / "out" / "smoother-batch" / "summary.json").read_text())["warnings"]
+    else:                                     # a failure must name the cause as well
+        warnings = [err.strip().splitlines()[-1]]
+    assert any(all(w in line for w in smooth_words) for line in warnings), warnings
+
+
+MISLEADING_CASES = {
+    "pixel_sigma 1e-4": (lambda r: _edit_camera(r, lambda c: c.update(pixel_sigma=1e-4)), "pixel_sigma = 0.0001"),
+    "skew equal to fx": (lambda r: _edit_camera(r, lambda c: c["K"][0].__setitem__(1, c["K"][0][0])), "skew"),
+    "dist +-1e4": (lambda r: _edit_camera(r, lambda c: c.update(dist=[1e4, -1e4, 0.0, 0.0, 0.0])), "dist[0]"),
+    "all landmarks at one point": (lambda r: _edit_landmarks(
+        r, lambda c: [m.update(position=[0.0, 0.0, 0.0]) for m in c["landmarks"]]), "all 15 landmarks"),
+    "pitch at pi/2": (lambda r: _edit_telemetry(r, lambda col, row: row.__setitem__(col["pitch"], "1.5707963267948966")),
+                      "gimbal lock"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MISLEADING_CASES))
+def test_check_flags_and_smooth_names_the_cause(sim, capsys, case):
+    edit, words = MISLEADING_CASES[case]
+    edit(sim)
+    assert main(["check", str(sim)]) == 0
+    assert any(words in line for line in capsys.readouterr().out.splitlines() if "warning" in line)
+    code = main(["smooth", str(sim), "--no-progress", "--no-plots"])
+    err = capsys.readouterr().err.strip().splitlines()
+    if code == 0:
+        warnings = json.loads((sim / "out" / "smoother-batch" / "summary.json").read_text())["warnings"]
+        assert any(words in w for w in warnings), warnings
+    else:
+        assert code == 1 and err[-1].startswith("fgloc: error: ") and words in err[-1], err

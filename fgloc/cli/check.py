@@ -7,6 +7,7 @@ import numpy as np
 
 from fgloc.cli import add_json_flag, emit_json, result_printer
 from fgloc.flightdata import repeated_id_rows
+from fgloc.plausibility import flight_warnings
 
 
 def register(subparsers) -> None:
@@ -68,6 +69,8 @@ def describe_flight(flight) -> list[str]:
         out.append(f"  time offset  {flight.meta.time_offset:g} s")
     if flight.frames is None and flight.detections is None:
         out.append("  warning      neither frames.csv nor detections.csv: nothing to localise from")
+    for w in flight_warnings(flight):
+        out.append(f"  warning      {w}")
     return out
 
 
@@ -86,6 +89,7 @@ def flight_summary(flight) -> dict:
         "frames": None if flight.frames is None else int(len(flight.frames.t)),
         "detections": None, "groundtruth": None,
         "time_offset": float(flight.meta.time_offset),
+        "warnings": flight_warnings(flight),
     }
     if flight.detections is not None:
         d = flight.detections

@@ -27,6 +27,7 @@ import gtsam
 import numpy as np
 from tqdm import tqdm
 
+from fgloc import plausibility
 from fgloc.camera import INTRINSICS
 from fgloc.errors import EstimationError
 from fgloc.graph import noise as N
@@ -467,6 +468,23 @@ def _quality_warnings(prob: Problem, info: dict) -> list[str]:
     return out
 
 
+def _plausibility_warnings(flight, prob: Problem, info: dict, p_L: np.ndarray) -> list[str]:
+    """The flight's own implausibilities (:func:`fgloc.plausibility.flight_warnings`), every
+    calibrated constant against its prior and the altitude against the vertical velocity
+    integral (:mod:`fgloc.plausibility`): a user's mistake is named, never a silent answer."""
+    priors = {name: (c.mean, c.sigma) for name, c in prob.constants.items()}
+    values = dict(info.get("calibration", {}))
+    if not info.get("o_la_held_sigma") and np.isfinite(info.get("o_la_prior_sigma", np.nan)) \
+            and info.get("init_o_la_source", "none") != "none":
+        priors["landmark_alignment_angle"] = (np.array([info["init_o_la"]]), np.array([info["o_la_prior_sigma"]]))
+        values["landmark_alignment_angle"] = info["o_la"]
+    out = plausibility.flight_warnings(flight)
+    out += plausibility.prior_warnings(values, priors)
+    offset = float(values.get("time_offset", flight.meta.time_offset))
+    out += plausibility.altitude_warnings(prob.t, p_L[:, 2], flight.telemetry, offset)
+    return out
+
+
 #: The solves before a chi-square gate stop at this multiple of ``relative_error_tol``.
 GATE_SOLVE_TOL_FACTOR = 10.0
 #: A larger share of gated detections is warned about (fraction).
@@ -732,6 +750,12 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
             R, p, pos_cov, att_sig, o_la, o_sig, extra = _batch(prob, cfg, progress)
         else:
             R, p, pos_cov, att_sig, o_la, o_sig, extra = _fixed_lag(prob, cfg, lag, progress)
+    except EstimationError as exc:
+        # a failure that follows from an implausible input names that input, not only the symptom
+        found = plausibility.flight_warnings(flight)
+        if found:
+            raise EstimationError(f"{exc}; likely cause: {found[0]}") from None
+        raise
     finally:
         if gc_was_enabled:
             gc.enable()
@@ -745,7 +769,7 @@ def smooth(flight, config: SmootherConfig | None = None, mode: str = "batch", la
     if not prob.variables.offset:
         info["calibration"].setdefault("time_offset", prob.variables.offset0)
     info["warnings"] = (prob.warnings + _calibration_warnings(info)
-                        + _quality_warnings(prob, info))
+                        + _quality_warnings(prob, info) + _plausibility_warnings(flight, prob, info, p))
     info["total_s"] = time.perf_counter() - t_all
     lv = np.array([len(lfs) for lfs in prob.landmarks], int)
     return Trajectory(t=prob.t.copy(), p_L=p, R_L_B=R, position_cov=pos_cov, attitude_sigma=att_sig,
