@@ -186,15 +186,33 @@ def reference_in_L(track: RtkTrack, origin_lla, o_la: float, time_origin_unix: f
 
 
 def write_reference(ref: Reference, path) -> Path:
-    """groundtruth.csv (``t,x,y,z,fixed,quality``; the spec's reader takes the extra columns)."""
-    from fgloc.atomic import write_text
+    """groundtruth.csv (``t,x,y,z,fixed,quality``; the spec's reader takes the extra columns),
+    written only when the flight's own reader accepts it (positions, times in range)."""
+    from fgloc.flight.files import _write_checked, read_groundtruth
 
     if not np.all(np.isfinite(ref.t)) or not np.all(np.isfinite(ref.p_L)):
         raise ValueError("reference: non-finite values")
     lines = ["t,x,y,z,fixed,quality"]
     for t, p, f, q in zip(ref.t.tolist(), ref.p_L.tolist(), ref.fixed.tolist(), ref.quality.tolist()):
         lines.append(f"{t!r},{p[0]!r},{p[1]!r},{p[2]!r},{int(f)},{int(q)}")
-    return write_text(path, "\n".join(lines) + "\n")
+    return _write_checked(path, "\n".join(lines) + "\n", read_groundtruth)
+
+
+def _check_overlap(ref: Reference, flight_dir: Path, source) -> None:
+    """The reference must share time with the flight's camera frames (else it is of another
+    flight, or time_origin_unix is wrong)."""
+    from fgloc.flight import read_detections, read_frames
+    from fgloc.flight.folder import flight_meta, flight_paths
+
+    paths = flight_paths(flight_dir, flight_meta(flight_dir))
+    t = (read_frames(paths["frames"]).t if paths["frames"].exists() else
+         read_detections(paths["detections"]).t if paths["detections"].exists() else None)
+    if t is None or not len(t) or not len(ref.t):
+        return
+    if ref.t[-1] < t[0] or ref.t[0] > t[-1]:
+        raise FglocError(f"{source}: the reference spans [{ref.t[0]:.6g}, {ref.t[-1]:.6g}] s on the camera clock, the "
+                         f"flight's frames [{t[0]:.6g}, {t[-1]:.6g}] s: no overlap (another flight's log, or "
+                         "flight.yaml time_origin_unix wrong?)")
 
 
 def import_reference(src, flight_dir, origin_lla=None, o_la=None, survey=None, lever_arm_B=None,
@@ -227,6 +245,7 @@ def import_reference(src, flight_dir, origin_lla=None, o_la=None, survey=None, l
         telemetry = read_flight(flight_dir).telemetry
     ref = reference_in_L(track, origin_lla, o_la, meta.time_origin_unix, lever_arm_B, telemetry,
                          meta.time_offset, fixed_only)
+    _check_overlap(ref, Path(flight_dir), src)
     path = write_reference(ref, out or flight_dir / "groundtruth.csv")
     return path, ref
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
 import os
 import pkgutil
 import sys
@@ -33,6 +34,22 @@ EXIT_BROKEN_PIPE = 141
 def status(message: str) -> None:
     """A status line (not a result): to stderr."""
     print(message, file=sys.stderr, flush=True)
+
+
+def finite_float(option: str):
+    """argparse ``type`` of a number option: a finite float; ``nan``, ``inf``, an overflowing
+    literal such as ``1e309`` or a word is the user error "OPTION: expected a finite number"
+    (one line, exit status 1, as every other user error)."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise FglocError(f"{option}: expected a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise FglocError(f"{option}: expected a finite number, got {text!r}")
+        return value
+    parse.__name__ = "number"
+    return parse
 
 
 def add_json_flag(parser: argparse.ArgumentParser) -> None:
@@ -71,7 +88,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except FglocError as exc:                # an option's value refused by its type (finite_float)
+        print(f"fgloc: error: {exc}", file=sys.stderr)
+        return 1
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fgloc.cli import status
+from fgloc.cli import finite_float, status
 
 
 def register(subparsers) -> None:
@@ -15,7 +15,7 @@ def register(subparsers) -> None:
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("images", nargs="+", help="image files or quoted glob patterns")
     p.add_argument("--pattern", default="9x6", help="inner corners, COLUMNSxROWS (default 9x6)")
-    p.add_argument("--square", type=float, default=0.025, help="square size, metres (default 0.025)")
+    p.add_argument("--square", type=finite_float("--square"), default=0.025, help="square size, metres (default 0.025)")
     p.add_argument("--model", choices=("plumb_bob", "equidistant"), default="plumb_bob",
                    help="lens model: plumb_bob (k1 k2 p1 p2 [k3]) or equidistant (fisheye k1..k4)")
     p.add_argument("--fit-k3", action="store_true", help="plumb_bob: also fit k3 (wide lenses; off by default)")

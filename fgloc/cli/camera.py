@@ -8,6 +8,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fgloc.cli import finite_float
+
 _FORMATS = ("ros", "opencv", "kalibr")
 
 
@@ -29,7 +31,7 @@ def register(subparsers) -> None:
     ex.add_argument("camera", type=Path, help="camera.yaml")
     ex.add_argument("--format", choices=_FORMATS, required=True)
     ex.add_argument("--out", type=Path, required=True, help="file to write")
-    ex.add_argument("--time-offset", type=float, default=0.0, help="Kalibr timeshift_cam_imu to write, s (default 0)")
+    ex.add_argument("--time-offset", type=finite_float("--time-offset"), default=0.0, help="Kalibr timeshift_cam_imu to write, s (default 0)")
     ex.add_argument("--imu-frame", choices=("frd", "flu"), default="frd", help="axes of Kalibr's IMU frame")
     ex.set_defaults(func=run_export)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])

@@ -8,6 +8,8 @@ import argparse
 import math
 from pathlib import Path
 
+from fgloc.cli import finite_float
+
 
 def _triple(text, what):
     from fgloc.errors import FglocError
@@ -27,7 +29,7 @@ def register(subparsers) -> None:
     p.add_argument("--flight", type=Path, required=True, help="the flight folder (flight.yaml time_origin_unix)")
     p.add_argument("--survey", type=Path, default=None, help="landmark survey in lat/lon (fgloc landmarks layout --survey)")
     p.add_argument("--origin", default=None, help="L's origin: lat,lon (degrees),height (m)")
-    p.add_argument("--o-la", type=float, default=None, help="landmark alignment angle O_LA, rad")
+    p.add_argument("--o-la", type=finite_float("--o-la"), default=None, help="landmark alignment angle O_LA, rad")
     p.add_argument("--lever-arm", default=None, help="antenna in the body frame B (FLU), x,y,z metres")
     p.add_argument("--gps", type=int, default=None, help="DataFlash: GPS instance 1 or 2 (default: most RTK fixes)")
     p.add_argument("--fixed-only", action="store_true", help="drop rows without an RTK fixed solution")

@@ -13,7 +13,7 @@ import argparse
 import re
 from pathlib import Path
 
-from fgloc.cli import status
+from fgloc.cli import finite_float, status
 
 #: --dpi range of the PNG sheets.
 MIN_DPI, MAX_DPI = 10.0, 600.0
@@ -28,7 +28,7 @@ def register(subparsers) -> None:
                     help="ids to print, e.g. 0-14 or 0,2,5-7 (default: the ids of --layout, else 0-14)")
     pr.add_argument("--out", required=True, help="output folder")
     pr.add_argument("--layout", default=None, help="landmarks.yaml: also write layout.png / layout.pdf")
-    pr.add_argument("--dpi", type=float, default=300.0, help="PNG resolution (default 300)")
+    pr.add_argument("--dpi", type=finite_float("--dpi"), default=300.0, help="PNG resolution (default 300)")
     pr.add_argument("--page", choices=("A4", "A3"), default="A4", help="paper of the layout sheet (default A4)")
     pr.add_argument("--no-progress", action="store_true", help="no progress bar")
     pr.set_defaults(func=run)
@@ -37,10 +37,10 @@ def register(subparsers) -> None:
     src.add_argument("--thesis", action="store_true", help="the thesis layout (15 landmarks, Figure 7.1)")
     src.add_argument("--grid", default=None, metavar="NxM", help="N columns along X_L by M rows along Y_L")
     src.add_argument("--survey", type=Path, default=None, help="surveyed corners, CSV (see above)")
-    la.add_argument("--spacing", type=float, default=None, help="--grid: metres between landmarks")
-    la.add_argument("--square-size", type=float, default=0.07, help="printed square size, m (default 0.07)")
+    la.add_argument("--spacing", type=finite_float("--spacing"), default=None, help="--grid: metres between landmarks")
+    la.add_argument("--square-size", type=finite_float("--square-size"), default=0.07, help="printed square size, m (default 0.07)")
     la.add_argument("--enu", action="store_true", help="--survey in metres: x, y, z are east, north, up (gives O_LA)")
-    la.add_argument("--placement-sigma", type=float, default=None, help="how well the positions are known, m (1 sigma)")
+    la.add_argument("--placement-sigma", type=finite_float("--placement-sigma"), default=None, help="how well the positions are known, m (1 sigma)")
     la.add_argument("--out", type=Path, required=True, help="landmarks.yaml to write")
     la.add_argument("--page", choices=("A4", "A3"), default="A4", help="paper of the layout sheet (default A4)")
     la.set_defaults(func=run_layout)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fgloc.cli import add_json_flag, emit_json, result_printer, status
+from fgloc.cli import add_json_flag, emit_json, finite_float, result_printer, status
 
 
 def register(subparsers) -> None:
@@ -22,7 +22,7 @@ def register(subparsers) -> None:
     p.add_argument("flight", type=Path, metavar="FLIGHT", help="flight folder (flight-format spec)")
     p.add_argument("--mode", choices=("batch", "fixed-lag"), default="batch",
                    help="batch Levenberg-Marquardt over the whole flight, or the fixed-lag smoother")
-    p.add_argument("--lag", type=float, default=None, metavar="S", help="fixed-lag window in seconds "
+    p.add_argument("--lag", type=finite_float("--lag"), default=None, metavar="S", help="fixed-lag window in seconds "
                    "(default: fixed_lag.lag of the config)")
     p.add_argument("--measurement", choices=("auto", "thesis", "propagated", "corners"), default=None,
                    help="landmark noise model (default: measurement.model of the config)")

@@ -13,7 +13,7 @@ import dataclasses
 import math
 from pathlib import Path
 
-from fgloc.cli import add_json_flag, emit_json, result_printer, status
+from fgloc.cli import add_json_flag, emit_json, finite_float, result_printer, status
 
 #: ``--gate`` without a value: chi2(3) at 99.9 %.
 DEFAULT_GATE = 16.27
@@ -32,7 +32,7 @@ def register(subparsers) -> None:
                    help="chi-square innovation gate: skip landmark updates whose squared Mahalanobis distance "
                         "exceeds the threshold (the config's innovation_gate, else "
                         f"{DEFAULT_GATE} = chi2(3) at 99.9 %%); counted in summary.json (updates_gated)")
-    p.add_argument("--gate-threshold", type=float, default=None, metavar="D2",
+    p.add_argument("--gate-threshold", type=finite_float("--gate-threshold"), default=None, metavar="D2",
                    help="the gate's threshold (implies --gate)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")

@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from fgloc.atomic import write_text
+from fgloc.atomic import atomic_path
+from fgloc.camera import check_lens
 from fgloc.errors import FlightFormatError
 from fgloc.fileio import MAX_LOG_BYTES, check_regular
 from fgloc.flight.csvio import _check_unit, _csv_text, _finite, _floats_cells, _ints_cells, _read_csv, _Table
@@ -82,6 +83,23 @@ PLAUSIBLE = {
 _ANGLE_TOL = 1e-6              # rad, slack on the angle ranges below (rounding in logs)
 
 
+# --------------------------------------------------------------------------- writing
+def _write_checked(path, text: str, reader) -> Path:
+    """Write ``text`` to ``path`` atomically, but only once ``reader`` -- the reader that will
+    read the file -- accepts it: a command never leaves a file fgloc itself then rejects (a
+    negative placement_sigma, a board of 1e9 m squares, an image width of 1e23).  Raises the
+    reader's :class:`FlightFormatError`, naming ``path``; nothing is written then."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8", errors="surrogateescape")
+        try:
+            reader(tmp)
+        except FlightFormatError as exc:
+            msg = str(exc).replace(str(tmp), str(path))
+            raise FlightFormatError(f"{msg} (not written: fgloc would refuse to read this file)") from None
+    return path
+
+
 # --------------------------------------------------------------------------- camera.yaml
 CAMERA_KEYS = ("image_size", "K", "dist", "R_body_camera", "t_body_camera", "pixel_sigma",
                "distortion_model", "readout_time", "exposure_time")
@@ -126,6 +144,10 @@ def read_camera(path) -> Camera:
     dist = y.vector(d["dist"], ("dist",), DISTORTION_MODELS[model], PLAUSIBLE["distortion"])
     if model == "plumb_bob" and len(dist) == 4:
         dist = np.append(dist, 0.0)
+    try:
+        check_lens(dist, model)                 # what the projection supports (e.g. no tilted sensor)
+    except ValueError as exc:
+        raise y.error(("dist",), str(exc).removeprefix("dist: ")) from None
     R = y.matrix(d["R_body_camera"], ("R_body_camera",), 3, 3, bound=1.5)     # a rotation's entries
     ortho = float(np.max(np.abs(R.T @ R - np.eye(3))))
     if ortho > ROTATION_TOL or abs(np.linalg.det(R) - 1.0) > ROTATION_TOL:
@@ -171,7 +193,7 @@ def write_camera(camera: Camera, path) -> Path:
         text += f"readout_time: {_yfloat(camera.readout_time)}\n"
     if camera.exposure_time is not None:
         text += f"exposure_time: {_yfloat(camera.exposure_time)}\n"
-    return write_text(path, text)
+    return _write_checked(path, text, read_camera)
 
 
 # --------------------------------------------------------------------------- landmarks.yaml
@@ -228,7 +250,7 @@ def write_landmarks(landmarks: LandmarkMap, path) -> Path:
     text += "landmarks:\n"
     for lm in landmarks.landmarks:
         text += f"  - {{id: {int(lm.id)}, position: {_yvec(lm.position)}, yaw: {_yfloat(lm.yaw)}}}\n"
-    return write_text(path, text)
+    return _write_checked(path, text, read_landmarks)
 
 
 # --------------------------------------------------------------------------- telemetry
@@ -304,7 +326,7 @@ def write_telemetry(telemetry: Telemetry, path) -> Path:
         _finite("telemetry rates", telemetry.rates_frd)
         header += list(RATE_COLUMNS)
         cols += [_floats_cells(telemetry.rates_frd[:, i]) for i in range(3)]
-    return write_text(path, _csv_text(header, cols))
+    return _write_checked(path, _csv_text(header, cols), read_telemetry)
 
 
 # --------------------------------------------------------------------------- frames.csv
@@ -343,7 +365,7 @@ def write_frames(frames: Frames, path) -> Path:
     w.writerow(FRAMES_COLUMNS)
     for f, t, name in zip(np.asarray(frames.frame).tolist(), np.asarray(frames.t, float).tolist(), frames.file):
         w.writerow([str(int(f)), repr(t), name])
-    return write_text(path, buf.getvalue())
+    return _write_checked(path, buf.getvalue(), read_frames)
 
 
 # --------------------------------------------------------------------------- detections.csv
@@ -415,7 +437,7 @@ def write_detections(detections: Detections, path) -> Path:
         for k in range(c.shape[1]):
             header += [f"u{k}", f"v{k}"]
             cols += [_floats_cells(c[:, k, 0]), _floats_cells(c[:, k, 1])]
-    return write_text(path, _csv_text(header, cols))
+    return _write_checked(path, _csv_text(header, cols), read_detections)
 
 
 # --------------------------------------------------------------------------- groundtruth.csv
@@ -444,7 +466,7 @@ def write_groundtruth(gt: GroundTruth, path) -> Path:
     if gt.q_L_B is not None:
         header += list(QUAT_COLUMNS)
         cols += [_floats_cells(np.asarray(gt.q_L_B)[:, i]) for i in range(4)]
-    return write_text(path, _csv_text(header, cols))
+    return _write_checked(path, _csv_text(header, cols), read_groundtruth)
 
 
 # --------------------------------------------------------------------------- flight.yaml
@@ -492,4 +514,4 @@ def write_flight_meta(meta: FlightMeta, path) -> Path:
         d["time_origin_unix"] = float(meta.time_origin_unix)
     if meta.extra:
         raise ValueError(f"FlightMeta.extra: flight.yaml has no key {sorted(meta.extra)[0]!r} (spec section 2)")
-    return write_text(path, yaml.safe_dump(d, sort_keys=False, allow_unicode=True, default_flow_style=None))
+    return _write_checked(path, yaml.safe_dump(d, sort_keys=False, allow_unicode=True, default_flow_style=None), read_flight_meta)
