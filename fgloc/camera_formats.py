@@ -23,6 +23,7 @@
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -32,6 +33,7 @@ import yaml
 from fgloc.atomic import write_text
 from fgloc.camera import check_lens
 from fgloc.errors import FlightFormatError
+from fgloc.flight.files import PLAUSIBLE
 from fgloc.fileio import MAX_YAML_BYTES, read_head, read_text
 from fgloc.flightdata import Camera
 from fgloc.frames import R_BODY_CAMERA_THESIS, R_FRD_FLU
@@ -65,7 +67,17 @@ def _matrix(path, value, key, shape) -> np.ndarray:
     if isinstance(value, dict):
         if "data" not in value:
             raise _err(path, f"{key}: expected a mapping with rows, cols, data")
-        value = value["data"]
+        rows, cols = value.get("rows"), value.get("cols")
+        data = value["data"]
+        if rows is not None or cols is not None:
+            if not all(isinstance(v, int) and not isinstance(v, bool) and 0 < v <= 100 for v in (rows, cols)):
+                raise _err(path, f"{key}: rows and cols must be small positive integers, got {rows!r} x {cols!r}")
+            if not isinstance(data, list) or len(data) != rows * cols:
+                got = len(data) if isinstance(data, list) else type(data).__name__
+                raise _err(path, f"{key}: rows x cols = {rows} x {cols} does not match the {got} numbers of data")
+            if shape is not None and len(shape) == 2 and (rows, cols) != tuple(shape):
+                raise _err(path, f"{key}: expected a {shape[0]} x {shape[1]} matrix, got rows x cols = {rows} x {cols}")
+        value = data
     try:
         a = np.asarray(value, float)
     except (TypeError, ValueError):
@@ -93,6 +105,11 @@ def _camera(path, size, K, dist, model, R=None, t=None) -> Camera:
     dist = _lens(path, dist, model)
     if model == "plumb_bob" and len(dist) == 4:
         dist = np.append(dist, 0.0)
+    for v, name in zip(size, ("width", "height")):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)) \
+                or float(v) != round(float(v)) or not 0 < float(v) <= PLAUSIBLE["image_side"]:
+            raise _err(path, f"image {name}: expected a whole number of pixels in [1, {PLAUSIBLE['image_side']}], "
+                       f"got {str(v)[:40]!r}")
     w, h = (int(round(float(v))) for v in size)
     if w <= 0 or h <= 0:
         raise _err(path, f"image size: expected positive width and height, got {w} x {h}")
@@ -217,9 +234,17 @@ def read_opencv(path) -> CameraImport:
     if "<!DOCTYPE" in text[:4096] or "<!ENTITY" in text:
         raise _err(path, "XML with a DOCTYPE or entities: not an OpenCV FileStorage file")
     try:
-        fs = cv2.FileStorage(text, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
-    except cv2.error as exc:
-        raise _err(path, f"not a readable OpenCV FileStorage file ({str(exc).strip().splitlines()[-1][:80]})") from None
+        return _read_opencv_text(path, text)
+    except (cv2.error, SystemError) as exc:     # OpenCV's parser on malformed text (SystemError wraps its errors)
+        cause = exc.__cause__ if isinstance(exc, SystemError) and exc.__cause__ is not None else exc
+        msg = str(cause).strip().splitlines()[-1] if str(cause).strip() else type(cause).__name__
+        raise _err(path, f"not a readable OpenCV FileStorage file ({msg[:100]})") from None
+
+
+def _read_opencv_text(path: Path, text: str) -> CameraImport:
+    import cv2
+
+    fs = cv2.FileStorage(text, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
     try:
         if not fs.isOpened():
             raise _err(path, "not a readable OpenCV FileStorage file")
