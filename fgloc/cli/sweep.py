@@ -44,7 +44,7 @@ def run(args) -> int:
             raise FglocError(f"{out / RESULTS_NAME}: no rows of this sweep logged yet (no such file)")
         with sweep_lock(out):
             log = ResultsLog(out / RESULTS_NAME).load()
-            rows = log.ordered(plan.keys)
+            rows = log.checked(plan.keys)
             if not rows:
                 raise FglocError(f"{out / RESULTS_NAME}: no rows of this sweep logged yet")
             outputs = write_report(plan, rows, out)

@@ -42,6 +42,26 @@ def encode_row(row: dict[str, Any]) -> str:
     return json.dumps(_clean(row), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
+#: The text fields of a results row; every other field is a number (or null).
+_TEXT_FIELDS = ("key", "estimator", "status", "error")
+
+
+def _check_row(row: dict) -> None:
+    """ValueError naming the field of a row that the report could not use."""
+    if not isinstance(row.get("estimator"), str):
+        raise ValueError("'estimator' missing or not a string")
+    if not isinstance(row.get("params"), dict):
+        raise ValueError("'params' missing or not a mapping")
+    for name in ("status", "error"):
+        if row.get(name) is not None and not isinstance(row[name], str):
+            raise ValueError(f"'{name}' is not a string")
+    for name, value in row.items():
+        if name in _TEXT_FIELDS or name == "params":
+            continue
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise ValueError(f"'{name}' = {str(value)[:30]!r} is not a number")
+
+
 class ResultsLog:
     """The rows of one sweep output folder's ``results.jsonl``.
 
@@ -55,11 +75,13 @@ class ResultsLog:
         self.rows: dict[str, dict[str, Any]] = {}
         self.duplicates = 0
         self.repaired = False
+        self.line_of: dict[str, int] = {}
 
     def load(self) -> "ResultsLog":
         """Read the log (missing file = empty).  A torn last line (no newline, not valid JSON)
         is removed; any other bad line raises :class:`ResultsError` naming the line."""
         self.rows, self.duplicates, self.repaired = {}, 0, False
+        self.line_of: dict[str, int] = {}
         if not self.path.exists():
             return self
         text = read_text(self.path, MAX_CSV_BYTES, ResultsError)
@@ -80,6 +102,7 @@ class ResultsLog:
                 raise ResultsError(f"{self.path}: line {no}: not a results row ({exc}); "
                                    "fix or delete the line to resume") from None
             good.append(line)
+            self.line_of.setdefault(row["key"], no)
             if row["key"] in self.rows:
                 self.duplicates += 1
                 continue
@@ -103,6 +126,18 @@ class ResultsLog:
         line = encode_row(row)
         append_line(self.path, line)
         self.rows[row["key"]] = json.loads(line)         # as a reload would read it
+
+    def checked(self, keys: Iterable[str]) -> list[dict[str, Any]]:
+        """:meth:`ordered`, each row checked to be one a report can use (an estimator, params,
+        numbers where numbers belong); :class:`ResultsError` naming the line otherwise."""
+        rows = self.ordered(keys)
+        for row in rows:
+            try:
+                _check_row(row)
+            except ValueError as exc:
+                raise ResultsError(f"{self.path}: line {self.line_of.get(row['key'], '?')}: not a results row "
+                                   f"({exc}); fix or delete the line") from None
+        return rows
 
     def ordered(self, keys: Iterable[str]) -> list[dict[str, Any]]:
         """The logged rows of ``keys``, in that order (keys not logged are skipped)."""

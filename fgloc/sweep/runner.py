@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import threading
 import time
@@ -187,16 +188,33 @@ def _pool(jobs: list[Job], workers: int) -> Iterator[list[dict]]:
                 os.environ[v] = old
 
 
+#: How long a connection to a Dask scheduler may take (Dask's time text).
+CONNECT_TIMEOUT = "10s"
+_ADDRESS = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?(?:\[[0-9A-Fa-f:]+\]|[A-Za-z0-9.-]+):\d{1,5}")
+
+
+def check_scheduler_address(address: str) -> str:
+    """``address`` when it is a Dask scheduler address (``[tcp://]host:port``); else the one-line
+    FglocError, before any connection is tried."""
+    m = _ADDRESS.fullmatch(str(address).strip())
+    if not m or not 0 < int(str(address).rsplit(":", 1)[1]) < 65536:
+        raise FglocError(f"--scheduler: expected a Dask scheduler address such as tcp://host:8786, got {address!r}")
+    return address
+
+
 def _dask(jobs: list[Job], scheduler) -> Iterator[list[dict]]:
     try:
         from distributed import Client, as_completed
     except ImportError:
         raise FglocError("--scheduler needs dask.distributed: pip install 'fgloc[cluster]'") from None
     own = isinstance(scheduler, str)
+    if own:
+        check_scheduler_address(scheduler)
     try:
-        client = Client(scheduler, timeout="10s") if own else scheduler
-    except (OSError, TimeoutError) as exc:
-        raise FglocError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT) if own else scheduler
+    except Exception as exc:     # the network's answer, whatever it is (refused, timed out, not Dask)
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:120]
+        raise FglocError(f"cannot connect to the Dask scheduler at {scheduler}: {type(exc).__name__}: {first}") from None
     try:
         futures = [client.submit(run_job, job, key=f"fgloc-sweep-{job.key}-{len(job.runs)}", pure=False)
                    for job in jobs]
