@@ -74,6 +74,8 @@ def run(args) -> int:
             raise FglocError(f"{args.calibration}: no 'calibration' mapping (write it with fgloc smooth)")
         start = dict(start, **{k: earlier[k] for k in ("landmark_alignment_angle", "landmark_alignment_sigma")
                                if k in earlier})
+        from fgloc.graph.calibration import check_start
+        check_start(start, args.calibration)
 
     if args.lag is not None and not args.lag > 0:
         raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")

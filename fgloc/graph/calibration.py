@@ -162,3 +162,73 @@ def offsets_in_L(landmark_ids, landmarks_by_id, corners_own, yaw_offsets=0.0) ->
     landmarks' yaws turned by ``yaw_offsets`` (m,) rad."""
     yaw = landmark_yaws(landmark_ids, landmarks_by_id) + yaw_offsets
     return np.einsum("mij,cj->mci", rot_z(yaw), np.asarray(corners_own, float))
+
+
+# --------------------------------------------------------------------------- an earlier run's calibration
+#: summary.json ``calibration`` (spec section 5): the scalar constants, and the vectors with their lengths.
+_START_SCALARS = ("time_offset", "velocity_latency", "readout_time", "landmark_alignment_angle")
+_START_VECTORS = {"camera_misalignment": 3}
+#: Bounds of a plausible constant (generous; a value beyond is an edit or damage).
+_START_BOUND = 1e6
+
+
+def check_start(start: dict, source) -> dict:
+    """``start`` (an earlier run's summary.json ``calibration``, with ``landmark_alignment_angle``
+    and ``_sigma`` beside it) when every constant the fixed-lag smoother takes from it is
+    well formed: numbers where numbers belong (finite, sigmas >= 0), vectors of their length,
+    the lens with all of fx..p2.  Else :class:`~fgloc.errors.FglocError` naming ``source`` and
+    the key."""
+    from fgloc.camera import INTRINSICS
+    from fgloc.errors import FglocError
+
+    def bad(key, what, value):
+        shown = repr(value)
+        return FglocError(f"{source}: calibration.{key}: expected {what}, got "
+                          f"{shown if len(shown) <= 40 else shown[:37] + '...'}")
+
+    def number(key, value, sigma=False):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) \
+                or abs(value) > _START_BOUND:
+            raise bad(key, "a finite number", value)
+        if sigma and value < 0:
+            raise bad(key, "a sigma >= 0", value)
+        return float(value)
+
+    def vector(key, value, n, sigma=False):
+        if not isinstance(value, list) or len(value) != n:
+            raise bad(key, f"a list of {n} numbers", value)
+        return [number(f"{key}[{i}]", v, sigma) for i, v in enumerate(value)]
+
+    for name in _START_SCALARS:
+        for key, sigma in ((name, False), (f"{name}_sigma", True)):
+            if key in start and not (sigma and start[key] is None):     # a null sigma: not carried
+                number(key, start[key], sigma)
+    for name, n in _START_VECTORS.items():
+        for key, sigma in ((name, False), (f"{name}_sigma", True)):
+            if key in start:
+                vector(key, start[key], n, sigma)
+    for key, sigma in (("intrinsics", False), ("intrinsics_sigma", True)):
+        if key not in start:
+            continue
+        lens = start[key]
+        if not isinstance(lens, dict):
+            raise bad(key, f"a mapping of {', '.join(INTRINSICS)}", lens)
+        missing = [k for k in INTRINSICS if k not in lens]
+        if missing:
+            raise bad(key, f"a mapping of {', '.join(INTRINSICS)} (missing {missing[0]})", lens)
+        for k in INTRINSICS:
+            number(f"{key}.{k}", lens[k], sigma)
+        if not sigma and not (lens["fx"] > 0 and lens["fy"] > 0):
+            raise bad(key, "positive focal lengths fx, fy", lens)
+    for key, n in (("landmark_offsets", 3), ("landmark_yaw_offsets", 1)):
+        offsets = start.get(key)
+        if offsets is None:
+            continue
+        if not isinstance(offsets, dict):
+            raise bad(key, "a mapping of landmark id to offset", offsets)
+        for i, v in offsets.items():
+            if n == 1:
+                number(f"{key}.{i}", v)
+            else:
+                vector(f"{key}.{i}", v, n)
+    return start
