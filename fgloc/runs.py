@@ -42,19 +42,22 @@ LEGACY_OUTPUTS = ("trajectory.tum", "trajectory.csv", "summary.json", "xy.png", 
 def input_fingerprint(flight_dir: str | Path) -> str:
     """``"sha256:<hex>"`` of a flight folder's inputs as they are now: the name, size and
     bytes of every file :func:`fgloc.flight.read_flight` reads (flight.yaml, camera,
-    landmarks, telemetry, frames, detections, ground truth) and the name and size of every
-    image in images/.  Any change to what an estimator would read changes it."""
+    landmarks, telemetry, frames, detections, ground truth) and the name, size and
+    modification time (ns) of every image in images/ (an image replaced by another of the
+    same size changes it; hashing every image's bytes would cost a read of the whole folder).
+    Any change to what an estimator would read changes it."""
     root = Path(flight_dir)
-    h = hashlib.sha256(b"fgloc flight inputs v1\0")
+    h = hashlib.sha256(b"fgloc flight inputs v2\0")
     for key, path in sorted(flight_inputs(root).items()):
         if key == "images":
             if path.is_dir():
                 for img in sorted(path.iterdir()):
                     if img.is_file():
-                        h.update(f"image\0{img.name}\0{img.stat().st_size}\0".encode())
+                        st = img.stat()
+                        h.update(f"image\0{img.name}\0{st.st_size}\0{st.st_mtime_ns}\0".encode(errors="surrogateescape"))
             continue
         size = check_regular(path, MAX_LOG_BYTES, FglocError)
-        h.update(f"{key}\0{path.name}\0{size}\0".encode())
+        h.update(f"{key}\0{path.name}\0{size}\0".encode(errors="surrogateescape"))
         with open(path, "rb") as f:
             for chunk in iter(lambda: f.read(1 << 20), b""):
                 h.update(chunk)

@@ -399,3 +399,102 @@ def test_check_flags_and_smooth_names_the_cause(sim, capsys, case):
         assert any(words in w for w in warnings), warnings
     else:
         assert code == 1 and err[-1].startswith("fgloc: error: ") and words in err[-1], err
+
+
+# ---------------------------------------------------------------- leftovers after a failure or a kill
+def test_a_failed_image_render_leaves_no_flight_that_check_would_pass(tmp_path, monkeypatch, capsys):
+    import fgloc.vision.render as render
+    from fgloc.errors import VisionError
+
+    real = render.render_flight
+
+    def fails_half_way(result, out_dir, *args, **kwargs):
+        (Path(out_dir) / "images").mkdir(exist_ok=True)
+        (Path(out_dir) / "images" / "frame_000000.png").write_bytes(b"\x89PNG")
+        raise VisionError("killed half way")              # what a kill or a full disk does mid-render
+
+    monkeypatch.setattr(render, "render_flight", fails_half_way)
+    out = tmp_path / "sim"
+    line = _error_line(["simulate", out, "--images", "--no-progress"], capsys)
+    assert "killed half way" in line
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+    monkeypatch.setattr(render, "render_flight", real)
+
+
+def test_a_failed_video_import_leaves_no_images(tmp_path, capsys):
+    video = tmp_path / "clip.mp4"
+    video.write_bytes(b"\x00\x00\x00\x18ftypmp42" + b"\x00" * 4096)      # a header and nothing decodable
+    out = tmp_path / "flight"
+    _error_line(["import-images", video, "--out", out], capsys)
+    assert not out.exists()
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return (Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]) != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process tree from /proc")
+def test_detection_workers_die_with_a_killed_parent(tmp_path, capsys):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    sim = tmp_path / "sim.yaml"
+    sim.write_text("simulation:\n  trajectory: {kind: hover, climb_time: 2.0, hover_time: 1.0, "
+                   "tail_time: 0.0, accel_time: 0.5}\n")
+    ren = tmp_path / "render.yaml"
+    ren.write_text("render:\n  resolution_scale: 0.25\n  supersample: 1\n")
+    root = tmp_path / "flight"
+    assert main(["simulate", str(root), "--config", str(sim), "--images", "--render-config", str(ren),
+                 "--no-progress"]) == 0
+    capsys.readouterr()
+    lines = (root / "frames.csv").read_text().splitlines()
+    head, rows = lines[0], lines[1:]
+    images = sorted((root / "images").iterdir())
+    many = []
+    for k in range(400):                                 # enough frames to keep two workers busy
+        src = images[k % len(images)]
+        name = f"copy_{k:04d}{src.suffix}"
+        shutil.copy(src, root / "images" / name)
+        many.append(f"{k},{0.05 * k!r},{name}")
+    (root / "frames.csv").write_text("\n".join([head] + many) + "\n")
+    (root / "detections.csv").unlink()
+    for f in root.iterdir():
+        if f.name == "groundtruth.csv":
+            f.unlink()
+    proc = subprocess.Popen([sys.executable, "-m", "fgloc", "detect", str(root), "--workers", "2", "--no-progress"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ, MPLBACKEND="Agg"))
+    try:
+        workers: list[int] = []
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(workers) < 2 and proc.poll() is None:
+            workers = [w for c in _children(proc.pid) for w in [c] + _children(c)]
+            time.sleep(0.1)
+        assert len(workers) >= 2, "detection never started its workers"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.2)
+        assert not [w for w in workers if _alive(w)], "detection workers outlived their parent"
+    finally:
+        if proc.poll() is None:
+            proc.kill()

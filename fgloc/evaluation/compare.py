@@ -60,6 +60,10 @@ class FileComparison:
         return "\n".join(lines)
 
 
+#: A Sim(3) alignment scale outside this range says the two trajectories are not one motion.
+SIM3_SCALE_RANGE = (1e-2, 1e2)
+
+
 def compare_files(ref_path: str | Path, est_path: str | Path, align: str | None = None,
                   max_dt: float | None = None, out_dir: str | Path | None = None,
                   config: EvaluationConfig | None = None, offset: float = 0.0) -> FileComparison:
@@ -94,7 +98,15 @@ def compare_files(ref_path: str | Path, est_path: str | Path, align: str | None 
                         est.R[i_est] if with_R else None, align=align)
     except ValueError as exc:
         raise FglocError(f"{est.path}: {exc}") from None
+    scale = float(a.alignment.s)
+    if not (np.isfinite(scale) and SIM3_SCALE_RANGE[0] <= scale <= SIM3_SCALE_RANGE[1]):
+        raise FglocError(f"{est.path}: the Sim(3) alignment's scale is {scale:.6g}: the estimate spans "
+                         f"{float(np.ptp(est.p[i_est], axis=0).max()):.6g} m, the reference "
+                         f"{float(np.ptp(ref.p[i_ref], axis=0).max()):.6g} m; not the same motion (units, another "
+                         "flight, a constant trajectory?)")
     err = metrics.position_errors(ref.p[i_ref], a.p_est_aligned)
+    if not (np.all(np.isfinite(err)) and np.isfinite(a.stats.rmse)):
+        raise FglocError(f"{est.path}: the errors against {ref.path} are not finite numbers")
     summary: dict[str, Any] = {
         "reference": str(ref.path), "estimate": str(est.path),
         "reference_format": ref.format, "estimate_format": est.format,

@@ -18,7 +18,6 @@ import contextlib
 import os
 import re
 import signal
-import threading
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -27,6 +26,7 @@ from typing import Any, Callable, Iterator
 from tqdm import tqdm
 
 from fgloc.errors import FglocError
+from fgloc.workers import die_with_parent
 from fgloc.sweep.job import run_job
 from fgloc.sweep.results import RESULTS_NAME, ResultsLog
 from fgloc.sweep.spec import Job, SweepPlan
@@ -78,8 +78,6 @@ def _serial(jobs: list[Job]) -> Iterator[list[dict]]:
 LOCK_NAME = ".lock"
 #: Jobs queued per local worker at any time (the rest wait in this process, unpickled).
 QUEUE_PER_WORKER = 2
-#: Seconds between a worker's checks that the sweep process is still alive.
-PARENT_POLL_S = 1.0
 
 
 @contextlib.contextmanager
@@ -105,31 +103,6 @@ def sweep_lock(out_dir: Path):
         os.close(fd)                                   # releases the lock
 
 
-def _die_with_parent(parent_pid: int) -> None:        # pragma: no cover - runs in the children
-    """SIGKILL this process when its parent (the pool's fork server) dies, and exit when the
-    sweep process ``parent_pid`` is gone (a kill -9 of the sweep leaves no worker behind)."""
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        PR_SET_PDEATHSIG = 1
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass                                          # not Linux: the watcher below still works
-
-    def watch():
-        while True:
-            time.sleep(PARENT_POLL_S)
-            try:
-                os.kill(parent_pid, 0)
-            except ProcessLookupError:
-                os._exit(1)
-            except PermissionError:
-                pass
-
-    threading.Thread(target=watch, name="fgloc-sweep-parent-watch", daemon=True).start()
-
-
 def _worker_init(parent_pid: int | None = None) -> None:   # pragma: no cover - runs in the children
     for var in _THREAD_VARS:
         os.environ.setdefault(var, "1")
@@ -137,7 +110,7 @@ def _worker_init(parent_pid: int | None = None) -> None:   # pragma: no cover - 
     # logged); a worker ends quietly (SystemExit), without a KeyboardInterrupt traceback of its own
     signal.signal(signal.SIGINT, _quiet_exit)
     if parent_pid is not None:
-        _die_with_parent(parent_pid)
+        die_with_parent(parent_pid)
 
 
 def _quiet_exit(signum, frame):                       # pragma: no cover - runs in the children

@@ -43,6 +43,7 @@ from fgloc.flight.files import read_camera, read_frames, read_landmarks, write_d
 from fgloc.flight.folder import flight_meta, flight_paths, read_detections_of
 from fgloc.flightdata import Camera, Detections, Flight, Frames, LandmarkMap
 from fgloc.vision.detector import REJECT_REASONS, Detector, DetectorConfig
+from fgloc.workers import die_with_parent
 
 log = logging.getLogger(__name__)
 
@@ -209,9 +210,11 @@ def _skip(reason: str, message: str) -> VisionError:
 _WORKER: dict = {}
 
 
-def _init_worker(camera, landmarks, config) -> None:
+def _init_worker(camera, landmarks, config, parent_pid: int | None = None) -> None:
     import cv2
 
+    if parent_pid is not None:              # a kill -9 of the detecting process leaves no worker behind
+        die_with_parent(parent_pid)
     cv2.setNumThreads(1)                    # one frame per process; no oversubscription
     _WORKER["detector"] = Detector(camera, landmarks, config)
 
@@ -385,7 +388,7 @@ def detect_flight(flight, config: DetectorConfig | None = None, workers: int | N
             method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
             ctx = multiprocessing.get_context(method)
             executor = cf.ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_init_worker,
-                                              initargs=(camera, landmarks, config))
+                                              initargs=(camera, landmarks, config, os.getpid()))
             results = executor.map(_detect_file, todo_paths, chunksize=max(1, pipeline.chunksize))
         try:
             for i, rec in zip(todo, results):
