@@ -498,3 +498,148 @@ def test_detection_workers_die_with_a_killed_parent(tmp_path, capsys):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+# ---------------------------------------------------------------- one line, never a traceback
+ROS = ("image_width: {w}\nimage_height: 480\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
+       "  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\ndistortion_model: plumb_bob\n"
+       "distortion_coefficients:\n  rows: {rows}\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n")
+OPENCV_YAML = ("%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n"
+               "   rows: 3\n   cols: 3\n   dt: {dt}\n   data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\n")
+OPENCV_XML = ('<?xml version="1.0"?>\n<opencv_storage>\n<image_width>640</image_width>'
+              '<image_height>480</image_height>\n<camera_matrix type_id="opencv-matrix"><rows>3</rows><cols>3</cols>'
+              '<dt>d</dt><data>500 0 {cx} 0 500 240 0 0 1</data></camera_matrix>{tail}')
+CAMERA_FILES = {
+    "ROS image_width 1e23": ("ost.yaml", ROS.format(w="1e23", rows=1), "image width"),
+    "ROS image_width in words": ("ost.yaml", ROS.format(w='"six hundred"', rows=1), "image width"),
+    "ROS rows not matching the data": ("ost.yaml", ROS.format(w=640, rows=2), "does not match"),
+    "OpenCV dt: q": ("cam.yml", OPENCV_YAML.format(dt="q"), "not a readable OpenCV FileStorage"),
+    "OpenCV YAML truncated": ("cam.yml", OPENCV_YAML.format(dt="d")[:-20], "not a readable OpenCV FileStorage"),
+    "OpenCV XML unclosed": ("cam.xml", OPENCV_XML.format(cx=320, tail="\n"), "not a readable OpenCV FileStorage"),
+    "OpenCV XML with NaN": ("cam.xml", OPENCV_XML.format(cx="nan", tail="</opencv_storage>\n"), "OpenCV"),
+    "OpenCV XML with DOCTYPE": ("cam.xml", '<?xml version="1.0"?>\n<!DOCTYPE x [<!ENTITY a "b">]>\n'
+                                "<opencv_storage><image_width>640</image_width></opencv_storage>\n", "DOCTYPE"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CAMERA_FILES))
+def test_camera_import_of_a_malformed_file_is_one_line(tmp_path, capsys, case):
+    name, text, words = CAMERA_FILES[case]
+    (tmp_path / name).write_text(text)
+    line = _error_line(["camera", "import", tmp_path / name, "--out", tmp_path / "camera.yaml"], capsys)
+    assert name in line and words in line, line
+    assert not (tmp_path / "camera.yaml").exists()
+
+
+def test_a_written_file_is_one_its_reader_accepts(tmp_path, capsys):
+    for argv, words in ((["--thesis", "--placement-sigma", "-1"], "placement_sigma"),
+                        (["--grid", "3x3", "--spacing", "1", "--square-size", "1e9"], "square_size")):
+        out = tmp_path / "landmarks.yaml"
+        line = _error_line(["landmarks", "layout", *argv, "--out", out], capsys)
+        assert words in line and "not written" in line, line
+        assert not out.exists()
+
+
+NAN_OPTIONS = {
+    "landmarks layout --placement-sigma": lambda f, t: ["landmarks", "layout", "--thesis", "--placement-sigma", "nan",
+                                                        "--out", t / "lm.yaml"],
+    "camera export --time-offset": lambda f, t: ["camera", "export", f / "camera.yaml", "--format", "kalibr",
+                                                 "--time-offset", "nan", "--out", t / "chain.yaml"],
+    "import-reference --o-la": lambda f, t: ["import-reference", f / "groundtruth.csv", "--flight", f,
+                                             "--origin=-33.9,18.8,100", "--o-la", "nan"],
+    "smooth --lag": lambda f, t: ["smooth", f, "--mode", "fixed-lag", "--lag", "inf"],
+}
+
+
+@pytest.mark.parametrize("case", sorted(NAN_OPTIONS))
+def test_a_nan_option_is_one_line(flight, tmp_path, capsys, case):
+    argv = NAN_OPTIONS[case](flight, tmp_path)
+    line = _error_line(argv, capsys)
+    assert case.split()[-1] in line and "finite" in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["flight"]
+
+
+def test_a_tilted_sensor_lens_is_refused_by_check(flight, capsys):
+    import yaml
+    c = yaml.safe_load((flight / "camera.yaml").read_text())
+    c["dist"] = [0.0] * 12 + [0.001, 0.001]
+    (flight / "camera.yaml").write_text(yaml.safe_dump(c))
+    line = _error_line(["check", flight], capsys)
+    assert "camera.yaml" in line and "key 'dist'" in line and "tilted-sensor" in line
+
+
+def test_evaluate_refuses_a_degenerate_sim3_scale(tmp_path, capsys):
+    ref, est = tmp_path / "ref.tum", tmp_path / "est.tum"
+    ref.write_text("".join(f"{k} {k} {k % 2} {k % 3} 0 0 0 1\n" for k in range(10)))
+    est.write_text("".join(f"{k} {k * 1e-9} {(k % 2) * 1e-9} {(k % 3) * 1e-9} 0 0 0 1\n" for k in range(10)))
+    line = _error_line(["evaluate", ref, est, "--align", "sim3"], capsys)
+    assert "Sim(3)" in line and "scale" in line
+
+
+def test_a_report_on_a_path_that_is_not_utf8(flight, tmp_path, capsys):
+    odd = Path(os.fsdecode(bytes(tmp_path) + b"/f\xfflight"))
+    shutil.copytree(flight, odd)
+    assert main(["report", str(odd), "--smoother", "--no-progress"]) == 0
+    assert (odd / "out" / "report" / "report.html").is_file()
+
+
+def test_sweep_scheduler_addresses_are_one_line(tmp_path, capsys, monkeypatch):
+    from fgloc.sweep import runner
+    pytest.importorskip("distributed")                 # the optional fgloc[cluster] extra
+    line = _error_line(["sweep", "sweep_tiny", "--scheduler", "not a url", "--out", tmp_path / "o"], capsys)
+    assert "--scheduler" in line and "not a url" in line
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT", "1s")
+    line = _error_line(["sweep", "sweep_tiny", "--scheduler", "127.0.0.1:1", "--out", tmp_path / "o2"], capsys)
+    assert "cannot connect to the Dask scheduler at 127.0.0.1:1" in line
+
+
+@pytest.mark.parametrize("edit,words", [
+    (lambda row: row.pop("estimator"), "'estimator' missing"),
+    (lambda row: row.update(rmse_3d="fast"), "'rmse_3d' = 'fast' is not a number"),
+])
+def test_sweep_report_only_names_a_malformed_row(tmp_path, capsys, edit, words):
+    from fgloc.sweep import load_sweep
+    plan = load_sweep("sweep_tiny")
+    out = tmp_path / "o"
+    out.mkdir()
+    rows = [{"key": k, "estimator": "ukf", "params": {}, "status": "ok", "rmse_3d": 0.01} for k in plan.keys]
+    edit(rows[1])
+    (out / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    line = _error_line(["sweep", "sweep_tiny", "--out", out, "--report-only"], capsys)
+    assert "results.jsonl: line 2" in line and words in line, line
+
+
+CALIBRATION_EDITS = {
+    "a string offset": (lambda c: c.update(time_offset="soon"), "calibration.time_offset"),
+    "a null offset": (lambda c: c.update(time_offset=None), "calibration.time_offset"),
+    "a list offset": (lambda c: c.update(time_offset=[0.1, 0.2]), "calibration.time_offset"),
+    "a missing fx": (lambda c: c["intrinsics"].pop("fx"), "missing fx"),
+    "a NaN sigma": (lambda c: c.update(time_offset_sigma=float("nan")), "calibration.time_offset_sigma"),
+    "a negative sigma": (lambda c: c["intrinsics_sigma"].update(k1=-1.0), "calibration.intrinsics_sigma.k1"),
+    "a 2-vector misalignment": (lambda c: c.update(camera_misalignment=[0.0, 0.0]), "list of 3 numbers"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CALIBRATION_EDITS))
+def test_fixed_lag_from_an_edited_calibration_is_one_line(flight, tmp_path, capsys, case):
+    edit, words = CALIBRATION_EDITS[case]
+    names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")
+    cal = {"time_offset": 0.0, "time_offset_sigma": 0.001, "camera_misalignment": [0.0, 0.0, 0.0],
+           "camera_misalignment_sigma": [0.001] * 3, "intrinsics": dict(zip(names, [2571.4, 2571.4, 1296, 972, 0, 0, 0, 0])),
+           "intrinsics_sigma": dict(zip(names, [0.3, 0.3, 0.5, 0.5, 1e-4, 1e-4, 1e-5, 1e-5]))}
+    edit(cal)
+    summary = {"estimator": "smoother-batch", "landmark_alignment_angle": 0.3, "landmark_alignment_sigma": 0.01,
+               "frames": 6, "frames_with_landmarks": 6, "calibration": cal}
+    path = tmp_path / "summary.json"
+    path.write_text(json.dumps(summary))
+    line = _error_line(["smooth", flight, "--mode", "fixed-lag", "--calibration", path, "--no-progress"], capsys)
+    assert "summary.json" in line and words in line, line
+
+
+def test_a_time_offset_far_off_is_one_line(sim, capsys):
+    (sim / "flight.yaml").write_text("time_offset: -19.9\n")
+    code = main(["smooth", str(sim), "--no-progress", "--no-plots"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code in (0, 1) and not any("Traceback" in e for e in err), err
+    if code == 1:
+        assert len(err) == 1 and err[0].startswith("fgloc: error: "), err
