@@ -466,8 +466,7 @@ def test_detection_workers_die_with_a_killed_parent(tmp_path, capsys):
     assert main(["simulate", str(root), "--config", str(sim), "--images", "--render-config", str(ren),
                  "--no-progress"]) == 0
     capsys.readouterr()
-    lines = (root / "frames.csv").read_text().splitlines()
-    head, rows = lines[0], lines[1:]
+    head = (root / "frames.csv").read_text().splitlines()[0]
     images = sorted((root / "images").iterdir())
     many = []
     for k in range(400):                                 # enough frames to keep two workers busy
@@ -477,9 +476,7 @@ def test_detection_workers_die_with_a_killed_parent(tmp_path, capsys):
         many.append(f"{k},{0.05 * k!r},{name}")
     (root / "frames.csv").write_text("\n".join([head] + many) + "\n")
     (root / "detections.csv").unlink()
-    for f in root.iterdir():
-        if f.name == "groundtruth.csv":
-            f.unlink()
+    (root / "groundtruth.csv").unlink()
     proc = subprocess.Popen([sys.executable, "-m", "fgloc", "detect", str(root), "--workers", "2", "--no-progress"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ, MPLBACKEND="Agg"))
     try:
