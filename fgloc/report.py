@@ -56,7 +56,7 @@ from fgloc.evaluation.settings import EvaluationConfig
 from fgloc.evaluation.table import THESIS_TABLE_6_2, THESIS_TABLE_7_1
 from fgloc.flight.outputs import json_safe
 from fgloc.frames import quat_to_matrix, wrap_angle
-from fgloc.runs import (MEASUREMENT_MODELS, SMOOTHER_MODES, EstimatorRun, collect_estimators,
+from fgloc.runs import (MEASUREMENT_MODELS, SMOOTHER_MODES, EstimatorRun, collect_estimators, default_output,
                         estimator_names, make_runner)
 
 # --------------------------------------------------------------------------- analysis
@@ -429,7 +429,7 @@ def build_report(flight_dir: str | Path, out_dir: str | Path | None = None, runs
     from fgloc.flight import read_flight
     cfg = config or EvaluationConfig()
     flight_dir = Path(flight_dir)
-    out = Path(out_dir) if out_dir is not None else flight_dir / "out" / "report"
+    out = Path(out_dir) if out_dir is not None else default_output(flight_dir, "report")
     # default output: runs land where `fgloc ukf` / `fgloc smooth` write (and are reused next time)
     estimators_dir = flight_dir / "out" if out_dir is None else out / "estimators"
     flight = read_flight(flight_dir)
