@@ -7,7 +7,8 @@ real world) beside a *victim* folder outside it (a file a hostile flight could n
 
 - traceback -- stderr holds a Python traceback;
 - hang -- the command ran over 30 s (killed);
-- outside -- the victim folder changed, or a file appeared beside the flight folder;
+- outside -- the victim folder changed, a file appeared beside the flight folder, or a
+  command followed a name out of the flight folder instead of refusing it;
 - lost -- a user file is gone or changed;
 - silent -- a user mistake with a known correct answer (truth from the simulation) ended
   with exit 0 and no warning naming its cause (these attacks name the words they expect);
@@ -367,6 +368,8 @@ def run_attack(attack: Attack, bases: dict[str, Path], scratch: Path) -> tuple[s
                 said += json.loads((work / attack.summary).read_text()).get("warnings", [])
             said += [line for line in r.stdout.splitlines() if "warning" in line]
             if not any(all(w in s for w in attack.expect) for s in said):
+                if "paths" in attack.tags:        # the command followed a name out of the flight folder
+                    return "outside", f"exit {r.returncode}: read or wrote outside, nothing says {attack.expect}"
                 return "silent", f"exit {r.returncode}, nothing says {attack.expect}"
         if r.returncode != 0 and not (err_lines and (err_lines[-1].startswith("fgloc: error: ")
                                                      or "error:" in err_lines[-1])):
