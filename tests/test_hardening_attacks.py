@@ -640,3 +640,16 @@ def test_a_time_offset_far_off_is_one_line(sim, capsys):
     assert code in (0, 1) and not any("Traceback" in e for e in err), err
     if code == 1:
         assert len(err) == 1 and err[0].startswith("fgloc: error: "), err
+
+
+def test_an_image_replaced_by_another_of_the_same_size_makes_outputs_stale(flight):
+    from fgloc.runs import input_fingerprint
+
+    (flight / "images").mkdir()
+    img = flight / "images" / "a.png"
+    img.write_bytes(b"\x89PNG" + b"\x00" * 100)
+    before = input_fingerprint(flight)
+    st = img.stat()
+    img.write_bytes(b"\x89PNG" + b"\x01" * 100)                   # same name, same size, other pixels
+    os.utime(img, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))     # as any copy or edit leaves it
+    assert input_fingerprint(flight) != before
