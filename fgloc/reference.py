@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from fgloc.errors import FglocError, FlightFormatError, TelemetryError
+from fgloc.fileio import MAX_LOG_BYTES, MAX_TABLE_BYTES, check_regular, read_head, read_text
 from fgloc.frames import R_L_B_from_autopilot, rot_z
 from fgloc.geodesy import lla_to_enu
 
@@ -77,10 +78,7 @@ def read_rtklib_pos(path, leap_seconds: float | None = None) -> RtkTrack:
     import calendar
 
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8", errors="strict").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FlightFormatError(f"{path}: cannot read ({exc})") from None
+    lines = read_text(path, MAX_TABLE_BYTES, FlightFormatError).splitlines()
     leap = _leap_seconds() if leap_seconds is None else float(leap_seconds)
     system = None
     t, lla, q = [], [], []
@@ -132,11 +130,9 @@ def read_log_gps(path, instance: int | None = None, leap_seconds: float | None =
     from pymavlink import DFReader
 
     path = Path(path)
-    if not path.is_file():
-        raise TelemetryError(f"{path}: file not found")
-    with open(path, "rb") as f:
-        if f.read(2) != b"\xa3\x95":
-            raise TelemetryError(f"{path}: not a DataFlash log (GPS references are read from .bin logs)")
+    check_regular(path, MAX_LOG_BYTES, TelemetryError)
+    if read_head(path, 2, TelemetryError) != b"\xa3\x95":
+        raise TelemetryError(f"{path}: not a DataFlash log (GPS references are read from .bin logs)")
     leap = _leap_seconds() if leap_seconds is None else float(leap_seconds)
     rows: dict[int, list] = {}
     try:
@@ -298,8 +294,9 @@ def _duration(s: float) -> str:
 
 def write_reference(ref: Reference, path) -> Path:
     """groundtruth.csv (``t,x,y,z,fixed,quality``; the spec's reader takes the extra columns;
-    a pose reference: ``t,x,y,z`` and its ``qx,qy,qz,qw`` when it has them)."""
-    from fgloc.atomic import write_text
+    a pose reference: ``t,x,y,z`` and its ``qx,qy,qz,qw`` when it has them), written only when
+    the flight's own reader accepts it (positions, times in range)."""
+    from fgloc.flight.files import _write_checked, read_groundtruth
 
     if not ref.rtk:
         from fgloc.flight import GroundTruth, write_groundtruth
@@ -309,7 +306,7 @@ def write_reference(ref: Reference, path) -> Path:
     lines = ["t,x,y,z,fixed,quality"]
     for t, p, f, q in zip(ref.t.tolist(), ref.p_L.tolist(), ref.fixed.tolist(), ref.quality.tolist()):
         lines.append(f"{t!r},{p[0]!r},{p[1]!r},{p[2]!r},{int(f)},{int(q)}")
-    return write_text(path, "\n".join(lines) + "\n")
+    return _write_checked(path, "\n".join(lines) + "\n", read_groundtruth)
 
 
 def _is_rtklib(path: Path) -> bool:
@@ -353,8 +350,7 @@ def import_reference(src, flight_dir, origin_lla=None, o_la=None, survey=None, l
         raise FglocError(f"{flight_dir}: not a flight folder (no such folder)")
     meta_path = flight_dir / "flight.yaml"
     meta = read_flight_meta(meta_path) if meta_path.exists() else None
-    with open(src, "rb") as f:
-        binary = f.read(2) == b"\xa3\x95"
+    binary = read_head(src, 2, FglocError) == b"\xa3\x95"
     if not binary and src.suffix.lower() == ".tlog":
         raise FglocError(f"{src}: a MAVLink telemetry log holds no RTK track to read here (give an RTKLIB .pos, "
                          "a DataFlash .bin, or poses in L as TUM / CSV)")

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
 import os
 import pkgutil
 import re
@@ -34,6 +35,22 @@ EXIT_BROKEN_PIPE = 141
 def status(message: str) -> None:
     """A status line (not a result): to stderr."""
     print(message, file=sys.stderr, flush=True)
+
+
+def finite_float(option: str):
+    """argparse ``type`` of a number option: a finite float; ``nan``, ``inf``, an overflowing
+    literal such as ``1e309`` or a word is the user error "OPTION: expected a finite number"
+    (one line, exit status 1, as every other user error)."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise FglocError(f"{option}: expected a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise FglocError(f"{option}: expected a finite number, got {text!r}")
+        return value
+    parse.__name__ = "number"
+    return parse
 
 
 def add_json_flag(parser: argparse.ArgumentParser) -> None:
@@ -86,11 +103,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    for stream in (sys.stdout, sys.stderr):     # a path that is not UTF-8 prints as \xff, never a traceback
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            try:
+                reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):
+                pass
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:2] == ["plan", "scan"]:              # `fgloc plan scan ...` is the command plan-scan
         argv = ["plan-scan"] + argv[2:]
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except FglocError as exc:                # an option's value refused by its type (finite_float)
+        print(f"fgloc: error: {exc}", file=sys.stderr)
+        return 1
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fgloc.cli import status
+from fgloc.cli import finite_float, status
 
 _FORMATS = ("ros", "opencv", "kalibr")
 
@@ -32,7 +32,8 @@ def register(subparsers) -> None:
     ex.add_argument("camera", type=Path, help="camera.yaml")
     ex.add_argument("--format", choices=_FORMATS, required=True)
     ex.add_argument("--out", type=Path, required=True, help="file to write")
-    ex.add_argument("--time-offset", type=float, default=0.0, help="Kalibr timeshift_cam_imu to write, s (default 0)")
+    ex.add_argument("--time-offset", type=finite_float("--time-offset"), default=0.0,
+                    help="Kalibr timeshift_cam_imu to write, s (default 0)")
     ex.add_argument("--imu-frame", choices=("frd", "flu"), default="flu",
                     help="axes of Kalibr's IMU frame (default flu: ROS REP-103; frd: an autopilot's)")
     ex.set_defaults(func=run_export)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fgloc.cli import add_json_flag, emit_json, result_printer, status
+from fgloc.cli import add_json_flag, emit_json, finite_float, result_printer, status
 
 
 def register(subparsers) -> None:
@@ -22,7 +22,7 @@ def register(subparsers) -> None:
     p.add_argument("flight", type=Path, metavar="FLIGHT", help="flight folder (flight-format spec)")
     p.add_argument("--mode", choices=("batch", "fixed-lag"), default="batch",
                    help="batch Levenberg-Marquardt over the whole flight, or the fixed-lag smoother")
-    p.add_argument("--lag", type=float, default=None, metavar="S", help="fixed-lag window in seconds "
+    p.add_argument("--lag", type=finite_float("--lag"), default=None, metavar="S", help="fixed-lag window in seconds "
                    "(default: fixed_lag.lag of the config)")
     p.add_argument("--measurement", choices=("auto", "thesis", "propagated", "corners"), default=None,
                    help="landmark noise model (default: measurement.model of the config)")
@@ -88,6 +88,9 @@ def run(args) -> int:
                 raise FglocError(f"{args.calibration}: a campaign's calibration is a prior of the batch smoother "
                                  "(run --mode batch with it first, then --mode fixed-lag --calibration of that run)")
             priors, start = start, None
+        else:
+            from fgloc.graph.calibration import check_start
+            check_start(start, args.calibration)
 
     if args.lag is not None and not args.lag > 0:
         raise FglocError(f"--lag: expected a positive number of seconds, got {args.lag}")

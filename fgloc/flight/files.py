@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from fgloc.atomic import write_text
+from fgloc.atomic import atomic_path
+from fgloc.camera import check_lens
 from fgloc.errors import FlightFormatError
 from fgloc.fileio import MAX_LOG_BYTES, check_regular
 from fgloc.flight.csvio import _check_unit, _csv_text, _finite, _floats_cells, _ints_cells, _read_csv, _Table
@@ -84,6 +85,23 @@ PLAUSIBLE = {
 _ANGLE_TOL = 1e-6              # rad, slack on the angle ranges below (rounding in logs)
 
 
+# --------------------------------------------------------------------------- writing
+def _write_checked(path, text: str, reader) -> Path:
+    """Write ``text`` to ``path`` atomically, but only once ``reader`` -- the reader that will
+    read the file -- accepts it: a command never leaves a file fgloc itself then rejects (a
+    negative placement_sigma, a board of 1e9 m squares, an image width of 1e23).  Raises the
+    reader's :class:`FlightFormatError`, naming ``path``; nothing is written then."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8", errors="surrogateescape")
+        try:
+            reader(tmp)
+        except FlightFormatError as exc:
+            msg = str(exc).replace(str(tmp), str(path))
+            raise FlightFormatError(f"{msg} (not written: fgloc would refuse to read this file)") from None
+    return path
+
+
 # --------------------------------------------------------------------------- camera.yaml
 CAMERA_KEYS = ("image_size", "K", "dist", "R_body_camera", "t_body_camera", "pixel_sigma",
                "distortion_model", "readout_time", "exposure_time", "mounting_sigma", "intrinsics_sigma")
@@ -129,6 +147,10 @@ def read_camera(path) -> Camera:
     dist = y.vector(d["dist"], ("dist",), DISTORTION_MODELS[model], PLAUSIBLE["distortion"])
     if model == "plumb_bob" and len(dist) == 4:
         dist = np.append(dist, 0.0)
+    try:
+        check_lens(dist, model)                 # what the projection supports (e.g. no tilted sensor)
+    except ValueError as exc:
+        raise y.error(("dist",), str(exc).removeprefix("dist: ")) from None
     R = y.matrix(d["R_body_camera"], ("R_body_camera",), 3, 3, bound=1.5)     # a rotation's entries
     ortho = float(np.max(np.abs(R.T @ R - np.eye(3))))
     if ortho > ROTATION_TOL or abs(np.linalg.det(R) - 1.0) > ROTATION_TOL:
@@ -199,7 +221,7 @@ def write_camera(camera: Camera, path) -> Path:
         text += (f"intrinsics_sigma:                 # 1 sigma of the lens (spec v3)\n"
                  f"  K: {_yvec(s[:4])}         # fx, fy, cx, cy in pixels\n"
                  f"  dist: {_yvec(s[4:])}\n")
-    return write_text(path, text)
+    return _write_checked(path, text, read_camera)
 
 
 # --------------------------------------------------------------------------- landmarks.yaml
@@ -270,7 +292,7 @@ def write_landmarks(landmarks: LandmarkMap, path) -> Path:
     text += "landmarks:\n"
     for lm in landmarks.landmarks:
         text += f"  - {{id: {int(lm.id)}, position: {_yvec(lm.position)}, yaw: {_yfloat(lm.yaw)}}}\n"
-    return write_text(path, text)
+    return _write_checked(path, text, read_landmarks)
 
 
 # --------------------------------------------------------------------------- telemetry
@@ -346,7 +368,7 @@ def write_telemetry(telemetry: Telemetry, path) -> Path:
         _finite("telemetry rates", telemetry.rates_frd)
         header += list(RATE_COLUMNS)
         cols += [_floats_cells(telemetry.rates_frd[:, i]) for i in range(3)]
-    return write_text(path, _csv_text(header, cols))
+    return _write_checked(path, _csv_text(header, cols), read_telemetry)
 
 
 # --------------------------------------------------------------------------- frames.csv
@@ -385,7 +407,7 @@ def write_frames(frames: Frames, path) -> Path:
     w.writerow(FRAMES_COLUMNS)
     for f, t, name in zip(np.asarray(frames.frame).tolist(), np.asarray(frames.t, float).tolist(), frames.file):
         w.writerow([str(int(f)), repr(t), name])
-    return write_text(path, buf.getvalue())
+    return _write_checked(path, buf.getvalue(), read_frames)
 
 
 # --------------------------------------------------------------------------- detections.csv
@@ -457,7 +479,7 @@ def write_detections(detections: Detections, path) -> Path:
         for k in range(c.shape[1]):
             header += [f"u{k}", f"v{k}"]
             cols += [_floats_cells(c[:, k, 0]), _floats_cells(c[:, k, 1])]
-    return write_text(path, _csv_text(header, cols))
+    return _write_checked(path, _csv_text(header, cols), read_detections)
 
 
 # --------------------------------------------------------------------------- groundtruth.csv
@@ -486,7 +508,7 @@ def write_groundtruth(gt: GroundTruth, path) -> Path:
     if gt.q_L_B is not None:
         header += list(QUAT_COLUMNS)
         cols += [_floats_cells(np.asarray(gt.q_L_B)[:, i]) for i in range(4)]
-    return write_text(path, _csv_text(header, cols))
+    return _write_checked(path, _csv_text(header, cols), read_groundtruth)
 
 
 # --------------------------------------------------------------------------- flight.yaml
@@ -496,9 +518,10 @@ META_KEYS = ("name", "notes", "files", "time_offset", "time_origin_unix")
 def read_flight_meta(path) -> FlightMeta:
     """Read flight.yaml: optional ``name``, ``notes`` (strings), ``files`` (overrides of the
     names in :data:`DEFAULT_FILES`, relative to the folder), ``time_offset`` (s, camera time
-    + offset = telemetry time); other keys are kept in ``extra``."""
+    + offset = telemetry time), ``time_origin_unix``; any other key is an error (spec section
+    2: unknown keys are an error, as everywhere -- ``time_ofset: 0.3`` is a typo, not a note)."""
     y = _Yaml(Path(path))
-    d = y.mapping(y.data)
+    d = y.mapping(y.data, (), META_KEYS)
     name = y.string(d.get("name"), ("name",))
     notes = y.string(d.get("notes"), ("notes",))
     files = {}
@@ -511,9 +534,7 @@ def read_flight_meta(path) -> FlightMeta:
               if d.get("time_offset") is not None else 0.0)
     origin = (y.number(d["time_origin_unix"], ("time_origin_unix",), lo=0.0, hi=T, unit="s")
               if d.get("time_origin_unix") is not None else None)
-    extra = {k: v for k, v in d.items() if k not in META_KEYS}
-    return FlightMeta(name=name, notes=notes, files=files, time_offset=offset, extra=extra,
-                      time_origin_unix=origin)
+    return FlightMeta(name=name, notes=notes, files=files, time_offset=offset, time_origin_unix=origin)
 
 
 def write_flight_meta(meta: FlightMeta, path) -> Path:
@@ -533,5 +554,6 @@ def write_flight_meta(meta: FlightMeta, path) -> Path:
     if meta.time_origin_unix is not None:
         _finite("flight.yaml time_origin_unix", [meta.time_origin_unix])
         d["time_origin_unix"] = float(meta.time_origin_unix)
-    d.update({k: v for k, v in meta.extra.items() if k not in META_KEYS})
-    return write_text(path, yaml.safe_dump(d, sort_keys=False, allow_unicode=True, default_flow_style=None))
+    if meta.extra:
+        raise ValueError(f"FlightMeta.extra: flight.yaml has no key {sorted(meta.extra)[0]!r} (spec section 2)")
+    return _write_checked(path, yaml.safe_dump(d, sort_keys=False, allow_unicode=True, default_flow_style=None), read_flight_meta)

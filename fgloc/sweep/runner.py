@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
-import threading
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -26,6 +26,7 @@ from typing import Any, Callable, Iterator
 from tqdm import tqdm
 
 from fgloc.errors import FglocError
+from fgloc.workers import die_with_parent
 from fgloc.sweep.job import run_job
 from fgloc.sweep.results import RESULTS_NAME, ResultsLog
 from fgloc.sweep.spec import Job, SweepPlan
@@ -77,8 +78,6 @@ def _serial(jobs: list[Job]) -> Iterator[list[dict]]:
 LOCK_NAME = ".lock"
 #: Jobs queued per local worker at any time (the rest wait in this process, unpickled).
 QUEUE_PER_WORKER = 2
-#: Seconds between a worker's checks that the sweep process is still alive.
-PARENT_POLL_S = 1.0
 
 
 @contextlib.contextmanager
@@ -104,31 +103,6 @@ def sweep_lock(out_dir: Path):
         os.close(fd)                                   # releases the lock
 
 
-def _die_with_parent(parent_pid: int) -> None:        # pragma: no cover - runs in the children
-    """SIGKILL this process when its parent (the pool's fork server) dies, and exit when the
-    sweep process ``parent_pid`` is gone (a kill -9 of the sweep leaves no worker behind)."""
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        PR_SET_PDEATHSIG = 1
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass                                          # not Linux: the watcher below still works
-
-    def watch():
-        while True:
-            time.sleep(PARENT_POLL_S)
-            try:
-                os.kill(parent_pid, 0)
-            except ProcessLookupError:
-                os._exit(1)
-            except PermissionError:
-                pass
-
-    threading.Thread(target=watch, name="fgloc-sweep-parent-watch", daemon=True).start()
-
-
 def _worker_init(parent_pid: int | None = None) -> None:   # pragma: no cover - runs in the children
     for var in _THREAD_VARS:
         os.environ.setdefault(var, "1")
@@ -136,7 +110,7 @@ def _worker_init(parent_pid: int | None = None) -> None:   # pragma: no cover - 
     # logged); a worker ends quietly (SystemExit), without a KeyboardInterrupt traceback of its own
     signal.signal(signal.SIGINT, _quiet_exit)
     if parent_pid is not None:
-        _die_with_parent(parent_pid)
+        die_with_parent(parent_pid)
 
 
 def _quiet_exit(signum, frame):                       # pragma: no cover - runs in the children
@@ -187,16 +161,33 @@ def _pool(jobs: list[Job], workers: int) -> Iterator[list[dict]]:
                 os.environ[v] = old
 
 
+#: How long a connection to a Dask scheduler may take (Dask's time text).
+CONNECT_TIMEOUT = "10s"
+_ADDRESS = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?(?:\[[0-9A-Fa-f:]+\]|[A-Za-z0-9.-]+):\d{1,5}")
+
+
+def check_scheduler_address(address: str) -> str:
+    """``address`` when it is a Dask scheduler address (``[tcp://]host:port``); else the one-line
+    FglocError, before any connection is tried."""
+    m = _ADDRESS.fullmatch(str(address).strip())
+    if not m or not 0 < int(str(address).rsplit(":", 1)[1]) < 65536:
+        raise FglocError(f"--scheduler: expected a Dask scheduler address such as tcp://host:8786, got {address!r}")
+    return address
+
+
 def _dask(jobs: list[Job], scheduler) -> Iterator[list[dict]]:
     try:
         from distributed import Client, as_completed
     except ImportError:
         raise FglocError("--scheduler needs dask.distributed: pip install 'fgloc[cluster]'") from None
     own = isinstance(scheduler, str)
+    if own:
+        check_scheduler_address(scheduler)
     try:
-        client = Client(scheduler, timeout="10s") if own else scheduler
-    except (OSError, TimeoutError) as exc:
-        raise FglocError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT) if own else scheduler
+    except Exception as exc:     # the network's answer, whatever it is (refused, timed out, not Dask)
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:120]
+        raise FglocError(f"cannot connect to the Dask scheduler at {scheduler}: {type(exc).__name__}: {first}") from None
     try:
         futures = [client.submit(run_job, job, key=f"fgloc-sweep-{job.key}-{len(job.runs)}", pure=False)
                    for job in jobs]
