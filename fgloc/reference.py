@@ -355,6 +355,10 @@ def import_reference(src, flight_dir, origin_lla=None, o_la=None, survey=None, l
         raise FglocError(f"{src}: a MAVLink telemetry log holds no RTK track to read here (give an RTKLIB .pos, "
                          "a DataFlash .bin, or poses in L as TUM / CSV)")
     if not binary and not _is_rtklib(src):                 # poses already in L
+        if survey is not None or origin_lla is not None or o_la is not None:
+            given = f"--survey {survey}" if survey is not None else "--origin / --o-la"
+            raise FglocError(f"{src}: holds poses already in L (TUM, EuRoC or groundtruth.csv layout); {given} "
+                             "places an RTK track in L and is not used for it: leave it out")
         ref = read_pose_reference(src, None if meta is None else meta.time_origin_unix, lever_arm_B)
         notes = check_fits_flight(ref, str(src), _flight_frame_times(flight_dir, meta or FlightMeta()))
         ref = replace(ref, notes=ref.notes + tuple(notes))
