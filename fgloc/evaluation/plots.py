@@ -112,19 +112,21 @@ def _data_box(point_sets, margin: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
 
 
 def plot_ape(t: np.ndarray, errors: np.ndarray, err_xyz: np.ndarray, stats, title: str = "APE") -> Figure:
-    """Absolute error over time with its rmse / mean / median (as evo plots it) and per axis."""
+    """Absolute error over time with its rmse / mean / median (as evo plots it) and per axis;
+    ``errors`` (n,), ``err_xyz`` (n, 3) and ``stats`` in metres, drawn in millimetres."""
+    mm = 1000.0
     fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
-    ax0.plot(t, errors, color="tab:gray", linewidth=1.0, label="APE")
+    ax0.plot(t, mm * np.asarray(errors), color="tab:gray", linewidth=1.0, label="APE")
     for val, name, ls in ((stats.rmse, "rmse", "-"), (stats.mean, "mean", "--"), (stats.median, "median", ":")):
-        ax0.axhline(val, color="tab:red", linestyle=ls, linewidth=1.0, label=f"{name} {val:.4f} m")
-    ax0.set_ylabel("APE [m]")
+        ax0.axhline(mm * val, color="tab:red", linestyle=ls, linewidth=1.0, label=f"{name} {mm * val:.2f} mm")
+    ax0.set_ylabel("APE [mm]")
     ax0.set_title(title, fontsize=9)
     ax0.legend(fontsize=7, loc="upper right")
     for i, axis in enumerate("xyz"):
-        ax1.plot(t, err_xyz[:, i], linewidth=0.8, color=colour(i), label=f"{axis} error")
+        ax1.plot(t, mm * np.asarray(err_xyz)[:, i], linewidth=0.8, color=colour(i), label=f"{axis} error")
     ax1.axhline(0.0, color="black", linewidth=0.5)
     ax1.set_xlabel("time since first pair [s]")
-    ax1.set_ylabel("error (est - ref) [m]")
+    ax1.set_ylabel("error (est - ref) [mm]")
     ax1.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     return fig
