@@ -18,6 +18,7 @@ import pytest
 
 from fgloc.cli import main
 from tests.foreign_flight import write_foreign_flight
+from tests.processes import alive, children
 
 
 @pytest.fixture(scope="module")
@@ -429,26 +430,6 @@ def test_a_failed_video_import_leaves_no_images(tmp_path, capsys):
     assert not out.exists()
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                out.append(int(d.name))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        return (Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]) != "Z"
-    except OSError:
-        return False
-
-
 @pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process tree from /proc")
 def test_detection_workers_die_with_a_killed_parent(tmp_path, capsys):
@@ -483,15 +464,15 @@ def test_detection_workers_die_with_a_killed_parent(tmp_path, capsys):
         workers: list[int] = []
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and len(workers) < 2 and proc.poll() is None:
-            workers = [w for c in _children(proc.pid) for w in [c] + _children(c)]
+            workers = [w for c in children(proc.pid) for w in [c] + children(c)]
             time.sleep(0.1)
         assert len(workers) >= 2, "detection never started its workers"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
         deadline = time.monotonic() + 20
-        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        while time.monotonic() < deadline and any(alive(w) for w in workers):
             time.sleep(0.2)
-        assert not [w for w in workers if _alive(w)], "detection workers outlived their parent"
+        assert not [w for w in workers if alive(w)], "detection workers outlived their parent"
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -13,6 +13,7 @@ import pytest
 
 from fgloc.cli import main
 from fgloc.sweep.runner import sweep_lock
+from tests.processes import alive, children
 
 
 def _one_line(argv, capsys) -> str:
@@ -65,27 +66,6 @@ def test_bad_counts_on_the_command_line(tmp_path, capsys):
     assert "--workers: expected an integer >= 1" in _one_line(["sweep", "sweep_tiny", "--workers", "-2"], capsys)
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid:
-                out.append(int(d.name))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
-
-
 @pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process tree from /proc")
 def test_workers_die_with_a_killed_parent(tmp_path):
@@ -97,16 +77,16 @@ def test_workers_die_with_a_killed_parent(tmp_path):
         workers: list[int] = []
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and len(workers) < 2:          # the fork server's children
-            workers = [w for c in _children(proc.pid) for w in _children(c)]
+            workers = [w for c in children(proc.pid) for w in children(c)]
             time.sleep(0.2)
         assert len(workers) >= 2, "the sweep never started its workers"
         time.sleep(1.0)
         os.kill(proc.pid, signal.SIGKILL)                                 # the parent only
         proc.wait(timeout=30)
         deadline = time.monotonic() + 20
-        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        while time.monotonic() < deadline and any(alive(w) for w in workers):
             time.sleep(0.2)
-        assert not [w for w in workers if _alive(w)], "workers outlived their sweep"
+        assert not [w for w in workers if alive(w)], "workers outlived their sweep"
     finally:
         if proc.poll() is None:
             proc.kill()
