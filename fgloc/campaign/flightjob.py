@@ -33,7 +33,7 @@ from fgloc.atomic import write_bytes
 from fgloc.graph.build import build_problem
 from fgloc.graph.config import SmootherConfig
 from fgloc.graph.keys import GraphKeys
-from fgloc.graph.smoother import _Prepared, graph_error
+from fgloc.graph.smoother import _Prepared, graph_with
 
 #: Calibration constants of a drone (shared by its flights); the others stay per flight.
 DRONE_CONSTANTS = ("intrinsics", "readout_time")
@@ -123,20 +123,7 @@ def build_model(spec: FlightSpec) -> FlightModel:
         shared_set.add(ks.mount_mean)
         c = prob.constants["camera_misalignment"]
         priors[ks.mount_mean] = (np.zeros(3), np.asarray(c.sigma, float))
-    rejected = set(spec.rejected)
-    g = gtsam.NonlinearFactorGraph()
-    for f in others:
-        g.add(f)
-    for fs in prob.motion:
-        for f in fs:
-            g.add(f)
-    rows = []
-    for lfs in prob.landmarks:
-        for lf in lfs:
-            if lf.row not in rejected:
-                g.add(lf.factor)
-                rows.append(lf.index)
-    error = graph_error(prob, others, np.asarray(rows, int))
+    g, error = graph_with(prob, others, set(spec.rejected))
     local = [k for k in prob.initial.keys() if k not in shared_set]
     start = local_values(prob, spec)
     return FlightModel(prob, g, error, sorted(local), shared, priors, start)

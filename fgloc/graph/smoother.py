@@ -261,8 +261,14 @@ def _landmark_stats(prob: Problem, d2: np.ndarray, rejected: set, k: float) -> d
 def _graph(prob: Problem, rejected: set, pinned: dict | None = None):
     """(graph, its error function) without the ``rejected`` detection rows; calibration
     constants' components in ``pinned`` (name -> bool mask) held at their prior means."""
-    g = gtsam.NonlinearFactorGraph()
     others = list(prob.priors) + [c.factor((pinned or {}).get(name)) for name, c in prob.constants.items()]
+    return graph_with(prob, others, rejected)
+
+
+def graph_with(prob: Problem, others: list, rejected: set):
+    """(graph, its error function) of ``others`` (priors and constants' factors), the motion
+    factors and the landmark factors of every detection row not in ``rejected``."""
+    g = gtsam.NonlinearFactorGraph()
     for f in others:
         g.add(f)
     for fs in prob.motion:
